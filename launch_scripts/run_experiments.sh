@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# THE main job: sets everything up (idempotent), then reproduces the paper's experiments.
+# Results (PNG plots, summary.json per experiment, results/REPORT.md) go to ${1:-results}.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+"$here/setup.sh"
+# shellcheck source=/dev/null
+source "$here/env.sh"
+out="$(realpath -m "${1:-$CDMP_ROOT/results}")"
+mkdir -p "$out"
+echo "[experiments] toy: goal adaptation (Fig. 3a)"
+"$CDMP_BIN" toy goal-adaptation --out "$out/toy_goal_adaptation"
+echo "[experiments] toy: steep demonstration (Fig. 3b)"
+"$CDMP_BIN" toy steep --out "$out/toy_steep"
+echo "[experiments] all done: $out"

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Idempotent set-up of everything cdmp needs on a fresh Debian machine:
+#   1. apt packages (cmake, a C/C++ compiler)           -- skipped when present
+#   2. a Python venv at .venv with launch_scripts/requirements.txt -- skipped when the file is unchanged
+#   3. the cdmp_msgs interface package built for Python  -- skipped when msgs_spec is unchanged
+#   4. the Rust workspace in release mode (cargo is incremental)
+# Each step prints one line; a failing step stops the script with its name.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/.." && pwd)"
+cd "$root"
+venv="${CDMP_VENV:-$root/.venv}"
+build="${CDMP_BUILD:-$root/build}"
+mkdir -p "$build"
+step() { printf '[setup] %s\n' "$*"; }
+
+# 1. apt
+need_apt=()
+command -v cmake >/dev/null 2>&1 || need_apt+=(cmake)
+command -v g++ >/dev/null 2>&1 || need_apt+=(g++)
+command -v pkg-config >/dev/null 2>&1 || need_apt+=(pkg-config)
+[ -e /usr/include/fontconfig/fontconfig.h ] || need_apt+=(libfontconfig1-dev)
+if [ ${#need_apt[@]} -gt 0 ]; then
+  step "apt-get install ${need_apt[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq >/dev/null
+  apt-get install -y -qq "${need_apt[@]}" >/dev/null
+else
+  step "apt packages present"
+fi
+
+# 2. Python venv
+req="$here/requirements.txt"
+stamp="$venv/.cdmp-requirements.sha256"
+want="$(sha256sum "$req" | cut -d' ' -f1)"
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+  step "python venv up to date ($venv)"
+else
+  step "python venv: installing $req"
+  [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+  "$venv/bin/python" -m pip install -q --upgrade pip >/dev/null
+  "$venv/bin/python" -m pip install -q -r "$req"
+  # movement_primitives builds a Cython extension and needs numpy/cython at build time
+  "$venv/bin/python" -m pip install -q --no-build-isolation -r "$here/requirements-peers.txt"
+  echo "$want" > "$stamp"
+fi
+
+# 3. the interface package (added by the sim-bridge work; skipped while absent)
+if [ -x "$here/build_msgs.sh" ] && [ -d "$root/msgs_spec/cdmp_msgs" ]; then
+  "$here/build_msgs.sh"
+fi
+
+# 4. Rust
+if [ "${CDMP_SKIP_CARGO:-0}" != 1 ]; then
+  step "cargo build --release"
+  cargo build --release --quiet --bins
+fi
+step "done"
