@@ -43,13 +43,21 @@ impl Coupling for NoCoupling {
 /// A constant joint acceleration (tests, and a crude bias field).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConstantCoupling {
-    /// Joint accelerations [rad/s^2], length `n_dofs`.
-    pub ddq: Vec<f64>,
+    ddq: Vec<f64>,
+}
+
+impl ConstantCoupling {
+    /// Joint accelerations [rad/s^2], one per DoF. DoFs beyond its length get 0.
+    pub fn new(ddq: Vec<f64>) -> Self {
+        Self { ddq }
+    }
 }
 
 impl Coupling for ConstantCoupling {
     fn joint_acceleration(&mut self, _input: &CouplingInput<'_>, ddq: &mut [f64]) {
-        ddq.copy_from_slice(&self.ddq);
+        for (i, v) in ddq.iter_mut().enumerate() {
+            *v = self.ddq.get(i).copied().unwrap_or(0.0);
+        }
     }
 }
 

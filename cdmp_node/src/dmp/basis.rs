@@ -1,0 +1,146 @@
+//! Gaussian basis functions of the forcing term (Eq. 16-17), centres evenly spaced in time.
+
+use serde::{Deserialize, Serialize};
+
+/// Exponents `h (s - c)^2` above the smallest one by more than this are skipped: their normalised
+/// weight is below `exp(-CUTOFF) ~ 9e-14`.
+const CUTOFF: f64 = 30.0;
+
+/// `n` Gaussian kernels `psi_j(s) = exp(-h_j (s - c_j)^2)` over the phase `s`.
+///
+/// Centres `c_j = exp(-a_s j / (n - 1))` are evenly spaced in time over the demonstration;
+/// widths `h_j = width_factor / (c_{j+1} - c_j)^2` (the last one repeats its neighbour's).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Basis {
+    centres: Vec<f64>,
+    widths: Vec<f64>,
+}
+
+impl Basis {
+    /// Builds `n >= 1` kernels for canonical gain `alpha_s`.
+    pub fn new(n: usize, alpha_s: f64, width_factor: f64) -> Self {
+        let n = n.max(1);
+        let centres: Vec<f64> = if n == 1 {
+            vec![(-0.5 * alpha_s).exp()]
+        } else {
+            (0..n)
+                .map(|j| (-alpha_s * j as f64 / (n - 1) as f64).exp())
+                .collect()
+        };
+        let widths: Vec<f64> = if n == 1 {
+            vec![width_factor / (centres[0] * centres[0])]
+        } else {
+            let mut w: Vec<f64> = centres
+                .windows(2)
+                .map(|c| width_factor / ((c[1] - c[0]) * (c[1] - c[0])))
+                .collect();
+            w.push(w[n - 2]);
+            w
+        };
+        Self { centres, widths }
+    }
+
+    /// Number of kernels.
+    pub fn len(&self) -> usize {
+        self.centres.len()
+    }
+
+    /// Always false (a basis has at least one kernel).
+    pub fn is_empty(&self) -> bool {
+        self.centres.is_empty()
+    }
+
+    /// Centres `c_j` (length `n`).
+    pub fn centres(&self) -> &[f64] {
+        &self.centres
+    }
+
+    /// Widths `h_j` (length `n`).
+    pub fn widths(&self) -> &[f64] {
+        &self.widths
+    }
+
+    /// Writes the normalised activations `psi_j(s) / sum_k psi_k(s)` into `out` (length `n`) and
+    /// returns the index range `[lo, hi)` outside which they are exactly zero. Non-allocating;
+    /// numerically safe for any `s` (exponents are taken relative to the smallest one).
+    #[inline]
+    pub fn normalized(&self, s: f64, out: &mut [f64]) -> (usize, usize) {
+        let n = self.centres.len();
+        let mut e_min = f64::INFINITY;
+        let mut j_min = 0;
+        for j in 0..n {
+            let d = s - self.centres[j];
+            let e = self.widths[j] * d * d;
+            out[j] = e;
+            if e < e_min {
+                e_min = e;
+                j_min = j;
+            }
+        }
+        // expand the window around the dominant kernel while exponents stay within the cutoff
+        let mut lo = j_min;
+        while lo > 0 && out[lo - 1] - e_min <= CUTOFF {
+            lo -= 1;
+        }
+        let mut hi = j_min + 1;
+        while hi < n && out[hi] - e_min <= CUTOFF {
+            hi += 1;
+        }
+        let mut sum = 0.0;
+        for v in &mut out[lo..hi] {
+            let p = (e_min - *v).exp();
+            *v = p;
+            sum += p;
+        }
+        let inv = 1.0 / sum;
+        for v in &mut out[lo..hi] {
+            *v *= inv;
+        }
+        out[..lo].fill(0.0);
+        out[hi..].fill(0.0);
+        (lo, hi)
+    }
+
+    /// Unnormalised activations `psi_j(s)` (used by locally weighted regression), into `out`.
+    pub fn raw(&self, s: f64, out: &mut [f64]) {
+        for (j, o) in out.iter_mut().enumerate() {
+            let d = s - self.centres[j];
+            *o = (-self.widths[j] * d * d).exp();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normalized_sums_to_one_and_matches_direct() {
+        let b = Basis::new(50, 25.0 / 3.0, 1.0);
+        let mut out = vec![0.0; 50];
+        let mut raw = vec![0.0; 50];
+        for k in 0..=1000 {
+            let s = (k as f64 / 1000.0).powi(3);
+            b.normalized(s, &mut out);
+            let sum: f64 = out.iter().sum();
+            assert!((sum - 1.0).abs() < 1e-12, "s={s} sum={sum}");
+            b.raw(s, &mut raw);
+            let rs: f64 = raw.iter().sum();
+            if rs > 1e-200 {
+                for j in 0..50 {
+                    assert!((out[j] - raw[j] / rs).abs() < 1e-12, "s={s} j={j}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn centres_evenly_spaced_in_time() {
+        let a = 25.0 / 3.0;
+        let b = Basis::new(11, a, 1.0);
+        for (j, c) in b.centres().iter().enumerate() {
+            let t = -c.ln() / a;
+            assert!((t - j as f64 / 10.0).abs() < 1e-12);
+        }
+    }
+}

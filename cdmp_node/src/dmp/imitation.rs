@@ -1,0 +1,300 @@
+//! Imitation of a demonstration: the forcing target and its regression onto the basis.
+//!
+//! For a demonstration `x(t)` of duration `tau` (in DMP space: `y`, or `xi = atanh((y - o)/d)` for
+//! a CDMP), the forcing target is `f(t) = tau^2 ddx - a_z (b_z (g - x) - tau dx)` with
+//! `g = x(t_N)`, and the weights solve `f(t_i) ~ s_i sum_j phi_j(s_i) w_j` (phi normalised).
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{check_finite, check_len, CdmpError, Result};
+
+use super::Basis;
+
+/// A demonstration sampled at arbitrary, strictly increasing times.
+///
+/// `positions[k]` is the sample at `times[k]` (length `n_dofs` each). Velocities and accelerations
+/// are optional; when absent they are derived by second-order finite differences.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Demonstration {
+    /// Sample times [s], strictly increasing, at least 3.
+    pub times: Vec<f64>,
+    /// Positions per sample [rad], `n_samples x n_dofs`.
+    pub positions: Vec<Vec<f64>>,
+    /// Velocities per sample [rad/s], same shape, optional.
+    #[serde(default)]
+    pub velocities: Option<Vec<Vec<f64>>>,
+    /// Accelerations per sample [rad/s^2], same shape, optional.
+    #[serde(default)]
+    pub accelerations: Option<Vec<Vec<f64>>>,
+}
+
+impl Demonstration {
+    /// A demonstration of positions only.
+    pub fn new(times: Vec<f64>, positions: Vec<Vec<f64>>) -> Self {
+        Self {
+            times,
+            positions,
+            velocities: None,
+            accelerations: None,
+        }
+    }
+
+    /// Number of degrees of freedom (length of the first sample; 0 if empty).
+    pub fn n_dofs(&self) -> usize {
+        self.positions.first().map_or(0, Vec::len)
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.times.len()
+    }
+
+    /// True when there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.times.is_empty()
+    }
+
+    /// Duration `t_N - t_0` [s].
+    pub fn duration(&self) -> f64 {
+        match (self.times.first(), self.times.last()) {
+            (Some(a), Some(b)) => b - a,
+            _ => 0.0,
+        }
+    }
+
+    /// Validates shapes, finiteness and times; names the field, sample and value that is wrong.
+    pub fn validate(&self) -> Result<()> {
+        if self.times.len() < 3 {
+            return Err(CdmpError::BadTimes {
+                reason: format!("needs at least 3 samples, got {}", self.times.len()),
+            });
+        }
+        check_finite("demonstration.times", &self.times)?;
+        for k in 1..self.times.len() {
+            if self.times[k] <= self.times[k - 1] {
+                return Err(CdmpError::BadTimes {
+                    reason: format!(
+                        "not strictly increasing at sample {k}: {} after {}",
+                        self.times[k],
+                        self.times[k - 1]
+                    ),
+                });
+            }
+        }
+        check_len(
+            "demonstration.positions",
+            self.positions.len(),
+            self.times.len(),
+        )?;
+        let n = self.n_dofs();
+        if n == 0 {
+            return Err(CdmpError::SizeMismatch {
+                field: "demonstration.positions[0]".into(),
+                actual: 0,
+                expected: 1,
+            });
+        }
+        let check_rows = |name: &str, rows: &[Vec<f64>]| -> Result<()> {
+            check_len(name, rows.len(), self.times.len())?;
+            for (k, r) in rows.iter().enumerate() {
+                check_len(&format!("{name}[{k}]"), r.len(), n)?;
+                check_finite(&format!("{name}[{k}]"), r)?;
+            }
+            Ok(())
+        };
+        check_rows("demonstration.positions", &self.positions)?;
+        if let Some(v) = &self.velocities {
+            check_rows("demonstration.velocities", v)?;
+        }
+        if let Some(a) = &self.accelerations {
+            check_rows("demonstration.accelerations", a)?;
+        }
+        Ok(())
+    }
+}
+
+/// Regression of the forcing target onto the basis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Regression {
+    /// Ridge least squares on the normalised basis: `(Phi^T Phi + lambda I) w = Phi^T f`, with
+    /// `lambda = relative * trace(Phi^T Phi) / n_basis`.
+    Ridge {
+        /// Regularisation relative to the mean diagonal of `Phi^T Phi` (>= 0).
+        relative: f64,
+    },
+    /// Locally weighted regression of Ijspeert 2013: `w_j = sum s psi_j f / sum s^2 psi_j`.
+    Lwr,
+}
+
+impl Default for Regression {
+    fn default() -> Self {
+        Regression::Ridge { relative: 1e-9 }
+    }
+}
+
+impl Regression {
+    /// Checks the regularisation.
+    pub fn validate(&self) -> Result<()> {
+        if let Regression::Ridge { relative } = *self {
+            if !(relative.is_finite() && relative >= 0.0) {
+                return Err(CdmpError::InvalidParameter {
+                    field: "dmp.regression.relative".into(),
+                    value: relative,
+                    reason: "must be finite and >= 0".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What imitation did besides fitting: for the user and for tests.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ImitationReport {
+    /// DoFs whose demonstration starts where it ends: fitted with fixed (unscaled) forcing.
+    pub fixed_scaling_dofs: Vec<usize>,
+    /// Demonstration samples pulled inside the limits by the boundary margin: `(sample, dof,
+    /// original, adjusted)`.
+    pub adjusted_samples: Vec<(usize, usize, f64, f64)>,
+    /// RMS of the forcing-target residual per DoF (DMP space).
+    pub forcing_rmse: Vec<f64>,
+}
+
+/// Non-uniform second-order central differences (like `numpy.gradient` with edge_order 2).
+pub(crate) fn gradient(t: &[f64], x: &[f64]) -> Vec<f64> {
+    let n = t.len();
+    let mut d = vec![0.0; n];
+    if n < 2 {
+        return d;
+    }
+    if n == 2 {
+        let v = (x[1] - x[0]) / (t[1] - t[0]);
+        return vec![v, v];
+    }
+    for i in 1..n - 1 {
+        let h1 = t[i] - t[i - 1];
+        let h2 = t[i + 1] - t[i];
+        d[i] = (h1 * h1 * x[i + 1] - h2 * h2 * x[i - 1] + (h2 * h2 - h1 * h1) * x[i])
+            / (h1 * h2 * (h1 + h2));
+    }
+    // second-order one-sided at the edges
+    let (h1, h2) = (t[1] - t[0], t[2] - t[1]);
+    d[0] = -(2.0 * h1 + h2) / (h1 * (h1 + h2)) * x[0] + (h1 + h2) / (h1 * h2) * x[1]
+        - h1 / (h2 * (h1 + h2)) * x[2];
+    let (h1, h2) = (t[n - 2] - t[n - 3], t[n - 1] - t[n - 2]);
+    d[n - 1] = h2 / (h1 * (h1 + h2)) * x[n - 3] - (h1 + h2) / (h1 * h2) * x[n - 2]
+        + (2.0 * h2 + h1) / (h2 * (h1 + h2)) * x[n - 1];
+    d
+}
+
+/// Fits weights (row-major `n_dofs x n_basis`) to the forcing targets `f[dof][sample]` at phases
+/// `s[sample]`. Returns the weights and the residual RMS per DoF.
+pub(crate) fn fit_weights(
+    basis: &Basis,
+    regression: Regression,
+    s: &[f64],
+    f: &[Vec<f64>],
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let nb = basis.len();
+    let ns = s.len();
+    let nd = f.len();
+    // design matrix Phi[i][j] = s_i * phi_j(s_i)
+    let mut phi = DMatrix::<f64>::zeros(ns, nb);
+    let mut buf = vec![0.0; nb];
+    for (i, &si) in s.iter().enumerate() {
+        basis.normalized(si, &mut buf);
+        for j in 0..nb {
+            phi[(i, j)] = si * buf[j];
+        }
+    }
+    let mut w = vec![0.0; nd * nb];
+    match regression {
+        Regression::Ridge { relative } => {
+            let a = phi.transpose() * &phi;
+            let mean_diag = a.trace() / nb as f64;
+            let lambda = (relative * mean_diag).max(1e-300) + 1e-14 * mean_diag;
+            let a = a + DMatrix::<f64>::identity(nb, nb) * lambda;
+            let chol = a.cholesky().ok_or_else(|| CdmpError::InvalidParameter {
+                field: "dmp.regression.relative".into(),
+                value: relative,
+                reason: "the regularised normal equations are not positive definite".into(),
+            })?;
+            for (d, fd) in f.iter().enumerate() {
+                let rhs = phi.transpose() * DVector::from_column_slice(fd);
+                let sol = chol.solve(&rhs);
+                w[d * nb..(d + 1) * nb].copy_from_slice(sol.as_slice());
+            }
+        }
+        Regression::Lwr => {
+            let mut raw = vec![0.0; nb];
+            let mut num = vec![vec![0.0; nb]; nd];
+            let mut den = vec![0.0; nb];
+            for (i, &si) in s.iter().enumerate() {
+                basis.raw(si, &mut raw);
+                for j in 0..nb {
+                    den[j] += si * si * raw[j];
+                    for d in 0..nd {
+                        num[d][j] += si * raw[j] * f[d][i];
+                    }
+                }
+            }
+            for d in 0..nd {
+                for j in 0..nb {
+                    w[d * nb + j] = if den[j] > 1e-300 {
+                        num[d][j] / den[j]
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        }
+    }
+    let mut rmse = vec![0.0; nd];
+    for d in 0..nd {
+        let wd = DVector::from_column_slice(&w[d * nb..(d + 1) * nb]);
+        let pred = &phi * wd;
+        let ss: f64 = (0..ns).map(|i| (pred[i] - f[d][i]).powi(2)).sum();
+        rmse[d] = (ss / ns as f64).sqrt();
+    }
+    Ok((w, rmse))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gradient_exact_on_quadratics_nonuniform() {
+        let t: Vec<f64> = (0..20).map(|i| (i as f64 * 0.1).powf(1.3)).collect();
+        let x: Vec<f64> = t.iter().map(|t| 3.0 * t * t - 2.0 * t + 1.0).collect();
+        let d = gradient(&t, &x);
+        for (ti, di) in t.iter().zip(&d) {
+            assert!((di - (6.0 * ti - 2.0)).abs() < 1e-9, "{ti} {di}");
+        }
+    }
+
+    #[test]
+    fn validation_names_culprits() {
+        let ok = Demonstration::new(vec![0.0, 0.5, 1.0], vec![vec![0.0], vec![0.5], vec![1.0]]);
+        ok.validate().unwrap();
+        let mut d = ok.clone();
+        d.times[2] = 0.5;
+        let e = d.validate().unwrap_err().to_string();
+        assert!(e.contains("sample 2") && e.contains("0.5"), "{e}");
+        let mut d = ok.clone();
+        d.positions[1][0] = f64::NAN;
+        let e = d.validate().unwrap_err().to_string();
+        assert!(e.contains("demonstration.positions[1][0]"), "{e}");
+        let mut d = ok.clone();
+        d.positions[2] = vec![1.0, 2.0];
+        let e = d.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("demonstration.positions[2]") && e.contains("length 2"),
+            "{e}"
+        );
+        let d = Demonstration::new(vec![0.0, 1.0], vec![vec![0.0], vec![1.0]]);
+        assert!(d.validate().unwrap_err().to_string().contains("at least 3"));
+    }
+}

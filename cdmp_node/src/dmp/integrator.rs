@@ -1,0 +1,336 @@
+//! The one integrator of DMPs and CDMPs: a non-allocating `step` for online use.
+//!
+//! Each call of [`Integrator::step`] evaluates the acceleration at the current state (forcing term,
+//! coupling, spring-damper), returns the reference at the current time, then advances the state by
+//! `dt` with semi-implicit Euler (`z += dt/tau * tau_dz; x += dt/tau * z`) and the phase and goal
+//! systems with their exact exponential solutions.
+
+use crate::bounded::{self, Limits, DXI_MAX, XI_MAX};
+use crate::coupling::{Coupling, CouplingInput};
+use crate::error::{check_finite, check_len, CdmpError, Result};
+
+use super::{Basis, DmpConfig, DofScaling};
+
+/// The reference at one instant. All slices have length `n_dofs`; joint space.
+#[derive(Debug, Clone, Copy)]
+pub struct StepOutput<'a> {
+    /// Time since the start [s].
+    pub t: f64,
+    /// Phase `s` of the canonical system.
+    pub s: f64,
+    /// Positions [rad]; inside the limits for a CDMP.
+    pub y: &'a [f64],
+    /// Velocities [rad/s].
+    pub dy: &'a [f64],
+    /// Accelerations [rad/s^2].
+    pub ddy: &'a [f64],
+}
+
+/// Integrates one DMP or CDMP from a start towards a (possibly moving) goal.
+///
+/// Built by [`super::Primitive::integrator`]. State lives in the DMP space (`y` or `xi`); inputs and
+/// outputs are in joint space.
+#[derive(Debug, Clone)]
+pub struct Integrator {
+    n: usize,
+    alpha_z: f64,
+    beta_z: f64,
+    alpha_g: f64,
+    alpha_s: f64,
+    tau: f64,
+    basis: Basis,
+    n_basis: usize,
+    weights: Vec<f64>,
+    scaling: Vec<DofScaling>,
+    limits: Option<Limits>,
+    boundary: crate::bounded::BoundaryPolicy,
+    // state (DMP space)
+    t: f64,
+    s: f64,
+    x: Vec<f64>,
+    z: Vec<f64>,
+    g: Vec<f64>,
+    g0: Vec<f64>,
+    x0: Vec<f64>,
+    // scratch and outputs
+    phi: Vec<f64>,
+    acc: Vec<f64>,
+    cpl: Vec<f64>,
+    y: Vec<f64>,
+    dy: Vec<f64>,
+    ddy: Vec<f64>,
+}
+
+impl Integrator {
+    /// Internal constructor: start and goal already in DMP space and validated.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn new(
+        cfg: &DmpConfig,
+        basis: Basis,
+        weights: Vec<f64>,
+        scaling: Vec<DofScaling>,
+        limits: Option<Limits>,
+        x_start: Vec<f64>,
+        x_goal: Vec<f64>,
+        tau: f64,
+    ) -> Self {
+        let n = x_start.len();
+        let n_basis = basis.len();
+        Self {
+            n,
+            alpha_z: cfg.alpha_z,
+            beta_z: cfg.beta_z,
+            alpha_g: cfg.alpha_g,
+            alpha_s: cfg.alpha_s,
+            tau,
+            basis,
+            n_basis,
+            weights,
+            scaling,
+            limits,
+            boundary: cfg.boundary,
+            t: 0.0,
+            s: 1.0,
+            z: vec![0.0; n],
+            g: x_goal.clone(),
+            g0: x_goal,
+            x0: x_start.clone(),
+            x: x_start,
+            phi: vec![0.0; n_basis],
+            acc: vec![0.0; n],
+            cpl: vec![0.0; n],
+            y: vec![0.0; n],
+            dy: vec![0.0; n],
+            ddy: vec![0.0; n],
+        }
+    }
+
+    /// Number of degrees of freedom.
+    pub fn n_dofs(&self) -> usize {
+        self.n
+    }
+
+    /// Time since the start [s].
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Current phase `s`.
+    pub fn phase(&self) -> f64 {
+        self.s
+    }
+
+    /// Temporal scaling `tau` [s].
+    pub fn tau(&self) -> f64 {
+        self.tau
+    }
+
+    /// The limits of a CDMP (`None` for a plain DMP).
+    pub fn limits(&self) -> Option<&Limits> {
+        self.limits.as_ref()
+    }
+
+    /// Forcing weights, row-major `n_dofs x n_basis`, in DMP space. Writable so that a learner can
+    /// add per-step exploration noise (Eq. 32) between steps.
+    pub fn weights_mut(&mut self) -> &mut [f64] {
+        &mut self.weights
+    }
+
+    /// Forcing weights, row-major `n_dofs x n_basis`.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// Normalised basis activations of the last evaluated step (length `n_basis`); the basis
+    /// vector `g_t` of Eq. 24 is these times `s * k`.
+    pub fn last_activations(&self) -> &[f64] {
+        &self.phi
+    }
+
+    /// The DMP-space state `(x, tau*dx, g)` (length `n_dofs` each): `x` is `xi` for a CDMP.
+    pub fn dmp_state(&self) -> (&[f64], &[f64], &[f64]) {
+        (&self.x, &self.z, &self.g)
+    }
+
+    /// Sets a new goal (joint space, length `n_dofs`) while moving; the goal state relaxes to it
+    /// through the goal system (Eq. 14). For a CDMP the goal must lie inside the limits (or is
+    /// pulled inside by the configured boundary policy; the adjusted goal is returned).
+    pub fn set_goal(&mut self, goal: &[f64]) -> Result<Vec<Option<f64>>> {
+        check_len("goal", goal.len(), self.n)?;
+        check_finite("goal", goal)?;
+        let mut mapped = vec![0.0; self.n];
+        let mut adjusted = vec![None; self.n];
+        for i in 0..self.n {
+            match &self.limits {
+                Some(l) => {
+                    let (xi, adj) = l.to_exogenous("goal", i, goal[i], self.boundary)?;
+                    mapped[i] = xi;
+                    adjusted[i] = adj;
+                }
+                None => mapped[i] = goal[i],
+            }
+        }
+        self.g0 = mapped;
+        Ok(adjusted)
+    }
+
+    /// Sets the goal target directly in DMP space (length `n_dofs`, finite; `|xi| <= XI_MAX` is
+    /// enforced by capping). Used by learners that explore the goal in exogenous space (Eq. 33).
+    pub fn set_goal_dmp_space(&mut self, goal: &[f64]) -> Result<()> {
+        check_len("goal", goal.len(), self.n)?;
+        check_finite("goal", goal)?;
+        for (g0, &v) in self.g0.iter_mut().zip(goal) {
+            *g0 = if self.limits.is_some() {
+                v.clamp(-XI_MAX, XI_MAX)
+            } else {
+                v
+            };
+        }
+        Ok(())
+    }
+
+    /// Evaluates accelerations at the current state into `acc` (DMP space) and the joint-space
+    /// outputs.
+    #[inline]
+    fn evaluate<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
+        let tau = self.tau;
+        // joint-space position and velocity for the coupling term
+        match &self.limits {
+            Some(l) => {
+                for i in 0..self.n {
+                    let (o, d) = (l.centre(i), l.half_range(i));
+                    let k = bounded::to_joint(o, d, self.x[i], self.z[i] / tau, 0.0);
+                    self.y[i] = k.y;
+                    self.dy[i] = k.dy;
+                }
+            }
+            None => {
+                for i in 0..self.n {
+                    self.y[i] = self.x[i];
+                    self.dy[i] = self.z[i] / tau;
+                }
+            }
+        }
+        let (lo, hi) = self.basis.normalized(self.s, &mut self.phi);
+        {
+            let input = CouplingInput {
+                t: self.t,
+                s: self.s,
+                q: &self.y,
+                dq: &self.dy,
+            };
+            coupling.joint_acceleration(&input, &mut self.cpl);
+        }
+        let tau2 = tau * tau;
+        for i in 0..self.n {
+            let w = &self.weights[i * self.n_basis..(i + 1) * self.n_basis];
+            let mut f = 0.0;
+            for j in lo..hi {
+                f += self.phi[j] * w[j];
+            }
+            f *= self.s * self.scaling[i].factor(self.g[i], self.x0[i]);
+            let c = match &self.limits {
+                Some(l) => bounded::joint_acc_to_exogenous(l.half_range(i), self.x[i], self.cpl[i]),
+                None => {
+                    if self.cpl[i].is_finite() {
+                        self.cpl[i]
+                    } else {
+                        0.0
+                    }
+                }
+            };
+            // tau dz = a_z (b_z (g - x) - z) + f + tau^2 c
+            let mut a =
+                self.alpha_z * (self.beta_z * (self.g[i] - self.x[i]) - self.z[i]) + f + tau2 * c;
+            if !a.is_finite() {
+                a = 0.0;
+            }
+            self.acc[i] = a;
+        }
+        match &self.limits {
+            Some(l) => {
+                for i in 0..self.n {
+                    let (o, d) = (l.centre(i), l.half_range(i));
+                    let k = bounded::to_joint(o, d, self.x[i], self.z[i] / tau, self.acc[i] / tau2);
+                    self.ddy[i] = k.ddy;
+                }
+            }
+            None => {
+                for i in 0..self.n {
+                    self.ddy[i] = self.acc[i] / tau2;
+                }
+            }
+        }
+    }
+
+    /// The reference at the current time (evaluating the coupling), without advancing.
+    pub fn current<C: Coupling + ?Sized>(&mut self, coupling: &mut C) -> StepOutput<'_> {
+        self.evaluate(coupling);
+        StepOutput {
+            t: self.t,
+            s: self.s,
+            y: &self.y,
+            dy: &self.dy,
+            ddy: &self.ddy,
+        }
+    }
+
+    /// Returns the reference at the current time, then advances the state by `dt` [s].
+    ///
+    /// Non-allocating. A non-finite or non-positive `dt` does not advance the state.
+    pub fn step<C: Coupling + ?Sized>(&mut self, dt: f64, coupling: &mut C) -> StepOutput<'_> {
+        self.evaluate(coupling);
+        if dt.is_finite() && dt > 0.0 {
+            self.advance(dt);
+        }
+        StepOutput {
+            t: self.t - if dt.is_finite() && dt > 0.0 { dt } else { 0.0 },
+            s: self.s,
+            y: &self.y,
+            dy: &self.dy,
+            ddy: &self.ddy,
+        }
+    }
+
+    #[inline]
+    fn advance(&mut self, dt: f64) {
+        let k = dt / self.tau;
+        let bounded = self.limits.is_some();
+        let z_max = DXI_MAX * self.tau;
+        for i in 0..self.n {
+            let mut z = self.z[i] + k * self.acc[i];
+            let mut x = self.x[i] + k * z;
+            if bounded {
+                z = z.clamp(-z_max, z_max);
+                if x > XI_MAX {
+                    x = XI_MAX;
+                    z = z.min(0.0);
+                } else if x < -XI_MAX {
+                    x = -XI_MAX;
+                    z = z.max(0.0);
+                }
+            }
+            self.z[i] = z;
+            self.x[i] = x;
+        }
+        let eg = (-self.alpha_g * k).exp();
+        for i in 0..self.n {
+            self.g[i] = self.g0[i] + (self.g[i] - self.g0[i]) * eg;
+        }
+        self.s *= (-self.alpha_s * k).exp();
+        self.t += dt;
+    }
+
+    /// Checks that a dt is usable; names the field otherwise.
+    pub fn check_dt(dt: f64) -> Result<()> {
+        if dt.is_finite() && dt > 0.0 {
+            Ok(())
+        } else {
+            Err(CdmpError::InvalidParameter {
+                field: "dt".into(),
+                value: dt,
+                reason: "must be finite and > 0".into(),
+            })
+        }
+    }
+}

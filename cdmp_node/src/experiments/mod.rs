@@ -1,0 +1,3 @@
+//! The paper's experiments as pure functions: inputs in, data out (the CLI plots and writes).
+
+pub mod toy;
