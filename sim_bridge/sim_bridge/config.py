@@ -1,0 +1,216 @@
+"""Typed view of config/robot.toml and config/scenes.toml (the Rust node reads the same files).
+
+Relative paths in the files are relative to the repository root, taken as the parent of the folder
+holding the config file (config/robot.toml -> repo root).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A config value is missing or invalid; the message names the key and the value."""
+
+
+def repo_root() -> Path:
+    """The repository root (two levels above this package's folder)."""
+    return Path(__file__).resolve().parents[2]
+
+
+def _vec(d: dict[str, Any], key: str, n: int, where: str) -> tuple[float, ...]:
+    v = d.get(key)
+    if not isinstance(v, list) or len(v) != n or not all(isinstance(x, (int, float)) for x in v):
+        raise ConfigError(f"{where}.{key} must be a list of {n} numbers, got {v!r}")
+    if not all(math.isfinite(float(x)) for x in v):
+        raise ConfigError(f"{where}.{key} must be finite, got {v!r}")
+    return tuple(float(x) for x in v)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """[robot], [home], [limits], [control], [bridge] of config/robot.toml."""
+
+    model: str
+    urdf: Path                         # cleaned URDF (absolute)
+    base_position: tuple[float, float, float]
+    base_yaw: float                    # [rad]
+    active_joints: tuple[str, ...]
+    end_effector: str
+    monitored_links: tuple[str, ...]
+    home: dict[str, float]             # joints not listed are 0
+    limits: dict[str, tuple[float, float]]  # CDMP limits of the active joints [rad]
+    kp: float = 400.0
+    kd: float = 40.0
+    physics_hz: float = 1000.0
+    joint_stop_margin: float = 0.5     # [rad] plant hard stops = CDMP limits widened by this
+    mass_matrix_every: int = 1         # recompute M(q) every k physics steps (1 = exact Eq. 2)
+    joint_state_hz: float = 100.0
+    link_distance_hz: float = 50.0
+    distance_max: float = 0.5          # [m] getClosestPoints search radius for published distances
+    root: Path = field(default_factory=repo_root)
+
+    def home_of(self, joint: str) -> float:
+        return float(self.home.get(joint, 0.0))
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.physics_hz
+
+
+def load_robot(path: str | Path) -> RobotConfig:
+    path = Path(path).resolve()
+    with open(path, "rb") as f:
+        d = tomllib.load(f)
+    root = path.parent.parent
+    r = d.get("robot")
+    if not isinstance(r, dict):
+        raise ConfigError(f"{path}: missing [robot] table")
+    for k in ("model", "urdf", "end_effector"):
+        if not isinstance(r.get(k), str) or not r[k]:
+            raise ConfigError(f"robot.{k} must be a non-empty string, got {r.get(k)!r}")
+    active = r.get("active_joints")
+    if not isinstance(active, list) or not active or not all(isinstance(j, str) for j in active):
+        raise ConfigError(f"robot.active_joints must be a non-empty list of names, got {active!r}")
+    if len(set(active)) != len(active):
+        raise ConfigError(f"robot.active_joints has duplicates: {active!r}")
+    monitored = r.get("monitored_links", [])
+    home = {str(k): float(v) for k, v in d.get("home", {}).items()}
+    limits: dict[str, tuple[float, float]] = {}
+    for j, v in d.get("limits", {}).items():
+        lo, hi = _vec(d["limits"], j, 2, "limits")
+        if not lo < hi:
+            raise ConfigError(f"limits.{j}: lower {lo} must be < upper {hi}")
+        limits[j] = (lo, hi)
+    c = d.get("control", {})
+    b = d.get("bridge", {})
+    urdf = Path(r["urdf"])
+    cfg = RobotConfig(
+        model=r["model"],
+        urdf=urdf if urdf.is_absolute() else root / urdf,
+        base_position=_vec(r, "base_position", 3, "robot"),  # type: ignore[arg-type]
+        base_yaw=float(r.get("base_yaw", 0.0)),
+        active_joints=tuple(active),
+        end_effector=r["end_effector"],
+        monitored_links=tuple(monitored),
+        home=home,
+        limits=limits,
+        kp=float(c.get("kp", 400.0)),
+        kd=float(c.get("kd", 40.0)),
+        physics_hz=float(c.get("physics_hz", 1000.0)),
+        joint_stop_margin=float(c.get("joint_stop_margin", 0.5)),
+        mass_matrix_every=int(c.get("mass_matrix_every", 1)),
+        joint_state_hz=float(b.get("joint_state_hz", 100.0)),
+        link_distance_hz=float(b.get("link_distance_hz", 50.0)),
+        distance_max=float(b.get("distance_max", 0.5)),
+        root=root,
+    )
+    for name, val in (("control.kp", cfg.kp), ("control.kd", cfg.kd), ("control.physics_hz", cfg.physics_hz),
+                      ("bridge.joint_state_hz", cfg.joint_state_hz),
+                      ("bridge.link_distance_hz", cfg.link_distance_hz)):
+        if not (math.isfinite(val) and val > 0):
+            raise ConfigError(f"{name} must be finite and > 0, got {val}")
+    if cfg.mass_matrix_every < 1:
+        raise ConfigError(f"control.mass_matrix_every must be >= 1, got {cfg.mass_matrix_every}")
+    if not (math.isfinite(cfg.joint_stop_margin) and cfg.joint_stop_margin >= 0):
+        raise ConfigError(f"control.joint_stop_margin must be >= 0, got {cfg.joint_stop_margin}")
+    return cfg
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """A primitive obstacle. Sizes as visualization_msgs/Marker scale: box = full extents (x, y, z),
+    sphere = diameter in x, cylinder = diameter in x, height in z (axis along local z)."""
+
+    id: str                            # "<ns>/<id>" as in /cdmp/obstacles
+    shape: str                         # "box" | "sphere" | "cylinder"
+    size: tuple[float, float, float]   # [m]
+    position: tuple[float, float, float]           # world [m]
+    orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)  # quaternion x, y, z, w
+    color: tuple[float, float, float, float] = (0.6, 0.4, 0.2, 1.0)
+
+
+@dataclass(frozen=True)
+class CupSpec:
+    position: tuple[float, float, float]  # centre of the floor disc's top [m]
+    radius: float = 0.045                 # inner radius [m]
+    height: float = 0.06                  # wall height [m]
+    wall_thickness: float = 0.004
+    floor_thickness: float = 0.004
+    n_walls: int = 20
+
+
+@dataclass(frozen=True)
+class BallSpec:
+    radius: float = 0.012
+    mass: float = 0.01
+    offset: tuple[float, float, float] = (0.0, 0.0, -0.03)  # held at ee position + offset (world) [m]
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    name: str
+    start: dict[str, float]               # start posture of the active joints (others: home)
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    cup: CupSpec | None = None
+    ball: BallSpec | None = None
+    goal_ee: tuple[float, float, float] | None = None
+    start_ee: tuple[float, float, float] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _obstacle(o: dict[str, Any], where: str) -> ObstacleSpec:
+    shape = o.get("shape")
+    if shape not in ("box", "sphere", "cylinder"):
+        raise ConfigError(f"{where}.shape must be box, sphere or cylinder, got {shape!r}")
+    size = _vec(o, "size", 3, where)
+    if min(size) <= 0:
+        raise ConfigError(f"{where}.size must be > 0, got {size}")
+    return ObstacleSpec(
+        id=str(o.get("id", where)),
+        shape=shape,
+        size=size,  # type: ignore[arg-type]
+        position=_vec(o, "position", 3, where),  # type: ignore[arg-type]
+        orientation=_vec(o, "orientation", 4, where) if "orientation" in o else (0.0, 0.0, 0.0, 1.0),  # type: ignore[arg-type]
+        color=_vec(o, "color", 4, where) if "color" in o else (0.6, 0.4, 0.2, 1.0),  # type: ignore[arg-type]
+    )
+
+
+def load_scenes(path: str | Path) -> dict[str, SceneSpec]:
+    path = Path(path).resolve()
+    with open(path, "rb") as f:
+        d = tomllib.load(f)
+    scenes: dict[str, SceneSpec] = {"empty": SceneSpec(name="empty", start={})}
+    for name, s in d.items():
+        if not isinstance(s, dict):
+            continue
+        obs = tuple(_obstacle(o, f"{name}.obstacles[{i}]") for i, o in enumerate(s.get("obstacles", [])))
+        cup = None
+        if "cup" in s:
+            c = s["cup"]
+            cup = CupSpec(position=_vec(c, "position", 3, f"{name}.cup"),  # type: ignore[arg-type]
+                          radius=float(c.get("radius", 0.045)), height=float(c.get("height", 0.06)),
+                          wall_thickness=float(c.get("wall_thickness", 0.004)),
+                          floor_thickness=float(c.get("floor_thickness", 0.004)),
+                          n_walls=int(c.get("n_walls", 20)))
+        ball = None
+        if "ball" in s:
+            b = s["ball"]
+            ball = BallSpec(radius=float(b.get("radius", 0.012)), mass=float(b.get("mass", 0.01)),
+                            offset=_vec(b, "offset", 3, f"{name}.ball") if "offset" in b else (0.0, 0.0, -0.03))  # type: ignore[arg-type]
+        known = {"start", "obstacles", "cup", "ball", "goal_ee", "start_ee"}
+        scenes[name] = SceneSpec(
+            name=name,
+            start={str(k): float(v) for k, v in s.get("start", {}).items()},
+            obstacles=obs,
+            cup=cup,
+            ball=ball,
+            goal_ee=_vec(s, "goal_ee", 3, name) if "goal_ee" in s else None,  # type: ignore[arg-type]
+            start_ee=_vec(s, "start_ee", 3, name) if "start_ee" in s else None,  # type: ignore[arg-type]
+            extra={k: v for k, v in s.items() if k not in known},
+        )
+    return scenes

@@ -1,0 +1,258 @@
+"""Reference trajectories and computed-torque control (paper Eq. 2).
+
+    tau = M(q) (qdd_ref + Kp (q_ref - q) + Kd (dq_ref - dq)) + h(q, dq)
+
+applied to every movable joint: the active joints follow the reference trajectory, the others are
+held at home with the same law. Interpolation between trajectory points follows
+joint_trajectory_controller: positions only -> linear, + velocities -> cubic Hermite,
++ accelerations -> quintic Hermite. Before the first point the reference moves from the state it
+had when the trajectory arrived; after the last point it holds the last position.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .plant import Plant
+
+
+class TrajectoryError(ValueError):
+    """A trajectory is malformed; the message names the field, the index and the value."""
+
+
+@dataclass
+class JointTrajectoryData:
+    """Plain-data view of a trajectory_msgs/JointTrajectory (times relative to its start) [s, rad]."""
+
+    joint_names: list[str]
+    times: np.ndarray                 # (n,) time_from_start
+    positions: np.ndarray             # (n, m)
+    velocities: np.ndarray | None = None      # (n, m) or None
+    accelerations: np.ndarray | None = None   # (n, m) or None
+
+
+def validate_trajectory(names: Sequence[str], times: Sequence[float],
+                        positions: Sequence[Sequence[float]],
+                        velocities: Sequence[Sequence[float]] | None,
+                        accelerations: Sequence[Sequence[float]] | None,
+                        known_joints: Sequence[str]) -> JointTrajectoryData:
+    """Check a trajectory and return it as arrays; raise TrajectoryError naming the culprit.
+
+    ``velocities``/``accelerations`` per point may be empty (absent); they must be absent or present
+    for all points alike. Times must be finite, >= 0 and strictly increasing.
+    """
+    names = list(names)
+    if not names:
+        raise TrajectoryError("joint_names is empty")
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise TrajectoryError(f"joint_names has duplicates: {dup}")
+    unknown = [n for n in names if n not in known_joints]
+    if unknown:
+        raise TrajectoryError(f"joint_names: unknown joint(s) {unknown}; this bridge controls {list(known_joints)}")
+    n = len(positions)
+    if n == 0:
+        raise TrajectoryError("points is empty")
+    if len(times) != n:
+        raise TrajectoryError(f"{len(times)} time_from_start values for {n} points")
+    m = len(names)
+    t = np.asarray(times, dtype=float)
+    for i, ti in enumerate(t):
+        if not math.isfinite(ti) or ti < 0:
+            raise TrajectoryError(f"points[{i}].time_from_start = {ti} is not finite and >= 0")
+        if i > 0 and not ti > t[i - 1]:
+            raise TrajectoryError(f"points[{i}].time_from_start = {ti} s is not greater than "
+                                  f"points[{i - 1}].time_from_start = {t[i - 1]} s (must increase strictly)")
+
+    def block(field: str, rows: Sequence[Sequence[float]] | None, required: bool) -> np.ndarray | None:
+        if rows is None:
+            return None
+        lens = [len(r) for r in rows]
+        if not required and all(k == 0 for k in lens):
+            return None
+        out = np.empty((n, m))
+        for i, r in enumerate(rows):
+            if len(r) != m:
+                raise TrajectoryError(f"points[{i}].{field} has {len(r)} values for {m} joint_names"
+                                      + ("" if required else " (give all points or none)"))
+            a = np.asarray(r, dtype=float)
+            bad = np.flatnonzero(~np.isfinite(a))
+            if bad.size:
+                k = int(bad[0])
+                raise TrajectoryError(f"points[{i}].{field}[{k}] ({names[k]}) = {a[k]} is not finite")
+            out[i] = a
+        return out
+
+    P = block("positions", positions, True)
+    assert P is not None
+    V = block("velocities", velocities, False)
+    A = block("accelerations", accelerations, False)
+    if A is not None and V is None:
+        raise TrajectoryError("accelerations given without velocities")
+    return JointTrajectoryData(names, t, P, V, A)
+
+
+class Reference:
+    """Piecewise-polynomial reference over time [s] for ``m`` joints, evaluated with derivatives."""
+
+    def __init__(self, times: np.ndarray, P: np.ndarray, V: np.ndarray | None, A: np.ndarray | None) -> None:
+        self.times = np.asarray(times, dtype=float)
+        self._tlist = self.times.tolist()   # bisect on a list: no numpy scalars per comparison
+        self._t_first, self._t_last = self._tlist[0], self._tlist[-1]
+        self.P = P
+        n, m = P.shape
+        self.m = m
+        # coefficients c[k, seg, j] of sum_k c_k s^k, s = t - t_seg
+        self.coef = np.zeros((6, max(n - 1, 0), m))
+        for s in range(n - 1):
+            h = self.times[s + 1] - self.times[s]
+            p0, p1 = P[s], P[s + 1]
+            if V is None:
+                self.coef[0, s], self.coef[1, s] = p0, (p1 - p0) / h
+                continue
+            v0, v1 = V[s], V[s + 1]
+            if A is None:
+                self.coef[0, s], self.coef[1, s] = p0, v0
+                self.coef[2, s] = (3 * (p1 - p0) / h - 2 * v0 - v1) / h
+                self.coef[3, s] = (2 * (p0 - p1) / h + v0 + v1) / h ** 2
+                continue
+            a0, a1 = A[s], A[s + 1]
+            self.coef[0, s], self.coef[1, s], self.coef[2, s] = p0, v0, a0 / 2
+            self.coef[3, s] = (20 * (p1 - p0) - (8 * v1 + 12 * v0) * h - (3 * a0 - a1) * h ** 2) / (2 * h ** 3)
+            self.coef[4, s] = (30 * (p0 - p1) + (14 * v1 + 16 * v0) * h + (3 * a0 - 2 * a1) * h ** 2) / (2 * h ** 4)
+            self.coef[5, s] = (12 * (p1 - p0) - 6 * (v1 + v0) * h - (a0 - a1) * h ** 2) / (2 * h ** 5)
+
+        self.coef_t = np.ascontiguousarray(self.coef.transpose(1, 0, 2))  # (seg, 6, m)
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, dq, ddq) at time t; held constant (zero velocity/acceleration) outside the span."""
+        if t <= self._t_first or len(self._tlist) == 1:
+            z = np.zeros(self.m)
+            return self.P[0].copy(), z, z.copy()
+        if t >= self._t_last:
+            z = np.zeros(self.m)
+            return self.P[-1].copy(), z, z.copy()
+        s = bisect.bisect_right(self._tlist, t) - 1
+        x = t - self._tlist[s]
+        x2 = x * x
+        x3 = x2 * x
+        x4 = x3 * x
+        pw = np.array(((1.0, x, x2, x3, x4, x4 * x),
+                       (0.0, 1.0, 2 * x, 3 * x2, 4 * x3, 5 * x4),
+                       (0.0, 0.0, 2.0, 6 * x, 12 * x2, 20 * x3)))
+        out = pw @ self.coef_t[s]
+        return out[0], out[1], out[2]
+
+
+def minimum_jerk(q0: np.ndarray, q1: np.ndarray, duration: float, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Minimum-jerk move from q0 to q1 (rest to rest): (q, dq, ddq) at time t."""
+    s = min(max(t / duration, 0.0), 1.0)
+    d = q1 - q0
+    p = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+    v = (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / duration
+    a = (60 * s - 180 * s ** 2 + 120 * s ** 3) / duration ** 2
+    return q0 + p * d, v * d, a * d
+
+
+def minimum_jerk_points(q0: np.ndarray, q1: np.ndarray, duration: float, n: int) -> JointTrajectoryData:
+    """Sampled minimum-jerk trajectory with positions, velocities and accelerations (n points)."""
+    ts = np.linspace(0.0, duration, n)
+    P, V, A = (np.array(x) for x in zip(*(minimum_jerk(q0, q1, duration, t) for t in ts)))
+    return JointTrajectoryData([], ts, P, V, A)
+
+
+class Controller:
+    """Computed-torque tracking of the active joints; the rest held at home.
+
+    The active-joint reference is a ``Reference`` started at ``t0`` (sim time); ``set_trajectory``
+    preempts the current one, starting from the reference state at the moment of preemption.
+    """
+
+    def __init__(self, plant: Plant) -> None:
+        self.plant = plant
+        cfg = plant.cfg
+        self.kp, self.kd = cfg.kp, cfg.kd
+        self.active = list(cfg.active_joints)
+        self.ref: Reference | None = None
+        self.t0 = 0.0
+        self.hold = plant.home[plant.active_dofs].copy()
+        self.last_tau = np.zeros(plant.dof)
+        # M(q) recomputed every k-th step (1 = every step, exact Eq. 2); config control.mass_matrix_every
+        self.mass_matrix_every = max(1, int(getattr(cfg, "mass_matrix_every", 1)))
+        self._M: np.ndarray | None = None
+        self._m_count = 0
+
+    def hold_at(self, q_active: np.ndarray) -> None:
+        self.ref = None
+        self.hold = np.asarray(q_active, dtype=float).copy()
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reference (q, dq, ddq) of the active joints at sim time t."""
+        if self.ref is None:
+            z = np.zeros(len(self.active))
+            return self.hold.copy(), z, z.copy()
+        return self.ref.sample(t - self.t0)
+
+    def set_trajectory(self, traj: JointTrajectoryData, t_start: float, t_now: float) -> None:
+        """Track ``traj`` (validated) from sim time ``t_start``. Joints of the active set that the
+        trajectory does not name keep their current reference position."""
+        q_now, dq_now, dd_now = self.reference(t_now)
+        idx = [self.active.index(n) for n in traj.joint_names]
+        n = len(traj.times)
+        m = len(self.active)
+        P = np.tile(q_now, (n, 1))
+        P[:, idx] = traj.positions
+        V = A = None
+        if traj.velocities is not None:
+            V = np.zeros((n, m))
+            V[:, idx] = traj.velocities
+        if traj.accelerations is not None:
+            A = np.zeros((n, m))
+            A[:, idx] = traj.accelerations
+        times = traj.times + (t_start - t_now)   # relative to now
+        keep = times > 0
+        if traj.times[0] == 0.0 and t_start >= t_now:
+            # point 0 declared as the start state at t_start
+            keep[0] = True
+        elif keep.any():
+            # prepend the current reference state at "now" (joint_trajectory_controller behaviour)
+            times = np.concatenate([[0.0], times[keep]])
+            P = np.vstack([q_now, P[keep]])
+            V = None if V is None else np.vstack([dq_now, V[keep]])
+            A = None if A is None else np.vstack([dd_now, A[keep]])
+            keep = np.ones(len(times), dtype=bool)
+        else:
+            # the whole trajectory lies in the past: hold its last point
+            self.hold_at(P[-1])
+            return
+        times, P = times[keep], P[keep]
+        V = None if V is None else V[keep]
+        A = None if A is None else A[keep]
+        self.ref = Reference(times - times[0], P, V, A)
+        self.t0 = t_now + times[0]
+
+    def finished(self, t: float) -> bool:
+        return self.ref is None or t - self.t0 >= self.ref.duration
+
+    def torques(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """tau for all movable joints at sim time t and state (q, dq)."""
+        pl = self.plant
+        ad = pl.active_dofs
+        qa, dqa, dda = self.reference(t)
+        a = self.kp * (pl.home - q) - self.kd * dq       # locked joints: hold home at rest
+        a[ad] = dda + self.kp * (qa - q[ad]) + self.kd * (dqa - dq[ad])
+        if self._m_count % self.mass_matrix_every == 0 or self._M is None:
+            self._M = pl.mass_matrix(q)
+        self._m_count += 1
+        tau = self._M @ a + pl.bias(q, dq)
+        self.last_tau = tau
+        return tau

@@ -1,0 +1,112 @@
+"""Interpolation, validation and computed-torque tracking (Eq. 2)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sim_bridge.control import (Reference, TrajectoryError, minimum_jerk, minimum_jerk_points,
+                                validate_trajectory)
+
+J = ["a", "b"]
+
+
+def test_quintic_reproduces_points_and_derivatives() -> None:
+    t = np.array([0.0, 0.4, 1.0])
+    P = np.array([[0.0, 1.0], [0.5, 0.0], [1.0, 2.0]])
+    V = np.array([[0.0, 0.0], [1.0, -1.0], [0.0, 0.0]])
+    A = np.array([[0.0, 0.0], [2.0, 3.0], [0.0, 0.0]])
+    r = Reference(t, P, V, A)
+    for k in range(3):
+        for eps in (-1e-9, 1e-9):
+            tk = min(max(t[k] + eps, 0), 1.0)
+            q, dq, ddq = r.sample(tk)
+            np.testing.assert_allclose(q, P[k], atol=1e-6)
+            if 0 < k < 2:
+                np.testing.assert_allclose(dq, V[k], atol=1e-6)
+                np.testing.assert_allclose(ddq, A[k], atol=1e-5)
+
+
+def test_quintic_is_exact_on_minimum_jerk() -> None:
+    q0, q1 = np.array([0.1, -0.2]), np.array([0.6, 0.4])
+    tr = minimum_jerk_points(q0, q1, 2.0, 5)
+    r = Reference(tr.times, tr.positions, tr.velocities, tr.accelerations)
+    for t in np.linspace(0, 2, 37):
+        for a, b in zip(r.sample(t), minimum_jerk(q0, q1, 2.0, t)):
+            np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def test_linear_and_cubic() -> None:
+    t = np.array([0.0, 1.0])
+    P = np.array([[0.0], [2.0]])
+    q, dq, _ = Reference(t, P, None, None).sample(0.25)
+    assert q[0] == pytest.approx(0.5) and dq[0] == pytest.approx(2.0)
+    q, dq, _ = Reference(t, P, np.zeros((2, 1)), None).sample(0.5)
+    assert q[0] == pytest.approx(1.0) and dq[0] == pytest.approx(3.0)
+    q, dq, ddq = Reference(t, P, None, None).sample(5.0)   # held after the end
+    assert q[0] == 2.0 and dq[0] == 0.0 and ddq[0] == 0.0
+
+
+@pytest.mark.parametrize("kwargs, msg", [
+    (dict(names=[]), "joint_names is empty"),
+    (dict(names=["a", "x"]), "unknown joint(s) ['x']"),
+    (dict(names=["a", "a"]), "duplicates"),
+    (dict(positions=[]), "points is empty"),
+    (dict(times=[0.0, 0.0]), "points[1].time_from_start = 0.0 s is not greater than"),
+    (dict(times=[0.5, 0.2]), "points[1].time_from_start = 0.2 s"),
+    (dict(times=[0.0, math.nan]), "points[1].time_from_start = nan"),
+    (dict(positions=[[0.0, 0.0], [0.0]]), "points[1].positions has 1 values for 2 joint_names"),
+    (dict(positions=[[0.0, math.nan], [0.0, 0.0]]), "points[0].positions[1] (b) = nan is not finite"),
+    (dict(velocities=[[0.0, 0.0], []]), "points[1].velocities has 0 values"),
+    (dict(velocities=[[0.0, math.inf], [0.0, 0.0]]), "points[0].velocities[1] (b) = inf"),
+    (dict(accelerations=[[0.0, 0.0], [0.0, 0.0]], velocities=None), "accelerations given without velocities"),
+])
+def test_validation_names_the_culprit(kwargs, msg) -> None:
+    args = dict(names=J, times=[0.0, 1.0], positions=[[0.0, 0.0], [1.0, 1.0]], velocities=None,
+                accelerations=None, known_joints=J + ["c"])
+    args.update(kwargs)
+    with pytest.raises(TrajectoryError) as e:
+        validate_trajectory(**args)
+    assert msg in str(e.value)
+
+
+def test_computed_torque_tracks_minimum_jerk(sim) -> None:
+    """7 joints, 30 deg each, 2 s minimum jerk at 1 kHz: max error < 1e-3 rad (measured ~4e-5)."""
+    pl = sim.plant
+    sim.reset("empty")
+    qa0 = pl.home[pl.active_dofs]
+    qa1 = qa0 + np.radians(30) * np.array([1, -1, 1, -1, 1, 1, 1])
+    qa1 = np.clip(qa1, pl.cdmp_lower + 0.05, pl.cdmp_upper - 0.05)
+    tr = minimum_jerk_points(qa0, qa1, 2.0, 101)
+    tr.joint_names = list(sim.cfg.active_joints)
+    sim.ctrl.set_trajectory(tr, 0.0, 0.0)
+    worst = 0.0
+    locked = np.setdiff1d(np.arange(pl.dof), pl.active_dofs)
+    worst_locked = 0.0
+    for _ in range(2300):
+        sim.step()
+        ref = minimum_jerk(qa0, qa1, 2.0, sim.t)[0]
+        worst = max(worst, float(np.abs(sim.q[pl.active_dofs] - ref).max()))
+        worst_locked = max(worst_locked, float(np.abs(sim.q[locked] - pl.home[locked]).max()))
+    assert worst < 1e-3, worst
+    assert worst_locked < 1e-3, worst_locked
+
+
+def test_preemption_starts_from_current_reference(sim) -> None:
+    pl = sim.plant
+    sim.reset("empty")
+    qa0 = pl.home[pl.active_dofs]
+    tr = minimum_jerk_points(qa0, qa0 + 0.3, 1.0, 11)
+    tr.joint_names = list(sim.cfg.active_joints)
+    sim.ctrl.set_trajectory(tr, 0.0, 0.0)
+    mid = sim.ctrl.reference(0.5)
+    # new goal at t = 0.5 s, positions only, 1 s later
+    from sim_bridge.control import JointTrajectoryData
+    new = JointTrajectoryData(list(sim.cfg.active_joints), np.array([1.0]), np.array([qa0 - 0.1]))
+    sim.ctrl.set_trajectory(new, 0.5, 0.5)
+    q, dq, _ = sim.ctrl.reference(0.5)
+    np.testing.assert_allclose(q, mid[0], atol=1e-12)   # continuous in position
+    np.testing.assert_allclose(sim.ctrl.reference(1.5)[0], qa0 - 0.1, atol=1e-12)
+    np.testing.assert_allclose(sim.ctrl.reference(3.0)[0], qa0 - 0.1, atol=1e-12)
