@@ -1,1 +1,62 @@
-fn main() {}
+//! criterion benchmarks of the core hot paths: one `step` and one whole `rollout`
+//! (7 DoF, 50 basis functions per DoF, 2000 steps of 1 ms), DMP and CDMP, and imitation.
+
+use cdmp::{Demonstration, DmpConfig, Limits, NoCoupling, Primitive, RolloutOptions};
+use criterion::{criterion_group, criterion_main, Criterion};
+use std::hint::black_box;
+
+fn demo(n_dofs: usize) -> Demonstration {
+    let n = 1001;
+    let times: Vec<f64> = (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect();
+    let positions = times
+        .iter()
+        .map(|&t| {
+            (0..n_dofs)
+                .map(|i| {
+                    let u = t / 2.0;
+                    let mj = 10.0 * u.powi(3) - 15.0 * u.powi(4) + 6.0 * u.powi(5);
+                    0.1 * i as f64
+                        + (0.3 + 0.05 * i as f64) * mj
+                        + 0.1 * (std::f64::consts::PI * u).sin().powi(2)
+                })
+                .collect()
+        })
+        .collect();
+    Demonstration::new(times, positions)
+}
+
+fn benches(c: &mut Criterion) {
+    let d = demo(7);
+    let cfg = DmpConfig::with_basis(50);
+    let lim = Limits::new(vec![-1.0; 7], vec![1.5; 7]).unwrap();
+    let dmp = Primitive::imitate(&cfg, &d, None).unwrap();
+    let cdmp = Primitive::imitate(&cfg, &d, Some(lim)).unwrap();
+    let start = d.positions[0].clone();
+    let goal = d.positions[d.len() - 1].clone();
+    let opts = RolloutOptions {
+        dt: 1e-3,
+        duration: Some(2.0),
+        tau: Some(2.0),
+    };
+    c.bench_function("imitate_7dof_50basis_1001samples", |b| {
+        b.iter(|| Primitive::imitate(&cfg, black_box(&d), None).unwrap())
+    });
+    for (name, p) in [("dmp", &dmp), ("cdmp", &cdmp)] {
+        c.bench_function(&format!("rollout_{name}_7dof_50basis_2000steps"), |b| {
+            b.iter(|| {
+                p.rollout(black_box(&start), black_box(&goal), &opts, &mut NoCoupling)
+                    .unwrap()
+            })
+        });
+        let mut it = p.integrator(&start, &goal, Some(1e9)).unwrap();
+        c.bench_function(&format!("step_{name}_7dof_50basis"), |b| {
+            b.iter(|| {
+                let out = it.step(black_box(1e-3), &mut NoCoupling);
+                black_box(out.y[0])
+            })
+        });
+    }
+}
+
+criterion_group!(benches_group, benches);
+criterion_main!(benches_group);

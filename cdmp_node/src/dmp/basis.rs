@@ -3,8 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 /// Exponents `h (s - c)^2` above the smallest one by more than this are skipped: their normalised
-/// weight is below `exp(-CUTOFF) ~ 9e-14`.
-const CUTOFF: f64 = 30.0;
+/// weight is below `exp(-CUTOFF) ~ 1.7e-15`.
+const CUTOFF: f64 = 34.0;
 
 /// `n` Gaussian kernels `psi_j(s) = exp(-h_j (s - c_j)^2)` over the phase `s`.
 ///
@@ -128,7 +128,12 @@ mod tests {
             let rs: f64 = raw.iter().sum();
             if rs > 1e-200 {
                 for j in 0..50 {
-                    assert!((out[j] - raw[j] / rs).abs() < 1e-12, "s={s} j={j}");
+                    assert!(
+                        (out[j] - raw[j] / rs).abs() < 1e-12,
+                        "s={s} j={j} {} {}",
+                        out[j],
+                        raw[j] / rs
+                    );
                 }
             }
         }

@@ -376,7 +376,8 @@ impl Primitive {
     }
 
     /// A primitive that imitates the straight joint-space line from `start` to `goal` with a
-    /// minimum-jerk time profile over `duration` [s] (1 kHz samples). The initial policy of the
+    /// minimum-jerk time profile over `duration` [s] (`20 n_basis` samples, at least 200, with
+    /// exact velocities and accelerations). The initial policy of the
     /// ball-drop task ("a straight line with respective starting and final positions").
     pub fn min_jerk(
         cfg: &DmpConfig,
@@ -395,7 +396,7 @@ impl Primitive {
                 reason: "must be finite and > 0".into(),
             });
         }
-        let ns = ((duration * 1000.0).round() as usize).clamp(10, 100_000) + 1;
+        let ns = (20 * cfg.n_basis).clamp(200, 20_000) + 1;
         let mut times = Vec::with_capacity(ns);
         let mut pos = Vec::with_capacity(ns);
         let mut vel = Vec::with_capacity(ns);

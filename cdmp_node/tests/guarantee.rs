@@ -1,0 +1,209 @@
+//! The bound is a guarantee: seeded randomised tests that try to break it.
+//!
+//! Random limits, weights up to |w| = 1e4, goals and starts anywhere inside the limits (also
+//! within 1e-9 of a limit), exploration-like noise on weights and goal (in exogenous space, as PI²
+//! adds it), and coupling accelerations up to 1e8 of either sign, constant or switching. Every
+//! CDMP position must lie in [lower, upper] and every output must be finite. The same cases run
+//! through a plain DMP with the same weights must leave the limits often, or the test proves
+//! nothing.
+
+use cdmp::coupling::CouplingInput;
+use cdmp::{DmpConfig, Limits, Primitive, RolloutOptions, Space};
+use proptest::prelude::*;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+struct Case {
+    limits: Limits,
+    start: Vec<f64>,
+    goal: Vec<f64>,
+    weights: Vec<f64>,
+    goal_noise: Vec<f64>,
+    coupling: Vec<f64>,
+    switching: bool,
+    n_basis: usize,
+    tau: f64,
+}
+
+fn inside(rng: &mut StdRng, lo: f64, hi: f64) -> f64 {
+    match rng.random_range(0..6) {
+        0 => lo + (hi - lo) * 1e-9,
+        1 => hi - (hi - lo) * 1e-9,
+        _ => lo + (hi - lo) * rng.random_range(0.001..0.999),
+    }
+}
+
+fn random_case(rng: &mut StdRng) -> Case {
+    let n = rng.random_range(1..=7);
+    let n_basis = rng.random_range(1..=50);
+    let mut lower = Vec::new();
+    let mut upper = Vec::new();
+    for _ in 0..n {
+        let lo = rng.random_range(-3.0..2.0);
+        let width = 10f64.powf(rng.random_range(-3.0..1.0));
+        lower.push(lo);
+        upper.push(lo + width);
+    }
+    let limits = Limits::new(lower.clone(), upper.clone()).unwrap();
+    let start = (0..n).map(|i| inside(rng, lower[i], upper[i])).collect();
+    let goal = (0..n).map(|i| inside(rng, lower[i], upper[i])).collect();
+    let wmax = 10f64.powf(rng.random_range(0.0..4.0));
+    let weights = (0..n * n_basis)
+        .map(|_| rng.random_range(-1.0..1.0) * wmax)
+        .collect();
+    let goal_noise = (0..n).map(|_| rng.random_range(-3.0..3.0)).collect();
+    let cmax = if rng.random_bool(0.2) {
+        0.0
+    } else {
+        10f64.powf(rng.random_range(0.0..8.0))
+    };
+    let coupling = (0..n).map(|_| rng.random_range(-1.0..1.0) * cmax).collect();
+    Case {
+        limits,
+        start,
+        goal,
+        weights,
+        goal_noise,
+        coupling,
+        switching: rng.random_bool(0.5),
+        n_basis,
+        tau: rng.random_range(0.2..3.0),
+    }
+}
+
+/// Runs the case as CDMP (`bounded = true`) or as plain DMP with the same weights; returns the
+/// trajectory's limit violations and whether all outputs were finite.
+fn run(case: &Case, bounded: bool) -> (usize, bool, usize) {
+    let n = case.start.len();
+    let cfg = DmpConfig::with_basis(case.n_basis);
+    let base = Primitive::min_jerk(
+        &cfg,
+        &case.start,
+        &case.goal,
+        case.tau,
+        Some(case.limits.clone()),
+    )
+    .unwrap();
+    let mut p = if bounded {
+        base
+    } else {
+        base.with_space(Space::Joint).unwrap()
+    };
+    p.set_weights(&case.weights).unwrap();
+    let mut it = p.integrator(&case.start, &case.goal, None).unwrap();
+    // exploration noise on the goal in DMP space
+    let (_, _, g) = it.dmp_state();
+    let g_noisy: Vec<f64> = g.iter().zip(&case.goal_noise).map(|(g, e)| g + e).collect();
+    it.set_goal_dmp_space(&g_noisy).unwrap();
+    let c = case.coupling.clone();
+    let switching = case.switching;
+    let mut coupling = move |inp: &CouplingInput<'_>, ddq: &mut [f64]| {
+        for i in 0..ddq.len() {
+            let sign = if switching && (inp.t * 7.0).sin() < 0.0 {
+                -1.0
+            } else {
+                1.0
+            };
+            ddq[i] = sign * c[i];
+        }
+    };
+    let opts = RolloutOptions {
+        dt: 2e-3,
+        duration: Some(1.3 * case.tau),
+        tau: None,
+    };
+    let tr = Primitive::run(it, &opts, case.tau, &mut coupling).unwrap();
+    assert_eq!(tr.n_dofs, n);
+    (tr.limit_violations(&case.limits), tr.is_finite(), tr.len())
+}
+
+#[test]
+fn cdmp_never_leaves_limits_while_dmp_does() {
+    let mut rng = StdRng::seed_from_u64(0xCD3F_2019);
+    let cases = 4000;
+    let mut dmp_violating = 0;
+    for k in 0..cases {
+        let case = random_case(&mut rng);
+        let (viol, finite, len) = run(&case, true);
+        assert!(finite, "case {k}: non-finite CDMP output");
+        assert_eq!(
+            viol, 0,
+            "case {k}: CDMP left the limits in {viol}/{len} samples"
+        );
+        let (dviol, _, _) = run(&case, false);
+        if dviol > 0 {
+            dmp_violating += 1;
+        }
+    }
+    // the generator is hard enough to matter: the plain DMP fails on most cases
+    assert!(
+        dmp_violating * 2 > cases,
+        "only {dmp_violating}/{cases} cases broke the plain DMP"
+    );
+    println!("plain DMP left the limits in {dmp_violating}/{cases} cases; CDMP in 0");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1500, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Per-sample guarantee with shrinking: any seed of the generator.
+    #[test]
+    fn cdmp_bounded_for_any_seed(seed in any::<u64>()) {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let case = random_case(&mut rng);
+        let (viol, finite, _) = run(&case, true);
+        prop_assert!(finite);
+        prop_assert_eq!(viol, 0);
+    }
+
+    /// Per-step noise on the weights between steps (the paper's Eq. 32 form) cannot break it.
+    #[test]
+    fn per_step_weight_noise_bounded(seed in any::<u64>(), sigma in 0.0f64..1e5) {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let case = random_case(&mut rng);
+        let cfg = DmpConfig::with_basis(case.n_basis);
+        let p = Primitive::min_jerk(&cfg, &case.start, &case.goal, case.tau, Some(case.limits.clone())).unwrap();
+        let mut it = p.integrator(&case.start, &case.goal, None).unwrap();
+        let mut c = cdmp::coupling::ConstantCoupling::new(case.coupling.clone());
+        for _ in 0..400 {
+            for w in it.weights_mut() {
+                *w = rng.random_range(-1.0..1.0) * sigma;
+            }
+            let out = it.step(0.005, &mut c);
+            for i in 0..out.y.len() {
+                prop_assert!(case.limits.contains(i, out.y[i]), "y={} dof {}", out.y[i], i);
+                prop_assert!(out.dy[i].is_finite() && out.ddy[i].is_finite());
+            }
+        }
+    }
+}
+
+#[test]
+fn non_finite_coupling_is_ignored() {
+    let lim = Limits::new(vec![-1.0, -1.0], vec![1.0, 1.0]).unwrap();
+    let p = Primitive::min_jerk(
+        &DmpConfig::default(),
+        &[0.0, 0.0],
+        &[0.5, -0.5],
+        1.0,
+        Some(lim.clone()),
+    )
+    .unwrap();
+    let mut bad = |_: &CouplingInput<'_>, ddq: &mut [f64]| {
+        ddq[0] = f64::NAN;
+        ddq[1] = f64::INFINITY;
+    };
+    for space in [p.space().clone(), Space::Joint] {
+        let q = p.with_space(space).unwrap();
+        let tr = q
+            .rollout(
+                &[0.0, 0.0],
+                &[0.5, -0.5],
+                &RolloutOptions::default(),
+                &mut bad,
+            )
+            .unwrap();
+        assert!(tr.is_finite());
+        assert_eq!(tr.limit_violations(&lim), 0);
+    }
+}
