@@ -101,14 +101,14 @@ def main(argv: list[str] | None = None) -> int:
 
     qs, err = plant.ik(BALL_X0)
     assert err < 1e-4, err
-    qc, err2 = plant.ik((CUP[0], CUP[1], CUP[2] + 0.08), qs)
+    qc, err2 = plant.ik((CUP[0], CUP[1], CUP[2] + 0.075), qs)
     print("\n[ball_drop]")
     print(f"start_ee = {fmt(BALL_X0)}")
     print("[ball_drop.start]  # IK solution for start_ee from home")
     for j in act:
         print(f"{j} = {qs[plant.dof_of[j]]:.4f}")
-    print("# for reference, IK 8 cm above the cup from the start: " +
-          ", ".join(f"{j} = {qc[plant.dof_of[j]]:.4f}" for j in act))
+    print("# IK solution 7.5 cm above the cup from the start (the held ball then just below the rim):")
+    print("above_cup = { " + ", ".join(f"{j} = {qc[plant.dof_of[j]]:.4f}" for j in act) + " }")
     return 0
 
 

@@ -1,0 +1,345 @@
+"""The rclpy node ``sim_bridge``: a thin shell around the core modules.
+
+    python -m sim_bridge.node --config config/robot.toml --scenes config/scenes.toml
+        [--namespace ns] [--scene empty] [--gui] [--snapshot PATH]
+
+Topics and services (relative names, so ``--namespace ns`` puts them all under /ns):
+  sub  cdmp/trajectory       trajectory_msgs/JointTrajectory   tracked; a new one preempts
+  sub  cdmp/obstacles        visualization_msgs/MarkerArray    CUBE/SPHERE/CYLINDER, ADD/DELETE/DELETEALL
+  pub  joint_states          sensor_msgs/JointState            every movable joint (effort = CT torque)
+  pub  cdmp/link_distances   cdmp_msgs/LinkDistanceArray       monitored links x obstacles
+  pub  sim/status            diagnostic_msgs/DiagnosticArray   accepted / rejected inputs, with reasons
+  srv  sim/execute_rollout   cdmp_msgs/srv/ExecuteRollout      in a separate process and pybullet world
+  srv  sim/reset             std_srvs/Trigger                  live robot back to the scene start, at rest
+  srv  sim/snapshot          std_srvs/Trigger                  PNG of the live scene; message = path
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import ObstacleSpec, load_robot, load_scenes, repo_root
+from .control import JointTrajectoryData, TrajectoryError, validate_trajectory
+from .rollout import RolloutResult, Simulation
+from .scene import ObstacleError, validate_obstacle
+from .worker import RolloutJob, RolloutWorker
+
+import rclpy  # noqa: E402  (after the core: the core must import without ROS)
+from builtin_interfaces.msg import Time as TimeMsg  # noqa: E402
+from cdmp_msgs.msg import LinkDistance as LinkDistanceMsg  # noqa: E402
+from cdmp_msgs.msg import LinkDistanceArray  # noqa: E402
+from cdmp_msgs.srv import ExecuteRollout  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+from geometry_msgs.msg import Point, Vector3  # noqa: E402
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup  # noqa: E402
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+
+SHAPES = {Marker.CUBE: "box", Marker.SPHERE: "sphere", Marker.CYLINDER: "cylinder"}
+WORLD_FRAMES = ("", "world")
+
+
+def marker_to_obstacle(m: Marker) -> ObstacleSpec:
+    """Convert an ADD marker; raise ObstacleError naming the field and value."""
+    oid = f"{m.ns}/{m.id}"
+    if m.type not in SHAPES:
+        raise ObstacleError(f"marker {oid}: type = {m.type} not supported (CUBE=1, SPHERE=2, CYLINDER=3)")
+    if m.header.frame_id not in WORLD_FRAMES:
+        raise ObstacleError(f"marker {oid}: header.frame_id = {m.header.frame_id!r}; only 'world' is supported")
+    s = m.scale
+    for axis, v in (("x", s.x), ("y", s.y), ("z", s.z)):
+        if not (math.isfinite(v) and v > 0):
+            raise ObstacleError(f"marker {oid}: scale.{axis} = {v} must be finite and > 0")
+    p, o = m.pose.position, m.pose.orientation
+    c = m.color
+    color = (c.r, c.g, c.b, c.a if c.a > 0 else 1.0)
+    spec = ObstacleSpec(oid, SHAPES[m.type], (s.x, s.y, s.z), (p.x, p.y, p.z), (o.x, o.y, o.z, o.w), color)
+    validate_obstacle(spec)
+    return spec
+
+
+def _stamp_to_sec(t: TimeMsg) -> float:
+    return t.sec + t.nanosec * 1e-9
+
+
+class SimBridge(Node):
+    def __init__(self, robot_path: str, scenes_path: str, namespace: str = "", scene: str = "empty",
+                 gui: bool = False) -> None:
+        super().__init__("sim_bridge", namespace=namespace)
+        self.cfg = load_robot(robot_path)
+        self.scenes = load_scenes(scenes_path)
+        self.declare_parameter("scene", scene)
+        self.declare_parameter("joint_state_hz", self.cfg.joint_state_hz)
+        self.declare_parameter("link_distance_hz", self.cfg.link_distance_hz)
+        self.declare_parameter("snapshot_dir", str(self.cfg.root / "build" / "snapshots"))
+        if scene not in self.scenes:
+            raise ValueError(f"--scene {scene!r} unknown; configured scenes: {sorted(self.scenes)}")
+        self.lock = threading.Lock()               # guards the live simulation and the markers
+        self.live = Simulation(self.cfg, self.scenes, gui=gui)
+        self.markers: dict[str, ObstacleSpec] = {}  # mirrored from cdmp/obstacles
+        self._reset_live(scene)
+        self.worker = RolloutWorker(str(Path(robot_path).resolve()), str(Path(scenes_path).resolve()))
+        self.active = list(self.cfg.active_joints)
+        self.link_ids = [self.live.plant.link_index[n] for n in self.cfg.monitored_links]
+
+        live_group = MutuallyExclusiveCallbackGroup()
+        srv_group = MutuallyExclusiveCallbackGroup()
+        self.pub_js = self.create_publisher(JointState, "joint_states", 10)
+        self.pub_ld = self.create_publisher(LinkDistanceArray, "cdmp/link_distances", 10)
+        self.pub_status = self.create_publisher(DiagnosticArray, "sim/status", 10)
+        self.create_subscription(JointTrajectory, "cdmp/trajectory", self.on_trajectory, 10,
+                                 callback_group=live_group)
+        self.create_subscription(MarkerArray, "cdmp/obstacles", self.on_markers, 10, callback_group=live_group)
+        self.create_service(ExecuteRollout, "sim/execute_rollout", self.on_execute_rollout, callback_group=srv_group)
+        self.create_service(Trigger, "sim/reset", self.on_reset, callback_group=live_group)
+        self.create_service(Trigger, "sim/snapshot", self.on_snapshot, callback_group=live_group)
+        js_hz = float(self.get_parameter("joint_state_hz").value)
+        ld_hz = float(self.get_parameter("link_distance_hz").value)
+        self.create_timer(0.002, self.on_physics, callback_group=live_group)
+        self.create_timer(1.0 / js_hz, self.publish_joint_states, callback_group=live_group)
+        self.create_timer(1.0 / ld_hz, self.publish_link_distances, callback_group=live_group)
+        self.wall0 = time.monotonic()   # real time starts now (the worker took a while to start)
+        self.get_logger().info(
+            f"sim_bridge up: scene {scene!r}, {len(self.active)} active joints, physics "
+            f"{self.cfg.physics_hz:.0f} Hz, joint_states {js_hz:g} Hz, link_distances {ld_hz:g} Hz; "
+            "hard stops " + ", ".join(f"{s.joint} [{s.stop_lower:.3f}, {s.stop_upper:.3f}]"
+                                      for s in self.live.plant.joint_stops))
+
+    # -- live simulation --------------------------------------------------------------------
+    def _reset_live(self, scene: str) -> None:
+        self.live.reset(scene, extra_obstacles=list(self.markers.values()))
+        self.wall0 = time.monotonic()
+        self.lag_warned = False
+
+    def on_physics(self) -> None:
+        """Advance the live simulation to the wall clock (at most 50 ms of catch-up per tick)."""
+        with self.lock:
+            due = int((time.monotonic() - self.wall0) * self.cfg.physics_hz) - self.live.steps
+            if due > 50:
+                if not self.lag_warned:
+                    self.get_logger().warning(f"live simulation {due} steps behind real time: dropping time")
+                    self.lag_warned = True
+                self.wall0 += (due - 50) / self.cfg.physics_hz
+                due = 50
+            for _ in range(max(due, 0)):
+                self.live.step()
+
+    def publish_joint_states(self) -> None:
+        with self.lock:
+            q, dq, tau = self.live.q.tolist(), self.live.dq.tolist(), self.live.ctrl.last_tau.tolist()
+        msg = JointState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.name = self.live.plant.movable_names
+        msg.position, msg.velocity, msg.effort = q, dq, tau
+        self.pub_js.publish(msg)
+
+    def publish_link_distances(self) -> None:
+        with self.lock:
+            ds = self.live.scene.link_distances(self.cfg.monitored_links, self.cfg.distance_max)
+        msg = LinkDistanceArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = "world"
+        for d in ds:
+            m = LinkDistanceMsg()
+            m.link_name, m.obstacle_id, m.distance = d.link_name, d.obstacle_id, float(d.distance)
+            m.point_on_link = Point(x=float(d.point_on_link[0]), y=float(d.point_on_link[1]), z=float(d.point_on_link[2]))
+            m.point_on_link_local = Point(x=float(d.point_on_link_local[0]), y=float(d.point_on_link_local[1]),
+                                          z=float(d.point_on_link_local[2]))
+            m.point_on_obstacle = Point(x=float(d.point_on_obstacle[0]), y=float(d.point_on_obstacle[1]),
+                                        z=float(d.point_on_obstacle[2]))
+            m.normal = Vector3(x=float(d.normal[0]), y=float(d.normal[1]), z=float(d.normal[2]))
+            msg.distances.append(m)
+        self.pub_ld.publish(msg)
+
+    def status(self, name: str, ok: bool, message: str, values: dict[str, Any] | None = None) -> None:
+        if ok:
+            self.get_logger().info(f"{name}: {message}")
+        else:
+            self.get_logger().error(f"{name}: {message}")
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus(level=DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR,
+                              name=f"sim_bridge/{name}", message=message, hardware_id="pybullet")
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in (values or {}).items()]
+        arr.status = [st]
+        self.pub_status.publish(arr)
+
+    # -- inputs -----------------------------------------------------------------------------
+    def _parse_trajectory(self, msg: JointTrajectory) -> JointTrajectoryData:
+        pts = msg.points
+        return validate_trajectory(
+            list(msg.joint_names),
+            [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts],
+            [list(p.positions) for p in pts],
+            [list(p.velocities) for p in pts],
+            [list(p.accelerations) for p in pts],
+            self.active)
+
+    def on_trajectory(self, msg: JointTrajectory) -> None:
+        try:
+            traj = self._parse_trajectory(msg)
+        except TrajectoryError as e:
+            self.status("trajectory", False, f"rejected cdmp/trajectory: {e}")
+            return
+        with self.lock:
+            stamp = _stamp_to_sec(msg.header.stamp)
+            now = self.get_clock().now().nanoseconds * 1e-9
+            t_start = self.live.t if stamp == 0.0 else self.live.t + (stamp - now)
+            self.live.ctrl.set_trajectory(traj, t_start, self.live.t)
+        self.status("trajectory", True, f"tracking {len(traj.times)} points over {traj.times[-1]:.3f} s "
+                    f"for {traj.joint_names}")
+
+    def on_markers(self, msg: MarkerArray) -> None:
+        errors: list[str] = []
+        applied = 0
+        with self.lock:
+            for m in msg.markers:
+                oid = f"{m.ns}/{m.id}"
+                try:
+                    if m.action == Marker.DELETEALL:
+                        for k in [k for k in self.markers if not m.ns or k.startswith(m.ns + "/")]:
+                            self.markers.pop(k)
+                            self.live.scene.delete_obstacle(k)
+                    elif m.action == Marker.DELETE:
+                        self.markers.pop(oid, None)
+                        self.live.scene.delete_obstacle(oid)
+                    elif m.action == Marker.ADD:
+                        spec = marker_to_obstacle(m)
+                        self.live.scene.add_obstacle(spec)
+                        self.markers[oid] = spec
+                    else:
+                        raise ObstacleError(f"marker {oid}: action = {m.action} not supported (ADD=0, DELETE=2, DELETEALL=3)")
+                    applied += 1
+                except ObstacleError as e:
+                    errors.append(str(e))
+        if errors:
+            self.status("obstacles", False, "rejected cdmp/obstacles: " + "; ".join(errors),
+                        {"applied": applied, "rejected": len(errors)})
+        else:
+            self.status("obstacles", True, f"applied {applied} markers; {len(self.markers)} obstacles mirrored")
+
+    # -- services ---------------------------------------------------------------------------
+    def on_reset(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        scene = str(self.get_parameter("scene").value)
+        with self.lock:
+            try:
+                self._reset_live(scene)
+                res.success, res.message = True, f"reset to scene {scene!r} start, at rest"
+            except (KeyError, ObstacleError) as e:
+                res.success, res.message = False, str(e)
+        return res
+
+    def on_snapshot(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        from .snapshot import snapshot
+
+        d = Path(str(self.get_parameter("snapshot_dir").value))
+        ns = self.get_namespace().strip("/").replace("/", "_") or "root"
+        path = d / f"sim_{ns}_{time.strftime('%Y%m%d_%H%M%S')}_{int(time.time() * 1000) % 1000:03d}.png"
+        try:
+            with self.lock:
+                t0 = time.monotonic()
+                snapshot(self.live, path)
+                self.wall0 += time.monotonic() - t0   # the live simulation pauses while rendering
+            res.success, res.message = True, str(path)
+        except Exception as e:  # noqa: BLE001 - reported in the reply
+            res.success, res.message = False, f"snapshot failed: {e}"
+        return res
+
+    def on_execute_rollout(self, req: ExecuteRollout.Request, res: ExecuteRollout.Response) -> ExecuteRollout.Response:
+        res.joint_names = self.active
+        res.min_link_distance = math.inf
+        res.ball_final = Point(x=math.nan, y=math.nan, z=math.nan)
+        if req.scene not in self.scenes:
+            res.success, res.message = False, f"scene = {req.scene!r} unknown; configured scenes: {sorted(self.scenes)}"
+            self.get_logger().error(f"execute_rollout: {res.message}")
+            return res
+        try:
+            traj = self._parse_trajectory(req.trajectory)
+        except TrajectoryError as e:
+            res.success, res.message = False, f"trajectory: {e}"
+            self.get_logger().error(f"execute_rollout: {res.message}")
+            return res
+        if not (math.isfinite(req.settle_time) and 0.0 <= req.settle_time <= 60.0):
+            res.success, res.message = False, f"settle_time = {req.settle_time} s must be in [0, 60]"
+            self.get_logger().error(f"execute_rollout: {res.message}")
+            return res
+        if traj.times[-1] > 600.0:
+            res.success, res.message = False, f"trajectory lasts {traj.times[-1]} s; at most 600 s"
+            return res
+        with self.lock:
+            extra = [m for k, m in self.markers.items()]
+        job = RolloutJob(req.scene, traj, float(req.settle_time), max(1, int(req.sample_stride)),
+                         bool(req.release_ball), extra)
+        r: RolloutResult = self.worker.run(job, timeout=30.0 + 2.0 * (traj.times[-1] + req.settle_time))
+        res.success, res.message = r.success, r.message
+        if not r.success:
+            self.get_logger().error(f"execute_rollout: {r.message}")
+            return res
+        res.dt = float(r.dt)
+        res.torque_sq = r.torque_sq.astype(float).tolist()
+        res.qdd_sq = r.qdd_sq.astype(float).tolist()
+        res.positions = r.positions.astype(float).ravel().tolist()
+        res.ee_path = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in r.ee_path]
+        res.min_link_distance = float(r.min_link_distance)
+        res.task_success = bool(r.task_success)
+        b = r.ball_final
+        res.ball_final = Point(x=float(b[0]), y=float(b[1]), z=float(b[2]))
+        res.limit_violations = int(r.limit_violations)
+        res.max_limit_violation = float(r.max_limit_violation)
+        res.tracking_rmse = float(r.tracking_rmse)
+        res.sim_time = float(r.sim_time)
+        res.wall_time = float(r.wall_time)
+        self.get_logger().info(f"execute_rollout {req.scene}: {r.sim_time:.2f} s simulated in {r.wall_time:.2f} s "
+                               f"({r.sim_time / max(r.wall_time, 1e-9):.1f}x), task_success={r.task_success}")
+        return res
+
+    def close(self) -> None:
+        self.worker.close()
+        self.live.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", default=str(repo_root() / "config" / "robot.toml"))
+    ap.add_argument("--scenes", default=str(repo_root() / "config" / "scenes.toml"))
+    ap.add_argument("--namespace", default="")
+    ap.add_argument("--scene", default="empty", help="scene of the live simulation")
+    ap.add_argument("--gui", action="store_true", help="pybullet GUI for the live simulation")
+    ap.add_argument("--snapshot", default=None, metavar="PATH", help="write a PNG of the live scene at start-up")
+    a, ros_args = ap.parse_known_args(argv)
+    rclpy.init(args=[sys.argv[0], *ros_args])
+    node: SimBridge | None = None
+    try:
+        node = SimBridge(a.config, a.scenes, a.namespace, a.scene, a.gui)
+        if a.snapshot:
+            from .snapshot import snapshot
+
+            node.get_logger().info(f"snapshot written to {snapshot(node.live, a.snapshot)}")
+        ex = MultiThreadedExecutor(num_threads=3)
+        ex.add_node(node)
+        ex.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
