@@ -48,7 +48,6 @@ class RobotConfig:
     kd: float = 40.0
     physics_hz: float = 1000.0
     joint_stop_margin: float = 0.5     # [rad] plant hard stops = CDMP limits widened by this
-    mass_matrix_every: int = 1         # recompute M(q) every k physics steps (1 = exact Eq. 2)
     joint_state_hz: float = 100.0
     link_distance_hz: float = 50.0
     distance_max: float = 0.5          # [m] getClosestPoints search radius for published distances
@@ -103,7 +102,6 @@ def load_robot(path: str | Path) -> RobotConfig:
         kd=float(c.get("kd", 40.0)),
         physics_hz=float(c.get("physics_hz", 1000.0)),
         joint_stop_margin=float(c.get("joint_stop_margin", 0.5)),
-        mass_matrix_every=int(c.get("mass_matrix_every", 1)),
         joint_state_hz=float(b.get("joint_state_hz", 100.0)),
         link_distance_hz=float(b.get("link_distance_hz", 50.0)),
         distance_max=float(b.get("distance_max", 0.5)),
@@ -114,8 +112,6 @@ def load_robot(path: str | Path) -> RobotConfig:
                       ("bridge.link_distance_hz", cfg.link_distance_hz)):
         if not (math.isfinite(val) and val > 0):
             raise ConfigError(f"{name} must be finite and > 0, got {val}")
-    if cfg.mass_matrix_every < 1:
-        raise ConfigError(f"control.mass_matrix_every must be >= 1, got {cfg.mass_matrix_every}")
     if not (math.isfinite(cfg.joint_stop_margin) and cfg.joint_stop_margin >= 0):
         raise ConfigError(f"control.joint_stop_margin must be >= 0, got {cfg.joint_stop_margin}")
     return cfg

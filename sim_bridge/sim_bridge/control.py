@@ -186,10 +186,6 @@ class Controller:
         self.t0 = 0.0
         self.hold = plant.home[plant.active_dofs].copy()
         self.last_tau = np.zeros(plant.dof)
-        # M(q) recomputed every k-th step (1 = every step, exact Eq. 2); config control.mass_matrix_every
-        self.mass_matrix_every = max(1, int(getattr(cfg, "mass_matrix_every", 1)))
-        self._M: np.ndarray | None = None
-        self._m_count = 0
 
     def hold_at(self, q_active: np.ndarray) -> None:
         self.ref = None
@@ -250,9 +246,8 @@ class Controller:
         qa, dqa, dda = self.reference(t)
         a = self.kp * (pl.home - q) - self.kd * dq       # locked joints: hold home at rest
         a[ad] = dda + self.kp * (qa - q[ad]) + self.kd * (dqa - dq[ad])
-        if self._m_count % self.mass_matrix_every == 0 or self._M is None:
-            self._M = pl.mass_matrix(q)
-        self._m_count += 1
-        tau = self._M @ a + pl.bias(q, dq)
+        # M(q) a + h(q, dq) in one recursive Newton-Euler pass: inverse dynamics at acceleration a
+        # (identical to forming M and h separately, ~7x cheaper; test_control checks the identity)
+        tau = pl.inverse_dynamics(q, dq, a)
         self.last_tau = tau
         return tau

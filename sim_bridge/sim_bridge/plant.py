@@ -162,6 +162,11 @@ class Plant:
         return np.asarray(pb.calculateInverseDynamics(self.robot, q.tolist(), dq.tolist(),
                                                       [0.0] * self.dof, physicsClientId=self.cid))
 
+    def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """M(q) qdd + h(q, dq) (recursive Newton-Euler)."""
+        return np.array(pb.calculateInverseDynamics(self.robot, q.tolist(), dq.tolist(), qdd.tolist(),
+                                                    physicsClientId=self.cid))
+
     def apply_torques(self, tau: np.ndarray) -> None:
         pb.setJointMotorControlArray(self.robot, self.movable, pb.TORQUE_CONTROL, forces=tau.tolist(),
                                      physicsClientId=self.cid)

@@ -110,3 +110,14 @@ def test_preemption_starts_from_current_reference(sim) -> None:
     np.testing.assert_allclose(q, mid[0], atol=1e-12)   # continuous in position
     np.testing.assert_allclose(sim.ctrl.reference(1.5)[0], qa0 - 0.1, atol=1e-12)
     np.testing.assert_allclose(sim.ctrl.reference(3.0)[0], qa0 - 0.1, atol=1e-12)
+
+
+def test_inverse_dynamics_equals_mass_matrix_form(sim) -> None:
+    """Eq. 2 as computed (one RNEA pass at acceleration a) == M(q) a + h(q, dq)."""
+    pl = sim.plant
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = pl.home + rng.normal(0, 0.2, pl.dof)
+        dq, a = rng.normal(0, 1.0, pl.dof), rng.normal(0, 5.0, pl.dof)
+        np.testing.assert_allclose(pl.inverse_dynamics(q, dq, a), pl.mass_matrix(q) @ a + pl.bias(q, dq),
+                                   rtol=1e-9, atol=1e-9)
