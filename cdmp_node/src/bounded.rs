@@ -141,9 +141,17 @@ impl Limits {
     /// Position of DoF `i` for exogenous state `xi` (Eq. 27), clamped into `[lower, upper]`.
     #[inline]
     pub fn position(&self, i: usize, xi: f64) -> f64 {
-        let y = self.half_range(i) * xi.clamp(-XI_MAX, XI_MAX).tanh() + self.centre(i);
+        let y = self.half_range(i) * tanh_capped(xi) + self.centre(i);
         y.clamp(self.lower[i], self.upper[i])
     }
+}
+
+/// `tanh(xi)` with `xi` capped to `[-XI_MAX, XI_MAX]`, computed as `expm1(2 xi) / (expm1(2 xi) + 2)`
+/// (one `expm1`, accurate to a few ulp, faster than `f64::tanh` on glibc).
+#[inline]
+pub fn tanh_capped(xi: f64) -> f64 {
+    let e = (2.0 * xi.clamp(-XI_MAX, XI_MAX)).exp_m1();
+    e / (e + 2.0)
 }
 
 /// `atanh` with the result capped to `[-XI_MAX, XI_MAX]`.
@@ -167,7 +175,7 @@ pub struct JointKinematics {
 /// space (Eq. 27-29), clamping the position into `[o - d, o + d]`.
 #[inline]
 pub fn to_joint(o: f64, d: f64, xi: f64, dxi: f64, ddxi: f64) -> JointKinematics {
-    let t = xi.clamp(-XI_MAX, XI_MAX).tanh();
+    let t = tanh_capped(xi);
     let j = d * (1.0 - t * t);
     let y = (d * t + o).clamp(o - d, o + d);
     JointKinematics {
@@ -179,21 +187,27 @@ pub fn to_joint(o: f64, d: f64, xi: f64, dxi: f64, ddxi: f64) -> JointKinematics
 
 /// Smallest value of the diagonal Jacobian `d (1 - tanh^2 xi)` used when dividing by it, as a
 /// fraction of `d`: `1 - tanh^2(XI_MAX)`.
+#[inline]
 pub fn jacobian_floor(d: f64) -> f64 {
-    let t = XI_MAX.tanh();
-    d * (1.0 - t * t)
+    // 1 - tanh^2(15) = 3.7430e-13; a slightly smaller floor keeps the bound on the safe side
+    d * 3.7e-13
 }
 
 /// Maps a joint acceleration `ddq` into exogenous space at `xi` (the diagonal inverse Jacobian),
 /// returning a finite value: `ddq / max(d (1 - tanh^2 xi), floor)`, non-finite input gives 0.
 #[inline]
 pub fn joint_acc_to_exogenous(d: f64, xi: f64, ddq: f64) -> f64 {
+    let t = tanh_capped(xi);
+    joint_acc_to_exogenous_with_jacobian(d * (1.0 - t * t), d, ddq)
+}
+
+/// As [`joint_acc_to_exogenous`] with the Jacobian `j = d (1 - tanh^2 xi)` already computed.
+#[inline]
+pub fn joint_acc_to_exogenous_with_jacobian(j: f64, d: f64, ddq: f64) -> f64 {
     if !ddq.is_finite() {
         return 0.0;
     }
-    let t = xi.clamp(-XI_MAX, XI_MAX).tanh();
-    let j = (d * (1.0 - t * t)).max(jacobian_floor(d));
-    let v = ddq / j;
+    let v = ddq / j.max(jacobian_floor(d));
     if v.is_finite() {
         v
     } else {
@@ -234,6 +248,20 @@ impl BoundaryPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tanh_capped_matches_std() {
+        for k in -4000..=4000 {
+            let x = k as f64 * 0.005;
+            let t = tanh_capped(x);
+            assert!(
+                (t - x.clamp(-XI_MAX, XI_MAX).tanh()).abs() < 4.0 * f64::EPSILON,
+                "{x}"
+            );
+            assert!(t.abs() < 1.0);
+        }
+        assert!((tanh_capped(1e-12) - 1e-12).abs() < 1e-27);
+    }
 
     #[test]
     fn round_trip_inside() {

@@ -65,25 +65,58 @@ impl Basis {
     /// numerically safe for any `s` (exponents are taken relative to the smallest one).
     #[inline]
     pub fn normalized(&self, s: f64, out: &mut [f64]) -> (usize, usize) {
+        self.normalized_from(s, 0, out)
+    }
+
+    /// As [`Basis::normalized`], starting the search for the dominant kernel at `hint` (the
+    /// dominant index of a nearby phase, e.g. the previous integration step): O(window) instead
+    /// of O(n) when the hint is good, the same result for any hint.
+    #[inline]
+    pub fn normalized_from(&self, s: f64, hint: usize, out: &mut [f64]) -> (usize, usize) {
         let n = self.centres.len();
-        let mut e_min = f64::INFINITY;
-        let mut j_min = 0;
-        for j in 0..n {
+        let e = |j: usize| {
             let d = s - self.centres[j];
-            let e = self.widths[j] * d * d;
-            out[j] = e;
-            if e < e_min {
-                e_min = e;
-                j_min = j;
+            self.widths[j] * d * d
+        };
+        // the exponent is unimodal in j: walk downhill from the hint
+        let mut j_min = hint.min(n - 1);
+        let mut e_min = e(j_min);
+        while j_min + 1 < n {
+            let v = e(j_min + 1);
+            if v <= e_min {
+                j_min += 1;
+                e_min = v;
+            } else {
+                break;
+            }
+        }
+        while j_min > 0 {
+            let v = e(j_min - 1);
+            if v < e_min {
+                j_min -= 1;
+                e_min = v;
+            } else {
+                break;
             }
         }
         // expand the window around the dominant kernel while exponents stay within the cutoff
         let mut lo = j_min;
-        while lo > 0 && out[lo - 1] - e_min <= CUTOFF {
+        while lo > 0 {
+            let v = e(lo - 1);
+            if v - e_min > CUTOFF {
+                break;
+            }
             lo -= 1;
+            out[lo] = v;
         }
+        out[j_min] = e_min;
         let mut hi = j_min + 1;
-        while hi < n && out[hi] - e_min <= CUTOFF {
+        while hi < n {
+            let v = e(hi);
+            if v - e_min > CUTOFF {
+                break;
+            }
+            out[hi] = v;
             hi += 1;
         }
         let mut sum = 0.0;
@@ -134,6 +167,23 @@ mod tests {
                         out[j],
                         raw[j] / rs
                     );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn any_hint_gives_the_same_activations() {
+        let b = Basis::new(50, 25.0 / 3.0, 1.0);
+        let (mut a, mut c) = (vec![0.0; 50], vec![0.0; 50]);
+        for k in 0..=400 {
+            let s = (k as f64 / 400.0).powi(4);
+            let r0 = b.normalized(s, &mut a);
+            for hint in [0, 7, 25, 49, 1000] {
+                let r1 = b.normalized_from(s, hint, &mut c);
+                assert_eq!(r0, r1, "s={s} hint={hint}");
+                for (x, y) in a.iter().zip(&c) {
+                    assert!((x - y).abs() < 1e-15, "s={s} hint={hint}");
                 }
             }
         }

@@ -4,7 +4,7 @@
 //! a CDMP), the forcing target is `f(t) = tau^2 ddx - a_z (b_z (g - x) - tau dx)` with
 //! `g = x(t_N)`, and the weights solve `f(t_i) ~ s_i sum_j phi_j(s_i) w_j` (phi normalised).
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check_finite, check_len, CdmpError, Result};
@@ -98,8 +98,11 @@ impl Demonstration {
         let check_rows = |name: &str, rows: &[Vec<f64>]| -> Result<()> {
             check_len(name, rows.len(), self.times.len())?;
             for (k, r) in rows.iter().enumerate() {
-                check_len(&format!("{name}[{k}]"), r.len(), n)?;
-                check_finite(&format!("{name}[{k}]"), r)?;
+                // format the field name only on failure (this runs once per sample)
+                if r.len() != n || r.iter().any(|v| !v.is_finite()) {
+                    check_len(&format!("{name}[{k}]"), r.len(), n)?;
+                    check_finite(&format!("{name}[{k}]"), r)?;
+                }
             }
             Ok(())
         };
@@ -200,31 +203,55 @@ pub(crate) fn fit_weights(
     let nb = basis.len();
     let ns = s.len();
     let nd = f.len();
-    // design matrix Phi[i][j] = s_i * phi_j(s_i)
-    let mut phi = DMatrix::<f64>::zeros(ns, nb);
+    // rows of the design matrix Phi[i][j] = s_i * phi_j(s_i), each nonzero on a window only
+    let mut rows = Vec::with_capacity(ns);
     let mut buf = vec![0.0; nb];
-    for (i, &si) in s.iter().enumerate() {
-        basis.normalized(si, &mut buf);
-        for j in 0..nb {
-            phi[(i, j)] = si * buf[j];
-        }
+    for &si in s {
+        let (lo, hi) = basis.normalized(si, &mut buf);
+        let vals: Vec<f64> = buf[lo..hi].iter().map(|p| si * p).collect();
+        rows.push((lo, vals));
     }
     let mut w = vec![0.0; nd * nb];
     match regression {
         Regression::Ridge { relative } => {
-            let a = phi.transpose() * &phi;
+            // normal equations accumulated over the windows: O(ns * window^2), flat row-major
+            let mut af = vec![0.0; nb * nb];
+            let mut bf = vec![0.0; nd * nb];
+            for (i, (lo, vals)) in rows.iter().enumerate() {
+                let lo = *lo;
+                let m = vals.len();
+                for p in 0..m {
+                    let vp = vals[p];
+                    let row = &mut af[(lo + p) * nb + lo..(lo + p) * nb + lo + m];
+                    for (a, &vq) in row.iter_mut().zip(vals) {
+                        *a += vp * vq;
+                    }
+                }
+                for (d, fd) in f.iter().enumerate() {
+                    let fi = fd[i];
+                    let b = &mut bf[d * nb + lo..d * nb + lo + m];
+                    for (b, &v) in b.iter_mut().zip(vals) {
+                        *b += v * fi;
+                    }
+                }
+            }
+            let mut a = DMatrix::<f64>::from_row_slice(nb, nb, &af);
+            let rhs = DMatrix::<f64>::from_column_slice(nb, nd, &bf);
             let mean_diag = a.trace() / nb as f64;
             let lambda = (relative * mean_diag).max(1e-300) + 1e-14 * mean_diag;
-            let a = a + DMatrix::<f64>::identity(nb, nb) * lambda;
+            for j in 0..nb {
+                a[(j, j)] += lambda;
+            }
             let chol = a.cholesky().ok_or_else(|| CdmpError::InvalidParameter {
                 field: "dmp.regression.relative".into(),
                 value: relative,
                 reason: "the regularised normal equations are not positive definite".into(),
             })?;
-            for (d, fd) in f.iter().enumerate() {
-                let rhs = phi.transpose() * DVector::from_column_slice(fd);
-                let sol = chol.solve(&rhs);
-                w[d * nb..(d + 1) * nb].copy_from_slice(sol.as_slice());
+            let sol = chol.solve(&rhs);
+            for d in 0..nd {
+                for j in 0..nb {
+                    w[d * nb + j] = sol[(j, d)];
+                }
             }
         }
         Regression::Lwr => {
@@ -253,9 +280,15 @@ pub(crate) fn fit_weights(
     }
     let mut rmse = vec![0.0; nd];
     for d in 0..nd {
-        let wd = DVector::from_column_slice(&w[d * nb..(d + 1) * nb]);
-        let pred = &phi * wd;
-        let ss: f64 = (0..ns).map(|i| (pred[i] - f[d][i]).powi(2)).sum();
+        let wd = &w[d * nb..(d + 1) * nb];
+        let ss: f64 = rows
+            .iter()
+            .enumerate()
+            .map(|(i, (lo, vals))| {
+                let pred: f64 = vals.iter().zip(&wd[*lo..]).map(|(v, w)| v * w).sum();
+                (pred - f[d][i]).powi(2)
+            })
+            .sum();
         rmse[d] = (ss / ns as f64).sqrt();
     }
     Ok((w, rmse))

@@ -56,6 +56,8 @@ pub struct Integrator {
     phi: Vec<f64>,
     acc: Vec<f64>,
     cpl: Vec<f64>,
+    th: Vec<f64>,
+    window: (usize, usize),
     y: Vec<f64>,
     dy: Vec<f64>,
     ddy: Vec<f64>,
@@ -99,6 +101,8 @@ impl Integrator {
             phi: vec![0.0; n_basis],
             acc: vec![0.0; n],
             cpl: vec![0.0; n],
+            th: vec![0.0; n],
+            window: (0, 0),
             y: vec![0.0; n],
             dy: vec![0.0; n],
             ddy: vec![0.0; n],
@@ -190,18 +194,21 @@ impl Integrator {
     }
 
     /// Evaluates accelerations at the current state into `acc` (DMP space) and the joint-space
-    /// outputs.
+    /// outputs. For a CDMP `tanh(xi)` is computed once per DoF and reused (Eq. 27-29 and the
+    /// inverse Jacobian of the coupling term).
     #[inline]
     fn evaluate<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
         let tau = self.tau;
+        let tau2 = tau * tau;
         // joint-space position and velocity for the coupling term
         match &self.limits {
             Some(l) => {
                 for i in 0..self.n {
                     let (o, d) = (l.centre(i), l.half_range(i));
-                    let k = bounded::to_joint(o, d, self.x[i], self.z[i] / tau, 0.0);
-                    self.y[i] = k.y;
-                    self.dy[i] = k.dy;
+                    let t = bounded::tanh_capped(self.x[i]);
+                    self.th[i] = t;
+                    self.y[i] = (d * t + o).clamp(l.lower()[i], l.upper()[i]);
+                    self.dy[i] = d * (1.0 - t * t) * (self.z[i] / tau);
                 }
             }
             None => {
@@ -211,7 +218,9 @@ impl Integrator {
                 }
             }
         }
-        let (lo, hi) = self.basis.normalized(self.s, &mut self.phi);
+        let hint = (self.window.0 + self.window.1) / 2;
+        let (lo, hi) = self.basis.normalized_from(self.s, hint, &mut self.phi);
+        self.window = (lo, hi);
         {
             let input = CouplingInput {
                 t: self.t,
@@ -221,16 +230,20 @@ impl Integrator {
             };
             coupling.joint_acceleration(&input, &mut self.cpl);
         }
-        let tau2 = tau * tau;
+        let phi = &self.phi[lo..hi];
         for i in 0..self.n {
-            let w = &self.weights[i * self.n_basis..(i + 1) * self.n_basis];
+            let w = &self.weights[i * self.n_basis + lo..i * self.n_basis + hi];
             let mut f = 0.0;
-            for j in lo..hi {
-                f += self.phi[j] * w[j];
+            for (p, w) in phi.iter().zip(w) {
+                f += p * w;
             }
             f *= self.s * self.scaling[i].factor(self.g[i], self.x0[i]);
             let c = match &self.limits {
-                Some(l) => bounded::joint_acc_to_exogenous(l.half_range(i), self.x[i], self.cpl[i]),
+                Some(l) => {
+                    let d = l.half_range(i);
+                    let t = self.th[i];
+                    bounded::joint_acc_to_exogenous_with_jacobian(d * (1.0 - t * t), d, self.cpl[i])
+                }
                 None => {
                     if self.cpl[i].is_finite() {
                         self.cpl[i]
@@ -250,9 +263,12 @@ impl Integrator {
         match &self.limits {
             Some(l) => {
                 for i in 0..self.n {
-                    let (o, d) = (l.centre(i), l.half_range(i));
-                    let k = bounded::to_joint(o, d, self.x[i], self.z[i] / tau, self.acc[i] / tau2);
-                    self.ddy[i] = k.ddy;
+                    let d = l.half_range(i);
+                    let t = self.th[i];
+                    let dxi = self.z[i] / tau;
+                    let ddxi = self.acc[i] / tau2;
+                    self.ddy[i] =
+                        d * (1.0 - t * t) * ddxi - 2.0 * d * t * (1.0 - t * t) * dxi * dxi;
                 }
             }
             None => {

@@ -281,8 +281,26 @@ impl Primitive {
             for i in 0..n {
                 x[i][k] = match &limits {
                     Some(l) => {
-                        let field = format!("demonstration.positions[{k}]");
-                        let (xi, adj) = l.to_exogenous(&field, i, row[i], cfg.boundary)?;
+                        let (xi, adj) = l
+                            .to_exogenous("demonstration.positions", i, row[i], cfg.boundary)
+                            .map_err(|e| match e {
+                                CdmpError::OutsideLimits {
+                                    field,
+                                    dof,
+                                    name,
+                                    value,
+                                    lower,
+                                    upper,
+                                } => CdmpError::OutsideLimits {
+                                    field: format!("{field}[{k}]"),
+                                    dof,
+                                    name,
+                                    value,
+                                    lower,
+                                    upper,
+                                },
+                                other => other,
+                            })?;
                         if let Some(a) = adj {
                             report.adjusted_samples.push((k, i, row[i], a));
                         }

@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Benchmarks cdmp against movement_primitives and pydmps on the same work, in one run, and prints
+# `ratio_vs_movement_primitives: X` (their rollout time over ours) as its last line.
+# Usage: launch_scripts/bench_vs_python.sh [--reps N] [--json FILE]
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+"$here/setup.sh" >/dev/null
+# shellcheck source=/dev/null
+source "$here/env.sh"
+# numpy of the peers: measure with the machine's default BLAS settings for this command only
+exec "$CDMP_VENV/bin/python" "$here/bench_vs_python.py" --cdmp "$CDMP_BIN" "$@"
