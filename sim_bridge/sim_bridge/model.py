@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import os
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -110,10 +111,12 @@ def ensure_clean_urdf(model: str, out: Path, force: bool = False) -> Path:
     if not force and out.is_file() and stamp.is_file() and stamp.read_text().strip() == key:
         return out
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".tmp")
+    tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")   # several processes may race here
     tmp.write_text(clean_urdf_text(raw_text, share_dir))
     tmp.replace(out)
-    stamp.write_text(key + "\n")
+    tmp_stamp = stamp.with_name(f"{stamp.name}.{os.getpid()}.tmp")
+    tmp_stamp.write_text(key + "\n")
+    tmp_stamp.replace(stamp)
     return out
 
 
