@@ -19,7 +19,7 @@ pytest.importorskip("rclpy")
 pytest.importorskip("cdmp_msgs")
 
 from builtin_interfaces.msg import Duration  # noqa: E402
-from cdmp_msgs.msg import LinkDistanceArray  # noqa: E402
+from cdmp_msgs.msg import JointLimits, LinkDistanceArray  # noqa: E402
 from cdmp_msgs.srv import ExecuteRollout  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -126,6 +126,23 @@ def test_joint_states_and_rates(bridge) -> None:
     m = p.js[-1]
     assert set(ACTIVE) <= set(m.name) and len(m.name) == len(m.position) == len(m.velocity) == len(m.effort)
     assert len(p.ld) > 20                      # configured 50 Hz (empty scene: no distances)
+
+
+def test_joint_stops_reported(bridge) -> None:
+    _, c, _ = bridge
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+
+    got: list[JointLimits] = []
+    c.node.create_subscription(JointLimits, f"{NS}/sim/joint_stops", got.append,
+                               QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    c.wait_for(lambda: got, 10.0, "latched joint_stops")
+    m = got[0]
+    assert list(m.name) == ACTIVE
+    robot = tomllib.loads((ROOT / "config" / "robot.toml").read_text())
+    margin = robot["control"]["joint_stop_margin"]
+    for j, lo, hi in zip(m.name, m.lower, m.upper):
+        cl, cu = robot["limits"][j]
+        assert lo == pytest.approx(cl - margin) and hi == pytest.approx(cu + margin)
 
 
 def test_trajectory_is_followed(bridge) -> None:

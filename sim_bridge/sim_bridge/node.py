@@ -9,6 +9,7 @@ Topics and services (relative names, so ``--namespace ns`` puts them all under /
   pub  joint_states          sensor_msgs/JointState            every movable joint (effort = CT torque)
   pub  cdmp/link_distances   cdmp_msgs/LinkDistanceArray       monitored links x obstacles
   pub  sim/status            diagnostic_msgs/DiagnosticArray   accepted / rejected inputs, with reasons
+  pub  sim/joint_stops       cdmp_msgs/JointLimits (latched)   the plant's hard stops (CDMP limits widened)
   srv  sim/execute_rollout   cdmp_msgs/srv/ExecuteRollout      in a separate process and pybullet world
   srv  sim/reset             std_srvs/Trigger                  live robot back to the scene start, at rest
   srv  sim/snapshot          std_srvs/Trigger                  PNG of the live scene; message = path
@@ -35,13 +36,14 @@ from .worker import RolloutJob, RolloutWorker
 import rclpy  # noqa: E402  (after the core: the core must import without ROS)
 from builtin_interfaces.msg import Time as TimeMsg  # noqa: E402
 from cdmp_msgs.msg import LinkDistance as LinkDistanceMsg  # noqa: E402
-from cdmp_msgs.msg import LinkDistanceArray  # noqa: E402
+from cdmp_msgs.msg import JointLimits, LinkDistanceArray  # noqa: E402
 from cdmp_msgs.srv import ExecuteRollout  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from geometry_msgs.msg import Point, Vector3  # noqa: E402
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup  # noqa: E402
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
@@ -99,6 +101,14 @@ class SimBridge(Node):
         self.pub_js = self.create_publisher(JointState, "joint_states", 10)
         self.pub_ld = self.create_publisher(LinkDistanceArray, "cdmp/link_distances", 10)
         self.pub_status = self.create_publisher(DiagnosticArray, "sim/status", 10)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_stops = self.create_publisher(JointLimits, "sim/joint_stops", latched)
+        stops = JointLimits()
+        stops.header.stamp = self.get_clock().now().to_msg()
+        stops.name = [s.joint for s in self.live.plant.joint_stops]
+        stops.lower = [float(s.stop_lower) for s in self.live.plant.joint_stops]
+        stops.upper = [float(s.stop_upper) for s in self.live.plant.joint_stops]
+        self.pub_stops.publish(stops)
         self.create_subscription(JointTrajectory, "cdmp/trajectory", self.on_trajectory, 10,
                                  callback_group=live_group)
         self.create_subscription(MarkerArray, "cdmp/obstacles", self.on_markers, 10, callback_group=live_group)
