@@ -11,6 +11,29 @@ use crate::error::{check_finite, check_len, CdmpError, Result};
 
 use super::{Basis, DmpConfig, DofScaling};
 
+/// Dot product with four independent accumulators (the window is short, so a single
+/// accumulator would be bound by the latency of the floating-point add chain).
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
 /// The reference at one instant. All slices have length `n_dofs`; joint space.
 #[derive(Debug, Clone, Copy)]
 pub struct StepOutput<'a> {
@@ -58,6 +81,8 @@ pub struct Integrator {
     cpl: Vec<f64>,
     th: Vec<f64>,
     window: (usize, usize),
+    // (dt, exp(-a_g dt / tau), exp(-a_s dt / tau)) of the last step
+    decay: (f64, f64, f64),
     y: Vec<f64>,
     dy: Vec<f64>,
     ddy: Vec<f64>,
@@ -103,6 +128,7 @@ impl Integrator {
             cpl: vec![0.0; n],
             th: vec![0.0; n],
             window: (0, 0),
+            decay: (f64::NAN, 1.0, 1.0),
             y: vec![0.0; n],
             dy: vec![0.0; n],
             ddy: vec![0.0; n],
@@ -233,10 +259,7 @@ impl Integrator {
         let phi = &self.phi[lo..hi];
         for i in 0..self.n {
             let w = &self.weights[i * self.n_basis + lo..i * self.n_basis + hi];
-            let mut f = 0.0;
-            for (p, w) in phi.iter().zip(w) {
-                f += p * w;
-            }
+            let mut f = dot(phi, w);
             f *= self.s * self.scaling[i].factor(self.g[i], self.x0[i]);
             let c = match &self.limits {
                 Some(l) => {
@@ -329,11 +352,14 @@ impl Integrator {
             self.z[i] = z;
             self.x[i] = x;
         }
-        let eg = (-self.alpha_g * k).exp();
+        if dt != self.decay.0 {
+            self.decay = (dt, (-self.alpha_g * k).exp(), (-self.alpha_s * k).exp());
+        }
+        let (_, eg, es) = self.decay;
         for i in 0..self.n {
             self.g[i] = self.g0[i] + (self.g[i] - self.g0[i]) * eg;
         }
-        self.s *= (-self.alpha_s * k).exp();
+        self.s *= es;
         self.t += dt;
     }
 
