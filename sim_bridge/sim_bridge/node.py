@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 import threading
 import time
@@ -44,6 +45,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup  # noqa: E402
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
@@ -329,8 +331,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gui", action="store_true", help="pybullet GUI for the live simulation")
     ap.add_argument("--snapshot", default=None, metavar="PATH", help="write a PNG of the live scene at start-up")
     a, ros_args = ap.parse_known_args(argv)
-    rclpy.init(args=[sys.argv[0], *ros_args])
+    # our own SIGINT/SIGTERM handling: set a flag, leave the spin loop, shut down in order
+    # (rclpy's handlers shut the context down under a spinning executor, which can raise)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    rclpy.init(args=[sys.argv[0], *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node: SimBridge | None = None
+    ex: MultiThreadedExecutor | None = None
     try:
         node = SimBridge(a.config, a.scenes, a.namespace, a.scene, a.gui)
         if a.snapshot:
@@ -339,11 +347,17 @@ def main(argv: list[str] | None = None) -> int:
             node.get_logger().info(f"snapshot written to {snapshot(node.live, a.snapshot)}")
         ex = MultiThreadedExecutor(num_threads=3)
         ex.add_node(node)
-        ex.spin()
+        spinner = threading.Thread(target=ex.spin, name="sim_bridge_spin", daemon=True)
+        spinner.start()
+        while not stop.wait(0.2) and spinner.is_alive():
+            pass
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if ex is not None:
+            ex.shutdown(timeout_sec=5.0)
         if node is not None:
+            node.get_logger().info("sim_bridge stopping")
             node.close()
             node.destroy_node()
         if rclpy.ok():
