@@ -119,7 +119,7 @@ class SimBridge(Node):
         self.create_service(Trigger, "sim/snapshot", self.on_snapshot, callback_group=live_group)
         js_hz = float(self.get_parameter("joint_state_hz").value)
         ld_hz = float(self.get_parameter("link_distance_hz").value)
-        self.create_timer(0.002, self.on_physics, callback_group=live_group)
+        self.create_timer(0.005, self.on_physics, callback_group=live_group)   # 5 physics steps a tick
         self.create_timer(1.0 / js_hz, self.publish_joint_states, callback_group=live_group)
         self.create_timer(1.0 / ld_hz, self.publish_link_distances, callback_group=live_group)
         self.wall0 = time.monotonic()   # real time starts now (the worker took a while to start)

@@ -2,6 +2,7 @@
 
     python -m sim_bridge.snapshot --scene ball_drop --out build/snapshots/ball_drop.png
         [--posture goal] [--width 800 --height 600] [--yaw 150 --pitch -20 --distance 1.1]
+        [--target 0.2 0.1 0.75]
 
 ``--posture`` takes "start" (default) or a table of active-joint values of the scene in
 config/scenes.toml (e.g. "goal" of the reaching scene).
@@ -66,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--yaw", type=float, default=150.0)
     ap.add_argument("--pitch", type=float, default=-20.0)
     ap.add_argument("--distance", type=float, default=1.1)
+    ap.add_argument("--target", type=float, nargs=3, default=(0.2, 0.1, 0.75), metavar=("X", "Y", "Z"))
     a = ap.parse_args(argv)
     cfg = load_robot(a.config)
     scenes = load_scenes(a.scenes)
@@ -80,7 +82,8 @@ def main(argv: list[str] | None = None) -> int:
             q[list(cfg.active_joints).index(j)] = float(v)
     sim.reset(a.scene, q)
     out = a.out or str(cfg.root / "build" / "snapshots" / f"{a.scene}_{a.posture}.png")
-    p = snapshot(sim, out, width=a.width, height=a.height, yaw=a.yaw, pitch=a.pitch, distance=a.distance)
+    p = snapshot(sim, out, width=a.width, height=a.height, yaw=a.yaw, pitch=a.pitch, distance=a.distance,
+                 target=tuple(a.target))
     print(p)
     return 0
 
