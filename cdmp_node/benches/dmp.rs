@@ -58,5 +58,35 @@ fn benches(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches_group, benches);
+/// One PI² update on the via-point task: 5 rollouts of a 7-DoF CDMP (2000 steps), costs, update,
+/// and the noise-free evaluation rollout.
+fn pi2_update(c: &mut Criterion) {
+    use cdmp::pi2::{Pi2, Pi2Config, Rollout, RolloutCost, ViaPointTask};
+    let n = 7;
+    let lim = Limits::new(vec![-1.0; n], vec![1.5; n]).unwrap();
+    let start = vec![0.0; n];
+    let goal = vec![0.8; n];
+    let p = Primitive::min_jerk(&DmpConfig::with_basis(50), &start, &goal, 2.0, Some(lim)).unwrap();
+    let opts = RolloutOptions {
+        dt: 1e-3,
+        duration: Some(2.0),
+        tau: None,
+    };
+    let task = ViaPointTask {
+        via: vec![0.6; n],
+        t_via: 1.0,
+        weight: 1e4,
+        acc_weight: 1e-4,
+        tolerance: 0.01,
+    };
+    let mut pi2 = Pi2::new(Pi2Config::default(), p, &start, &goal, opts).unwrap();
+    let mut ev = |rs: &[Rollout]| -> cdmp::Result<Vec<RolloutCost>> {
+        Ok(rs.iter().map(|r| task.cost(r)).collect())
+    };
+    c.bench_function("pi2_update_7dof_50basis_2000steps_5rollouts", |b| {
+        b.iter(|| pi2.next_iter(&mut ev).unwrap())
+    });
+}
+
+criterion_group!(benches_group, benches, pi2_update);
 criterion_main!(benches_group);

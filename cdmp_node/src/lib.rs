@@ -26,6 +26,7 @@ pub mod coupling;
 pub mod dmp;
 mod error;
 pub mod experiments;
+pub mod pi2;
 
 pub use bounded::{BoundaryPolicy, Limits};
 pub use coupling::{Coupling, CouplingInput, NoCoupling};

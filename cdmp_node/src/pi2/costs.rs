@@ -1,0 +1,138 @@
+//! Costs for PI²: the ball-drop task of Eq. 40-41 and a kinematic via-point task (test and
+//! benchmark without a simulator).
+
+use serde::{Deserialize, Serialize};
+
+use super::{Rollout, RolloutCost};
+
+/// Weights of Eq. 40-41 (defaults: the paper's).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct BallDropWeights {
+    /// `g_E`, on `tau^T tau`.
+    pub gamma_e: f64,
+    /// `g_J`, on `qdd^T qdd` (the text's "end effector accelerations" are the joint
+    /// accelerations of Eq. 40).
+    pub gamma_j: f64,
+    /// `g_N`, on `Theta^T Theta`.
+    pub gamma_n: f64,
+    /// `g_D`, on `exp(|x_N - x_0|^2)`.
+    pub gamma_d: f64,
+    /// `g_I`, on the miss indicator.
+    pub gamma_i: f64,
+    /// `x_0` [m] (world frame).
+    pub x0: [f64; 3],
+}
+
+impl Default for BallDropWeights {
+    fn default() -> Self {
+        Self {
+            gamma_e: 1e-3,
+            gamma_j: 1e-2,
+            gamma_n: 1e-2,
+            gamma_d: 1.0,
+            gamma_i: 100.0,
+            x0: [0.312, 0.190, 0.790],
+        }
+    }
+}
+
+/// Eq. 40-41: per-sample cost `(g_E tau^T tau + g_J qdd^T qdd + g_N Theta^T Theta) dt` from the
+/// per-sample squared norms reported by the simulator, and terminal cost
+/// `g_D exp(|x_N - x_0|^2) + g_I 1_miss`.
+pub fn ball_drop_cost(
+    w: &BallDropWeights,
+    torque_sq: &[f64],
+    qdd_sq: &[f64],
+    theta_norm_sq: f64,
+    dt: f64,
+    x_final: [f64; 3],
+    success: bool,
+) -> RolloutCost {
+    let per_step = torque_sq
+        .iter()
+        .zip(qdd_sq)
+        .map(|(t, a)| (w.gamma_e * t + w.gamma_j * a + w.gamma_n * theta_norm_sq) * dt)
+        .collect();
+    let d2: f64 = x_final
+        .iter()
+        .zip(&w.x0)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum();
+    let terminal = w.gamma_d * d2.exp() + if success { 0.0 } else { w.gamma_i };
+    RolloutCost {
+        per_step,
+        terminal,
+        success,
+    }
+}
+
+/// Pass through `via` (joint space) at time `t_via`: cost `weight * |y(t_via) - via|^2` at that
+/// sample plus `acc_weight * |ddy|^2 dt` everywhere; success when the miss is below `tolerance`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ViaPointTask {
+    /// The via point (length `n_dofs`).
+    pub via: Vec<f64>,
+    /// When [s].
+    pub t_via: f64,
+    /// Weight of the squared miss.
+    pub weight: f64,
+    /// Weight of the squared accelerations.
+    pub acc_weight: f64,
+    /// Success radius.
+    pub tolerance: f64,
+}
+
+impl ViaPointTask {
+    /// Distance from the via point at `t_via`.
+    pub fn miss(&self, r: &Rollout) -> f64 {
+        let tr = &r.trajectory;
+        let k = tr
+            .times
+            .iter()
+            .position(|&t| t >= self.t_via - 1e-12)
+            .unwrap_or(tr.len().saturating_sub(1));
+        tr.position(k)
+            .iter()
+            .zip(&self.via)
+            .map(|(y, v)| (y - v) * (y - v))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    /// Scores one rollout.
+    pub fn cost(&self, r: &Rollout) -> RolloutCost {
+        let tr = &r.trajectory;
+        let dt = if tr.len() > 1 {
+            tr.times[1] - tr.times[0]
+        } else {
+            1.0
+        };
+        let n = tr.n_dofs;
+        let k_via = tr
+            .times
+            .iter()
+            .position(|&t| t >= self.t_via - 1e-12)
+            .unwrap_or(tr.len().saturating_sub(1));
+        let miss = self.miss(r);
+        let per_step = (0..tr.len())
+            .map(|k| {
+                let a: f64 = tr.accelerations[k * n..(k + 1) * n]
+                    .iter()
+                    .map(|x| x * x)
+                    .sum();
+                self.acc_weight * a * dt
+                    + if k == k_via {
+                        self.weight * miss * miss
+                    } else {
+                        0.0
+                    }
+            })
+            .collect();
+        RolloutCost {
+            per_step,
+            terminal: 0.0,
+            success: miss < self.tolerance,
+        }
+    }
+}

@@ -1,0 +1,690 @@
+//! PI² — Policy Improvement with Path Integrals (Theodorou et al. 2010, the paper's ref. [19]),
+//! per time step, over the shape weights and the goal of every DoF of a (C)DMP, **in DMP space**:
+//! for a CDMP that is the exogenous space, so every exploratory trajectory respects the limits.
+//!
+//! One update (Eq. 32-39):
+//!
+//! * K rollouts with noisy parameters: `f = g_t^T (Theta + eps_t)` (Eq. 32) and the goal system
+//!   relaxing to `g + eps_g` (Eq. 33). Noise per rollout (constant over the rollout, the usual
+//!   practical default) or per step (the paper's form).
+//! * Cost-to-go of rollout k from step i (Eq. 34): `S_ik = phi_N + sum_{j>=i} r_j + 1/2 sum_{j>i}
+//!   (Theta + M_j eps_j)^T R (Theta + M_j eps_j)` with `M_j = R^-1 g_j g_j^T / (g_j^T R^-1 g_j)`.
+//! * Probabilities `P_ik = exp(-h (S_ik - min_k S_ik) / (max_k S_ik - min_k S_ik))`, normalised
+//!   over k per step (uniform when all costs are equal) — [`costs_to_weights`].
+//! * `dTheta_i = sum_k P_ik M_ik eps_ik` (Eq. 35); time average weighted by `(N - i) psi_j,i`
+//!   (Eq. 36); `Theta += dTheta` (Eq. 37); `g += sum_k P_0k eps_g,k` (Eq. 38-39).
+//! * The exploration noise decays by a constant factor after each update.
+//!
+//! The learner is shaped like an argmin solver: a [`RolloutEvaluator`] (the problem: batch cost of
+//! K trajectories, so rollouts may run in parallel on several simulators) and [`Pi2::next_iter`].
+
+mod costs;
+
+pub use costs::{ball_drop_cost, BallDropWeights, ViaPointTask};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::coupling::{Coupling, NoCoupling};
+use crate::dmp::{Primitive, RolloutOptions, Trajectory};
+use crate::error::{check_finite, CdmpError, Result};
+
+/// How exploration noise is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseMode {
+    /// One sample per rollout, held for its whole duration (the usual default).
+    #[default]
+    PerRollout,
+    /// A new sample at every time step (Eq. 32 as written).
+    PerStep,
+}
+
+/// PI² settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Pi2Config {
+    /// Rollouts per update (K).
+    pub rollouts_per_update: usize,
+    /// Initial standard deviation of the shape-weight noise (DMP-space forcing units).
+    pub shape_noise_std: f64,
+    /// Initial standard deviation of the goal noise (DMP space: `xi` for a CDMP).
+    pub goal_noise_std: f64,
+    /// Factor applied to both noise levels after every update, in (0, 1].
+    pub noise_decay: f64,
+    /// Per-rollout or per-step noise.
+    pub noise_mode: NoiseMode,
+    /// Sensitivity `h` of the cost-to-probability map (~10).
+    pub h: f64,
+    /// `R = control_cost * I` of Eq. 34 (0 disables the control cost).
+    pub control_cost: f64,
+    /// Use every k-th time step in the update (1 = all; the cost-to-go still sums all steps).
+    pub update_stride: usize,
+    /// Learn the shape weights.
+    pub learn_shape: bool,
+    /// Learn the goal.
+    pub learn_goal: bool,
+    /// Seed of the noise generator (ChaCha8): equal seeds give equal learning runs.
+    pub seed: u64,
+}
+
+impl Default for Pi2Config {
+    fn default() -> Self {
+        Self {
+            rollouts_per_update: 5,
+            shape_noise_std: 20.0,
+            goal_noise_std: 0.05,
+            noise_decay: 0.98,
+            noise_mode: NoiseMode::PerRollout,
+            h: 10.0,
+            control_cost: 0.0,
+            update_stride: 1,
+            learn_shape: true,
+            learn_goal: true,
+            seed: 1,
+        }
+    }
+}
+
+impl Pi2Config {
+    /// Checks every setting; names the first one that is wrong.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field: &str, value: f64, reason: &str| {
+            Err(CdmpError::InvalidParameter {
+                field: format!("pi2.{field}"),
+                value,
+                reason: reason.into(),
+            })
+        };
+        if !(2..=10_000).contains(&self.rollouts_per_update) {
+            return bad(
+                "rollouts_per_update",
+                self.rollouts_per_update as f64,
+                "must be in 2..=10000",
+            );
+        }
+        for (f, v) in [
+            ("shape_noise_std", self.shape_noise_std),
+            ("goal_noise_std", self.goal_noise_std),
+            ("control_cost", self.control_cost),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(f, v, "must be finite and >= 0");
+            }
+        }
+        if !(self.noise_decay > 0.0 && self.noise_decay <= 1.0) {
+            return bad("noise_decay", self.noise_decay, "must be in (0, 1]");
+        }
+        if !(self.h.is_finite() && self.h > 0.0) {
+            return bad("h", self.h, "must be finite and > 0");
+        }
+        if self.update_stride == 0 {
+            return bad("update_stride", 0.0, "must be >= 1");
+        }
+        Ok(())
+    }
+}
+
+/// One exploratory (or evaluation) rollout handed to the evaluator.
+#[derive(Debug, Clone)]
+pub struct Rollout {
+    /// The joint-space trajectory (inside the limits for a CDMP).
+    pub trajectory: Trajectory,
+    /// Squared norm of the shape parameters used (`Theta^T Theta`, for Eq. 40's `g_N` term).
+    pub theta_norm_sq: f64,
+}
+
+/// What the evaluator returns for one rollout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RolloutCost {
+    /// Immediate cost of each sample `r_t` (length = samples of the trajectory).
+    pub per_step: Vec<f64>,
+    /// Terminal cost `phi_N`.
+    pub terminal: f64,
+    /// Task outcome (e.g. ball in cup).
+    pub success: bool,
+}
+
+impl RolloutCost {
+    /// Total cost `phi_N + sum r_t`.
+    pub fn total(&self) -> f64 {
+        self.terminal + self.per_step.iter().sum::<f64>()
+    }
+}
+
+/// The problem: costs of a batch of rollouts (may run them in parallel, e.g. on several
+/// simulators). Must return one cost per rollout, in order.
+pub trait RolloutEvaluator {
+    /// Executes and scores `rollouts`.
+    fn evaluate(&mut self, rollouts: &[Rollout]) -> Result<Vec<RolloutCost>>;
+}
+
+impl<F> RolloutEvaluator for F
+where
+    F: FnMut(&[Rollout]) -> Result<Vec<RolloutCost>>,
+{
+    fn evaluate(&mut self, rollouts: &[Rollout]) -> Result<Vec<RolloutCost>> {
+        self(rollouts)
+    }
+}
+
+/// Statistics of one update.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UpdateReport {
+    /// 1-based update index.
+    pub update: usize,
+    /// Total cost of each exploratory rollout.
+    pub rollout_costs: Vec<f64>,
+    /// Outcome of each exploratory rollout.
+    pub rollout_success: Vec<bool>,
+    /// Cost of the noise-free rollout of the updated policy.
+    pub eval_cost: f64,
+    /// Outcome of that rollout.
+    pub eval_success: bool,
+    /// Shape noise std used in this update.
+    pub shape_noise_std: f64,
+    /// Goal noise std used in this update.
+    pub goal_noise_std: f64,
+}
+
+/// Maps costs of K rollouts to probabilities `exp(-h (S - min) / (max - min))`, normalised.
+/// All-equal (or non-finite spread) costs give uniform probabilities.
+///
+/// # Examples
+/// ```
+/// let p = cdmp::pi2::costs_to_weights(&[1.0, 1.0, 1.0], 10.0);
+/// assert!(p.iter().all(|&w| (w - 1.0 / 3.0).abs() < 1e-15));
+/// let p = cdmp::pi2::costs_to_weights(&[0.0, 1.0], 10.0);
+/// assert!(p[0] > 0.99);
+/// ```
+pub fn costs_to_weights(costs: &[f64], h: f64) -> Vec<f64> {
+    let k = costs.len();
+    if k == 0 {
+        return Vec::new();
+    }
+    let finite = |c: f64| if c.is_finite() { c } else { f64::MAX };
+    let lo = costs
+        .iter()
+        .copied()
+        .map(finite)
+        .fold(f64::INFINITY, f64::min);
+    let hi = costs
+        .iter()
+        .copied()
+        .map(finite)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let spread = hi - lo;
+    if !(spread.is_finite() && spread > 0.0) {
+        return vec![1.0 / k as f64; k];
+    }
+    let w: Vec<f64> = costs
+        .iter()
+        .map(|&c| (-h * (finite(c) - lo) / spread).exp())
+        .collect();
+    let sum: f64 = w.iter().sum();
+    w.into_iter().map(|x| x / sum).collect()
+}
+
+/// The projection of Eq. 34 with `R = r I`: `M eps = g (g^T eps) / (g^T g)`, written into `out`.
+/// `g` is the basis vector of one DoF at one step (any positive scaling of it gives the same M).
+pub fn project(g: &[f64], eps: &[f64], out: &mut [f64]) {
+    let gg: f64 = g.iter().map(|x| x * x).sum();
+    if gg <= f64::MIN_POSITIVE {
+        out.fill(0.0);
+        return;
+    }
+    let ge: f64 = g.iter().zip(eps).map(|(a, b)| a * b).sum();
+    for (o, &gi) in out.iter_mut().zip(g) {
+        *o = gi * ge / gg;
+    }
+}
+
+/// The time averaging of Eq. 36 for one DoF: `dTheta_j = sum_i (N - i) psi_ji dTheta_ij /
+/// sum_i (N - i) psi_ji`. `per_step[i]` is `dTheta_i` (length `n_basis`), `psi[i]` the
+/// activations at step `i`; `n_total` is N (the index `i` of `per_step[i]` is `steps[i]`).
+pub fn time_average(
+    per_step: &[Vec<f64>],
+    psi: &[Vec<f64>],
+    steps: &[usize],
+    n_total: usize,
+) -> Vec<f64> {
+    let nb = per_step.first().map_or(0, Vec::len);
+    let mut num = vec![0.0; nb];
+    let mut den = vec![0.0; nb];
+    for ((d, p), &i) in per_step.iter().zip(psi).zip(steps) {
+        let w = n_total.saturating_sub(i) as f64;
+        for j in 0..nb {
+            num[j] += w * p[j] * d[j];
+            den[j] += w * p[j];
+        }
+    }
+    num.iter()
+        .zip(&den)
+        .map(|(n, d)| if *d > 1e-300 { n / d } else { 0.0 })
+        .collect()
+}
+
+/// Standard normal samples (Box-Muller on the ChaCha8 stream, so runs are reproducible across
+/// platforms and crate versions).
+fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
+    loop {
+        let u1: f64 = rng.random();
+        let u2: f64 = rng.random();
+        if u1 > 1e-300 {
+            return (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+        }
+    }
+}
+
+/// The PI² learner of a primitive's shape and goal.
+pub struct Pi2 {
+    cfg: Pi2Config,
+    policy: Primitive,
+    start: Vec<f64>,
+    goal: Vec<f64>,
+    opts: RolloutOptions,
+    rng: ChaCha8Rng,
+    update: usize,
+    shape_std: f64,
+    goal_std: f64,
+}
+
+/// Noise of one rollout: per update step (index into the strided steps) or constant.
+struct Noise {
+    shape: Vec<Vec<f64>>, // [stored step][dof * n_basis]
+    goal: Vec<f64>,
+}
+
+impl Pi2 {
+    /// A learner starting from `policy`, rolled out from `start` (joint space) towards its goal in
+    /// DMP space `goal` (the learned parameter), with `opts`.
+    pub fn new(
+        cfg: Pi2Config,
+        policy: Primitive,
+        start: &[f64],
+        goal: &[f64],
+        opts: RolloutOptions,
+    ) -> Result<Self> {
+        cfg.validate()?;
+        policy.to_dmp_space("start", start)?;
+        let goal_x = policy.to_dmp_space("goal", goal)?;
+        let rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        Ok(Self {
+            shape_std: cfg.shape_noise_std,
+            goal_std: cfg.goal_noise_std,
+            cfg,
+            policy,
+            start: start.to_vec(),
+            goal: goal_x,
+            opts,
+            rng,
+            update: 0,
+        })
+    }
+
+    /// The current policy (weights updated in place).
+    pub fn policy(&self) -> &Primitive {
+        &self.policy
+    }
+
+    /// The current goal in DMP space.
+    pub fn goal_dmp_space(&self) -> &[f64] {
+        &self.goal
+    }
+
+    /// The current goal in joint space (inside the limits for a CDMP).
+    pub fn goal(&self) -> Vec<f64> {
+        match self.policy.limits() {
+            Some(l) => (0..self.goal.len())
+                .map(|i| l.position(i, self.goal[i]))
+                .collect(),
+            None => self.goal.clone(),
+        }
+    }
+
+    /// Updates done so far.
+    pub fn updates(&self) -> usize {
+        self.update
+    }
+
+    /// The primitive with the learned goal as its default goal (to save as a skill).
+    pub fn learned_primitive(&self) -> Result<Primitive> {
+        let mut p = self.policy.clone();
+        p.set_goal(&self.goal())?;
+        Ok(p)
+    }
+
+    /// Noise-free rollout of the current policy.
+    pub fn current_trajectory<C: Coupling + ?Sized>(&self, coupling: &mut C) -> Result<Trajectory> {
+        let it = self.policy.integrator_dmp_space(
+            self.policy.to_dmp_space("start", &self.start)?,
+            self.goal.clone(),
+            self.opts.tau,
+        )?;
+        Primitive::run(it, &self.opts, self.policy.tau(), coupling)
+    }
+
+    fn theta_norm_sq(&self) -> f64 {
+        self.policy.weights().iter().map(|w| w * w).sum()
+    }
+
+    /// Runs one rollout with the given noise; `steps` are the stored steps of per-step noise.
+    fn noisy_rollout<C: Coupling + ?Sized>(
+        &self,
+        noise: &Noise,
+        steps_per_noise: usize,
+        coupling: &mut C,
+    ) -> Result<Trajectory> {
+        let goal: Vec<f64> = self
+            .goal
+            .iter()
+            .zip(&noise.goal)
+            .map(|(g, e)| g + e)
+            .collect();
+        let mut it = self.policy.integrator_dmp_space(
+            self.policy.to_dmp_space("start", &self.start)?,
+            self.goal.clone(),
+            self.opts.tau,
+        )?;
+        // Eq. 33: the goal system relaxes towards the noisy goal
+        it.set_goal_dmp_space(&goal)?;
+        let base = self.policy.weights().to_vec();
+        let set = |it: &mut crate::dmp::Integrator, e: &[f64]| {
+            for ((w, b), e) in it.weights_mut().iter_mut().zip(&base).zip(e) {
+                *w = b + e;
+            }
+        };
+        if noise.shape.len() == 1 {
+            set(&mut it, &noise.shape[0]);
+            return Primitive::run(it, &self.opts, self.policy.tau(), coupling);
+        }
+        // per-step noise: a new sample every `steps_per_noise` steps
+        crate::dmp::Integrator::check_dt(self.opts.dt)?;
+        let n_samples = self.n_samples();
+        let n = it.n_dofs();
+        let mut tr = Trajectory {
+            n_dofs: n,
+            times: Vec::with_capacity(n_samples),
+            positions: Vec::with_capacity(n_samples * n),
+            velocities: Vec::with_capacity(n_samples * n),
+            accelerations: Vec::with_capacity(n_samples * n),
+        };
+        for k in 0..n_samples {
+            let idx = (k / steps_per_noise).min(noise.shape.len() - 1);
+            set(&mut it, &noise.shape[idx]);
+            let out = if k + 1 < n_samples {
+                it.step(self.opts.dt, coupling)
+            } else {
+                it.current(coupling)
+            };
+            tr.times.push(k as f64 * self.opts.dt);
+            tr.positions.extend_from_slice(out.y);
+            tr.velocities.extend_from_slice(out.dy);
+            tr.accelerations.extend_from_slice(out.ddy);
+        }
+        Ok(tr)
+    }
+
+    fn n_samples(&self) -> usize {
+        let tau = self.opts.tau.unwrap_or(self.policy.tau());
+        let duration = self.opts.duration.unwrap_or(tau);
+        (duration / self.opts.dt).round() as usize + 1
+    }
+
+    /// One PI² update with K exploratory rollouts scored by `evaluator`, then a noise-free
+    /// evaluation rollout of the updated policy. Returns the update's statistics.
+    pub fn next_iter<E: RolloutEvaluator + ?Sized>(
+        &mut self,
+        evaluator: &mut E,
+    ) -> Result<UpdateReport> {
+        self.next_iter_coupled(evaluator, &mut NoCoupling)
+    }
+
+    /// As [`Pi2::next_iter`] with a coupling term active in every rollout (e.g. an obstacle field).
+    pub fn next_iter_coupled<E: RolloutEvaluator + ?Sized, C: Coupling + ?Sized>(
+        &mut self,
+        evaluator: &mut E,
+        coupling: &mut C,
+    ) -> Result<UpdateReport> {
+        let k_roll = self.cfg.rollouts_per_update;
+        let n = self.policy.n_dofs();
+        let nb = self.policy.n_basis();
+        let n_samples = self.n_samples();
+        let stride = self.cfg.update_stride;
+        let steps: Vec<usize> = (0..n_samples).step_by(stride).collect();
+        // per-step noise is resampled at each update step (held in between when stride > 1)
+        let n_noise = match self.cfg.noise_mode {
+            NoiseMode::PerRollout => 1,
+            NoiseMode::PerStep => steps.len(),
+        };
+        let shape_std = if self.cfg.learn_shape {
+            self.shape_std
+        } else {
+            0.0
+        };
+        let goal_std = if self.cfg.learn_goal {
+            self.goal_std
+        } else {
+            0.0
+        };
+        let mut noises = Vec::with_capacity(k_roll);
+        for _ in 0..k_roll {
+            let shape = (0..n_noise)
+                .map(|_| {
+                    (0..n * nb)
+                        .map(|_| shape_std * gaussian(&mut self.rng))
+                        .collect()
+                })
+                .collect();
+            let goal = (0..n).map(|_| goal_std * gaussian(&mut self.rng)).collect();
+            noises.push(Noise { shape, goal });
+        }
+        let mut rollouts = Vec::with_capacity(k_roll);
+        for noise in &noises {
+            let trajectory = self.noisy_rollout(noise, stride, coupling)?;
+            let theta: f64 = self
+                .policy
+                .weights()
+                .iter()
+                .zip(&noise.shape[0])
+                .map(|(w, e)| (w + e) * (w + e))
+                .sum();
+            rollouts.push(Rollout {
+                trajectory,
+                theta_norm_sq: theta,
+            });
+        }
+        let costs = evaluator.evaluate(&rollouts)?;
+        if costs.len() != k_roll {
+            return Err(CdmpError::SizeMismatch {
+                field: "evaluator costs".into(),
+                actual: costs.len(),
+                expected: k_roll,
+            });
+        }
+        for (k, c) in costs.iter().enumerate() {
+            if c.per_step.len() != n_samples {
+                return Err(CdmpError::SizeMismatch {
+                    field: format!("evaluator costs[{k}].per_step"),
+                    actual: c.per_step.len(),
+                    expected: n_samples,
+                });
+            }
+            check_finite(&format!("evaluator costs[{k}].per_step"), &c.per_step)?;
+            check_finite(&format!("evaluator costs[{k}].terminal"), &[c.terminal])?;
+        }
+        // activations at the update steps (the phase does not depend on the noise)
+        let tau = self.opts.tau.unwrap_or(self.policy.tau());
+        let alpha_s = self.policy.config().alpha_s;
+        let basis = self.policy.basis();
+        let psi: Vec<Vec<f64>> = steps
+            .iter()
+            .map(|&i| {
+                let s = (-alpha_s * i as f64 * self.opts.dt / tau).exp();
+                let mut v = vec![0.0; nb];
+                basis.normalized(s, &mut v);
+                v
+            })
+            .collect();
+        // cost-to-go S_ik (Eq. 34): reverse cumulative sums of r, plus phi_N, plus control cost
+        let mut s_to_go = vec![vec![0.0; k_roll]; steps.len()];
+        for (k, c) in costs.iter().enumerate() {
+            let mut acc = c.terminal;
+            let mut tail = vec![0.0; n_samples + 1];
+            for j in (0..n_samples).rev() {
+                acc += c.per_step[j];
+                tail[j] = acc;
+            }
+            for (si, &i) in steps.iter().enumerate() {
+                s_to_go[si][k] = tail[i];
+            }
+        }
+        if self.cfg.control_cost > 0.0 {
+            let theta = self.policy.weights().to_vec();
+            let mut m_eps = vec![0.0; nb];
+            for (k, noise) in noises.iter().enumerate() {
+                // control cost per stored step, accumulated backwards
+                let mut acc = 0.0;
+                for si in (0..steps.len()).rev() {
+                    s_to_go[si][k] += acc;
+                    let e = &noise.shape[si.min(noise.shape.len() - 1)];
+                    let mut c = 0.0;
+                    for d in 0..n {
+                        project(&psi[si], &e[d * nb..(d + 1) * nb], &mut m_eps);
+                        for j in 0..nb {
+                            let v = theta[d * nb + j] + m_eps[j];
+                            c += v * v;
+                        }
+                    }
+                    acc += 0.5 * self.cfg.control_cost * c * stride as f64;
+                }
+            }
+        }
+        // probabilities per step (Eq. 35's P), parameter update per step, time average (Eq. 36)
+        let probs: Vec<Vec<f64>> = s_to_go
+            .iter()
+            .map(|s| costs_to_weights(s, self.cfg.h))
+            .collect();
+        if self.cfg.learn_shape {
+            let mut new_w = self.policy.weights().to_vec();
+            let mut m_eps = vec![0.0; nb];
+            for d in 0..n {
+                let mut per_step = Vec::with_capacity(steps.len());
+                for si in 0..steps.len() {
+                    let mut dtheta = vec![0.0; nb];
+                    for (k, noise) in noises.iter().enumerate() {
+                        let e = &noise.shape[si.min(noise.shape.len() - 1)];
+                        project(&psi[si], &e[d * nb..(d + 1) * nb], &mut m_eps);
+                        for j in 0..nb {
+                            dtheta[j] += probs[si][k] * m_eps[j];
+                        }
+                    }
+                    per_step.push(dtheta);
+                }
+                let avg = time_average(&per_step, &psi, &steps, n_samples);
+                for j in 0..nb {
+                    new_w[d * nb + j] += avg[j];
+                }
+            }
+            self.policy.set_weights(&new_w)?;
+        }
+        if self.cfg.learn_goal {
+            // Eq. 38: the probabilities at t = 0
+            for d in 0..n {
+                let dg: f64 = noises
+                    .iter()
+                    .zip(&probs[0])
+                    .map(|(nz, p)| p * nz.goal[d])
+                    .sum();
+                self.goal[d] += dg;
+            }
+            if self.policy.limits().is_some() {
+                for g in &mut self.goal {
+                    *g = g.clamp(-crate::bounded::XI_MAX, crate::bounded::XI_MAX);
+                }
+            }
+        }
+        // noise-free evaluation of the updated policy
+        let eval = Rollout {
+            trajectory: self.current_trajectory(coupling)?,
+            theta_norm_sq: self.theta_norm_sq(),
+        };
+        let ec = evaluator.evaluate(std::slice::from_ref(&eval))?;
+        let ec = ec
+            .into_iter()
+            .next()
+            .ok_or_else(|| CdmpError::SizeMismatch {
+                field: "evaluator costs".into(),
+                actual: 0,
+                expected: 1,
+            })?;
+        self.update += 1;
+        let report = UpdateReport {
+            update: self.update,
+            rollout_costs: costs.iter().map(RolloutCost::total).collect(),
+            rollout_success: costs.iter().map(|c| c.success).collect(),
+            eval_cost: ec.total(),
+            eval_success: ec.success,
+            shape_noise_std: shape_std,
+            goal_noise_std: goal_std,
+        };
+        self.shape_std *= self.cfg.noise_decay;
+        self.goal_std *= self.cfg.noise_decay;
+        Ok(report)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weights_equal_costs_uniform_and_order() {
+        assert_eq!(costs_to_weights(&[2.0; 4], 10.0), vec![0.25; 4]);
+        let w = costs_to_weights(&[3.0, 1.0, 2.0], 10.0);
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+        assert!(w[1] > w[2] && w[2] > w[0]);
+        // the best gets exp(0), the worst exp(-h), before normalisation
+        assert!((w[0] / w[1] - (-10f64).exp()).abs() < 1e-15);
+        let w = costs_to_weights(&[f64::NAN, 1.0], 10.0);
+        assert!(w[1] > 0.99 && w.iter().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn projection_is_idempotent_and_along_g() {
+        let g = [0.1, 0.7, 0.2, 0.0];
+        let e = [1.0, -2.0, 0.5, 3.0];
+        let mut m = [0.0; 4];
+        project(&g, &e, &mut m);
+        let mut mm = [0.0; 4];
+        project(&g, &m, &mut mm);
+        for j in 0..4 {
+            assert!((m[j] - mm[j]).abs() < 1e-14);
+            // parallel to g
+            assert!((m[j] * g[1] - m[1] * g[j]).abs() < 1e-14);
+        }
+        // g^T (M e) = g^T e
+        let a: f64 = g.iter().zip(&m).map(|(x, y)| x * y).sum();
+        let b: f64 = g.iter().zip(&e).map(|(x, y)| x * y).sum();
+        assert!((a - b).abs() < 1e-14);
+        // a zero basis vector projects to zero
+        project(&[0.0; 4], &e, &mut m);
+        assert_eq!(m, [0.0; 4]);
+    }
+
+    #[test]
+    fn time_average_weights_early_steps_more() {
+        // two steps with the same activation: (N - 0) and (N - 1) weights
+        let per_step = vec![vec![1.0], vec![0.0]];
+        let psi = vec![vec![1.0], vec![1.0]];
+        let avg = time_average(&per_step, &psi, &[0, 1], 2);
+        assert!((avg[0] - 2.0 / 3.0).abs() < 1e-15);
+        // activation zero: that step does not count
+        let psi = vec![vec![0.0], vec![1.0]];
+        assert_eq!(time_average(&per_step, &psi, &[0, 1], 2), vec![0.0]);
+        // the last step (N - i = 0) never counts
+        let avg = time_average(&[vec![5.0]], &[vec![1.0]], &[3], 3);
+        assert_eq!(avg, vec![0.0]);
+    }
+}
