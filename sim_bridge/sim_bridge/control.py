@@ -215,26 +215,23 @@ class Controller:
             A = np.zeros((n, m))
             A[:, idx] = traj.accelerations
         times = traj.times + (t_start - t_now)   # relative to now
-        keep = times > 0
-        if traj.times[0] == 0.0 and t_start >= t_now:
-            # point 0 declared as the start state at t_start
-            keep[0] = True
-        elif keep.any():
-            # prepend the current reference state at "now" (joint_trajectory_controller behaviour)
+        if abs(times[0]) <= 1e-9:
+            # point 0 is due now: it is the start state (rollouts, or time_from_start = 0 and no stamp)
+            pass
+        elif (times > 0).any():
+            # prepend the current reference state "now" and drop points already in the past
+            # (joint_trajectory_controller behaviour; a future start moves smoothly to point 0)
+            keep = times > 0
             times = np.concatenate([[0.0], times[keep]])
             P = np.vstack([q_now, P[keep]])
             V = None if V is None else np.vstack([dq_now, V[keep]])
             A = None if A is None else np.vstack([dd_now, A[keep]])
-            keep = np.ones(len(times), dtype=bool)
         else:
             # the whole trajectory lies in the past: hold its last point
             self.hold_at(P[-1])
             return
-        times, P = times[keep], P[keep]
-        V = None if V is None else V[keep]
-        A = None if A is None else A[keep]
-        self.ref = Reference(times - times[0], P, V, A)
-        self.t0 = t_now + times[0]
+        self.ref = Reference(times, P, V, A)
+        self.t0 = t_now
 
     def finished(self, t: float) -> bool:
         return self.ref is None or t - self.t0 >= self.ref.duration

@@ -121,3 +121,26 @@ def test_inverse_dynamics_equals_mass_matrix_form(sim) -> None:
         dq, a = rng.normal(0, 1.0, pl.dof), rng.normal(0, 5.0, pl.dof)
         np.testing.assert_allclose(pl.inverse_dynamics(q, dq, a), pl.mass_matrix(q) @ a + pl.bias(q, dq),
                                    rtol=1e-9, atol=1e-9)
+
+
+def test_future_start_moves_smoothly_and_past_points_are_dropped(sim) -> None:
+    from sim_bridge.control import JointTrajectoryData
+
+    pl = sim.plant
+    sim.reset("empty")
+    q0 = pl.home[pl.active_dofs]
+    names = list(sim.cfg.active_joints)
+    tr = JointTrajectoryData(names, np.array([0.0, 1.0]), np.array([q0 + 0.1, q0 + 0.2]))
+    # starts 0.5 s in the future: from the current state to point 0 at t = 0.5 s, no jump now
+    sim.ctrl.set_trajectory(tr, 0.5, 0.0)
+    np.testing.assert_allclose(sim.ctrl.reference(0.0)[0], q0, atol=1e-12)
+    np.testing.assert_allclose(sim.ctrl.reference(0.5)[0], q0 + 0.1, atol=1e-12)
+    np.testing.assert_allclose(sim.ctrl.reference(1.5)[0], q0 + 0.2, atol=1e-12)
+    # started 0.5 s ago: point 0 is past, the reference heads for point 1 (due in 0.5 s)
+    sim.ctrl.hold_at(q0)
+    sim.ctrl.set_trajectory(tr, 0.0, 0.5)
+    np.testing.assert_allclose(sim.ctrl.reference(0.5)[0], q0, atol=1e-12)
+    np.testing.assert_allclose(sim.ctrl.reference(1.0)[0], q0 + 0.2, atol=1e-12)
+    # entirely in the past: hold the last point
+    sim.ctrl.set_trajectory(tr, 0.0, 5.0)
+    np.testing.assert_allclose(sim.ctrl.reference(5.0)[0], q0 + 0.2, atol=1e-12)
