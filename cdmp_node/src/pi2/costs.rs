@@ -67,6 +67,98 @@ pub fn ball_drop_cost(
     }
 }
 
+/// Eq. 40-41 from what a simulator reports at its own sample period (e.g. the sim bridge's
+/// `ExecuteRollout` reply): the squared torque and acceleration norms at `sample_dt` [s] are
+/// integrated into the bins of the policy's trajectory samples (`n_samples` at `traj_dt`), so that
+/// PI² sees one immediate cost per trajectory sample; samples after the trajectory's end (the
+/// settling of the ball) fall into the last bin.
+#[allow(clippy::too_many_arguments)]
+pub fn ball_drop_cost_resampled(
+    w: &BallDropWeights,
+    sample_dt: f64,
+    torque_sq: &[f64],
+    qdd_sq: &[f64],
+    theta_norm_sq: f64,
+    n_samples: usize,
+    traj_dt: f64,
+    x_final: [f64; 3],
+    success: bool,
+) -> RolloutCost {
+    let mut per_step = vec![0.0; n_samples];
+    if n_samples > 0 && traj_dt > 0.0 && sample_dt > 0.0 {
+        for (k, (t, a)) in torque_sq.iter().zip(qdd_sq).enumerate() {
+            // + 1e-9: sample k at exactly a bin edge belongs to that bin despite rounding
+            let bin = ((k as f64 * sample_dt / traj_dt + 1e-9) as usize).min(n_samples - 1);
+            let v = (w.gamma_e * t + w.gamma_j * a) * sample_dt;
+            if v.is_finite() {
+                per_step[bin] += v;
+            } else {
+                per_step[bin] += 1e12;
+            }
+        }
+        // the parameter norm term of Eq. 40 over the trajectory's duration
+        for p in &mut per_step {
+            *p += w.gamma_n * theta_norm_sq * traj_dt;
+        }
+    }
+    let d2: f64 = x_final
+        .iter()
+        .zip(&w.x0)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum();
+    let terminal = w.gamma_d * d2.exp() + if success { 0.0 } else { w.gamma_i };
+    RolloutCost {
+        per_step,
+        terminal,
+        success,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resampling_keeps_the_integral_and_paper_weights() {
+        let w = BallDropWeights::default();
+        assert_eq!(
+            (w.gamma_e, w.gamma_j, w.gamma_n, w.gamma_d, w.gamma_i),
+            (1e-3, 1e-2, 1e-2, 1.0, 100.0)
+        );
+        // 1 kHz simulator samples over 2.5 s (2 s trajectory + 0.5 s settling), policy at 10 ms
+        let n = 2500;
+        let tq = vec![4.0; n];
+        let qa = vec![9.0; n];
+        let c = ball_drop_cost_resampled(&w, 1e-3, &tq, &qa, 0.0, 201, 1e-2, w.x0, true);
+        assert_eq!(c.per_step.len(), 201);
+        let total: f64 = c.per_step.iter().sum();
+        let expected = (1e-3 * 4.0 + 1e-2 * 9.0) * 2.5;
+        assert!((total - expected).abs() < 1e-9, "{total} vs {expected}");
+        // terminal: exp(0) and no miss penalty; a miss adds g_I
+        assert!((c.terminal - 1.0).abs() < 1e-15);
+        let m = ball_drop_cost_resampled(
+            &w,
+            1e-3,
+            &tq,
+            &qa,
+            0.0,
+            201,
+            1e-2,
+            [0.312, 0.190, 0.690],
+            false,
+        );
+        assert!((m.terminal - (0.01f64.exp() + 100.0)).abs() < 1e-12);
+        assert!(!m.success);
+        // the direct form agrees when the periods match
+        let d = ball_drop_cost(&w, &tq[..201], &qa[..201], 2.0, 1e-2, w.x0, true);
+        let r =
+            ball_drop_cost_resampled(&w, 1e-2, &tq[..201], &qa[..201], 2.0, 201, 1e-2, w.x0, true);
+        for (a, b) in d.per_step.iter().zip(&r.per_step) {
+            assert!((a - b).abs() < 1e-12);
+        }
+    }
+}
+
 /// Pass through `via` (joint space) at time `t_via`: cost `weight * |y(t_via) - via|^2` at that
 /// sample plus `acc_weight * |ddy|^2 dt` everywhere; success when the miss is below `tolerance`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

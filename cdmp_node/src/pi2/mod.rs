@@ -20,7 +20,7 @@
 
 mod costs;
 
-pub use costs::{ball_drop_cost, BallDropWeights, ViaPointTask};
+pub use costs::{ball_drop_cost, ball_drop_cost_resampled, BallDropWeights, ViaPointTask};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
