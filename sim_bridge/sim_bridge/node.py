@@ -345,6 +345,7 @@ def main(argv: list[str] | None = None) -> int:
             from .snapshot import snapshot
 
             node.get_logger().info(f"snapshot written to {snapshot(node.live, a.snapshot)}")
+            node.wall0 = time.monotonic() - node.live.steps / node.cfg.physics_hz   # not a lag
         ex = MultiThreadedExecutor(num_threads=3)
         ex.add_node(node)
         spinner = threading.Thread(target=ex.spin, name="sim_bridge_spin", daemon=True)
