@@ -80,8 +80,11 @@ def bench_ros(seconds: float) -> dict[str, float]:
         ld: list[int] = []
         ld_t: list[float] = []
         c.node.create_subscription(JointState, "/bench/joint_states", lambda m: js.append(time.monotonic()), 100)
-        c.node.create_subscription(LinkDistanceArray, "/bench/cdmp/link_distances",
-                                   lambda m: (ld_t.append(time.monotonic()), ld.append(len(m.distances))), 100)
+        def on_ld(m: LinkDistanceArray) -> None:
+            ld_t.append(time.monotonic())
+            ld.append(len(m.distances))
+
+        c.node.create_subscription(LinkDistanceArray, "/bench/cdmp/link_distances", on_ld, 100)
         pub = c.node.create_publisher(MarkerArray, "/bench/cdmp/obstacles", 10)
         c.wait_for(lambda: len(js) > 10 and pub.get_subscription_count() > 0, 60.0, "bridge up")
         # one extra obstacle from the topic: 4 links x 2 obstacles = 8 distances per message
@@ -92,7 +95,8 @@ def bench_ros(seconds: float) -> dict[str, float]:
         m.scale.x = m.scale.y = m.scale.z = 0.05
         pub.publish(MarkerArray(markers=[m]))
         c.spin_for(1.0)
-        js.clear(), ld.clear(), ld_t.clear()
+        for lst in (js, ld, ld_t):
+            lst.clear()
         c.spin_for(seconds)
         out["joint_states_hz"] = (len(js) - 1) / (js[-1] - js[0])
         out["link_distances_hz"] = (len(ld_t) - 1) / (ld_t[-1] - ld_t[0])

@@ -205,9 +205,10 @@ class Controller:
         idx = [self.active.index(n) for n in traj.joint_names]
         n = len(traj.times)
         m = len(self.active)
-        P = np.tile(q_now, (n, 1))
+        P: np.ndarray = np.tile(q_now, (n, 1))
         P[:, idx] = traj.positions
-        V = A = None
+        V: np.ndarray | None = None
+        A: np.ndarray | None = None
         if traj.velocities is not None:
             V = np.zeros((n, m))
             V[:, idx] = traj.velocities

@@ -45,7 +45,7 @@ def _keep(name: str) -> bool:
 def clean_urdf_text(raw_text: str, share_dir: Path) -> str:
     """Return the cleaned URDF text. ``share_dir`` is the folder holding ``iCub/`` (package root)."""
     root = ET.fromstring(raw_text)
-    links = {l.get("name"): l for l in root.findall("link")}
+    links: dict[str, ET.Element] = {str(l.get("name")): l for l in root.findall("link")}
     joints = root.findall("joint")
     child_of = {j.find("child").get("link"): j for j in joints}  # type: ignore[union-attr]
     parents = {j.find("parent").get("link") for j in joints}  # type: ignore[union-attr]
@@ -71,8 +71,8 @@ def clean_urdf_text(raw_text: str, share_dir: Path) -> str:
             ET.SubElement(inertial, "inertia", ixx=e, ixy="0", ixz="0", iyy=e, iyz="0", izz=e)
 
     for tag in ("gazebo", "sensor"):
-        for e in root.findall(tag):
-            root.remove(e)
+        for el in root.findall(tag):
+            root.remove(el)
 
     # absolute mesh paths
     for m in root.iter("mesh"):

@@ -99,9 +99,9 @@ class Plant:
                 self.urdf_limits[name] = (float(info[8]), float(info[9]))
         self.dof = len(self.movable)
         self.dof_of = {n: i for i, n in enumerate(self.movable_names)}
-        for j in cfg.active_joints:
-            if j not in self.dof_of:
-                raise ValueError(f"robot.active_joints: {j!r} is not a movable joint of {cfg.model}")
+        for jn in cfg.active_joints:
+            if jn not in self.dof_of:
+                raise ValueError(f"robot.active_joints: {jn!r} is not a movable joint of {cfg.model}")
         for l in (cfg.end_effector, *cfg.monitored_links):
             if l not in self.link_index:
                 raise ValueError(f"robot config: link {l!r} is not in {urdf}")
@@ -118,12 +118,12 @@ class Plant:
         # widened hard stops of the active joints
         self.joint_stops: list[JointStop] = []
         m = cfg.joint_stop_margin
-        for j in cfg.active_joints:
-            lo, hi = cfg.limits.get(j, self.urdf_limits[j])
+        for jn in cfg.active_joints:
+            lo, hi = cfg.limits.get(jn, self.urdf_limits[jn])
             slo, shi = lo - m, hi + m
-            pb.changeDynamics(self.robot, self.joint_index[j], jointLowerLimit=slo, jointUpperLimit=shi,
+            pb.changeDynamics(self.robot, self.joint_index[jn], jointLowerLimit=slo, jointUpperLimit=shi,
                               physicsClientId=c)
-            self.joint_stops.append(JointStop(j, lo, hi, slo, shi))
+            self.joint_stops.append(JointStop(jn, lo, hi, slo, shi))
         self.cdmp_lower = np.array([s.cdmp_lower for s in self.joint_stops])
         self.cdmp_upper = np.array([s.cdmp_upper for s in self.joint_stops])
         # the robot collides with nothing (no self collision, obstacles are measured, not touched);

@@ -188,8 +188,8 @@ def execute_rollout(sim: Simulation, scene: str, traj: JointTrajectoryData, sett
         qa = sim.q[a]
         if k <= n_traj:
             q_ref = sim.ctrl.reference(sim.t)[0]
-            e = qa - q_ref
-            sq_err += float(e @ e)
+            err = qa - q_ref
+            sq_err += float(err @ err)
         over = np.maximum(lo - qa, qa - hi)
         worst = float(over.max())
         if worst > 1e-9:

@@ -14,6 +14,7 @@ import argparse
 import struct
 import zlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,9 +48,9 @@ def render(cid: int, width: int = 800, height: int = 600, target: tuple[float, f
     return np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))[..., :3]
 
 
-def snapshot(sim: object, path: str | Path, **camera: float) -> Path:
-    """Render a Simulation (rollout.Simulation) to a PNG file."""
-    return write_png(path, render(sim.plant.cid, **camera))  # type: ignore[attr-defined]
+def snapshot(sim: Any, path: str | Path, **camera: Any) -> Path:
+    """Render a Simulation (rollout.Simulation) to a PNG file; ``camera``: keyword arguments of render."""
+    return write_png(path, render(sim.plant.cid, **camera))
 
 
 def main(argv: list[str] | None = None) -> int:
