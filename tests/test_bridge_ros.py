@@ -272,3 +272,5 @@ def test_reset_and_snapshot(bridge) -> None:
     png = Path(r.message)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
     png.unlink()
+    r = c.call(c.node.create_client(Trigger, f"{NS}/sim/release_ball"), Trigger.Request(), 20.0)
+    assert not r.success and "no ball held in the live scene 'empty'" in r.message

@@ -13,6 +13,7 @@ Topics and services (relative names, so ``--namespace ns`` puts them all under /
   srv  sim/execute_rollout   cdmp_msgs/srv/ExecuteRollout      in a separate process and pybullet world
   srv  sim/reset             std_srvs/Trigger                  live robot back to the scene start, at rest
   srv  sim/snapshot          std_srvs/Trigger                  PNG of the live scene; message = path
+  srv  sim/release_ball      std_srvs/Trigger                  release the ball held in the live scene
 """
 
 from __future__ import annotations
@@ -117,6 +118,7 @@ class SimBridge(Node):
         self.create_service(ExecuteRollout, "sim/execute_rollout", self.on_execute_rollout, callback_group=srv_group)
         self.create_service(Trigger, "sim/reset", self.on_reset, callback_group=live_group)
         self.create_service(Trigger, "sim/snapshot", self.on_snapshot, callback_group=live_group)
+        self.create_service(Trigger, "sim/release_ball", self.on_release_ball, callback_group=live_group)
         js_hz = float(self.get_parameter("joint_state_hz").value)
         ld_hz = float(self.get_parameter("link_distance_hz").value)
         self.create_timer(0.005, self.on_physics, callback_group=live_group)   # 5 physics steps a tick
@@ -251,6 +253,15 @@ class SimBridge(Node):
                 res.success, res.message = True, f"reset to scene {scene!r} start, at rest"
             except (KeyError, ObstacleError) as e:
                 res.success, res.message = False, str(e)
+        return res
+
+    def on_release_ball(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        with self.lock:
+            if self.live.scene.ball_constraint is None:
+                res.success, res.message = False, f"no ball held in the live scene {self.live.scene_name!r}"
+            else:
+                self.live.scene.release_ball()
+                res.success, res.message = True, "ball released"
         return res
 
     def on_snapshot(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
