@@ -2,6 +2,7 @@
 # Build the cdmp_msgs ROS 2 interface package (msgs_spec/cdmp_msgs) for Python, from the venv's ROS
 # wheels, into build/msgs_install/cdmp_msgs. Idempotent: skipped when msgs_spec, this script and the
 # venv's requirements are unchanged (hash stamp in the install folder). Called by setup.sh.
+# Also generates the cleaned iCub URDF (python -m sim_bridge.model), which needs no ROS.
 # Fixes needed with wheels (shared/recipes/ros2.md):
 #   - cmake from apt (setup.sh installs it) and a C/C++ compiler;
 #   - the wheels' exported *.cmake files hard-code the wheel builder's Python include dirs
@@ -21,6 +22,14 @@ py="$venv/bin/python"
 step() { printf '[build_msgs] %s\n' "$*"; }
 
 [ -x "$py" ] || { echo "[build_msgs] no venv at $venv: run launch_scripts/setup.sh" >&2; exit 1; }
+
+# 0. the cleaned iCub URDF (build/icub/model_clean.urdf) that the sim bridge and the Rust node load:
+#    generated here so that it exists before any test runs (idempotent, ~0.1 s, cached with a stamp)
+if [ -f "$root/config/robot.toml" ] && [ -d "$root/sim_bridge/sim_bridge" ]; then
+  urdf="$(PYTHONPATH="$root/sim_bridge${PYTHONPATH:+:$PYTHONPATH}" "$py" -m sim_bridge.model --config "$root/config/robot.toml")" \
+    || { echo "[build_msgs] generating the cleaned URDF failed" >&2; exit 1; }
+  step "cleaned URDF: ${urdf#$root/}"
+fi
 
 want="$( (cd "$root" && find msgs_spec -type f -print0 | sort -z | xargs -0 sha256sum;
           sha256sum "$here/build_msgs.sh" "$here/requirements.txt" | sed "s|$root/||") | sha256sum | cut -d' ' -f1)"
