@@ -68,3 +68,19 @@ def test_fk_matches_idyntree_on_raw_urdf(cfg) -> None:
             pos = T.getPosition()
             ref = np.array([pos.getVal(i) for i in range(3)])
             np.testing.assert_allclose(x, ref, atol=1e-9)
+
+
+def test_kinematics_reference_file_is_current(cfg) -> None:
+    """sim_bridge/tests/data/kinematics_reference.json (read by the Rust tests) matches the plant."""
+    import json
+
+    from sim_bridge.reference import reference
+
+    path = Path(__file__).parent / "data" / "kinematics_reference.json"
+    stored = json.loads(path.read_text())
+    fresh = reference(3, stored["seed"])
+    for a, b in zip(stored["samples"][:4], fresh["samples"]):
+        np.testing.assert_allclose(a["q"], b["q"], atol=1e-12)
+        np.testing.assert_allclose(a["ee_position"], b["ee_position"], atol=1e-9)
+        np.testing.assert_allclose(a["ee_jacobian"], b["ee_jacobian"], atol=1e-9)
+        np.testing.assert_allclose(a["mass_matrix"], b["mass_matrix"], atol=1e-9)
