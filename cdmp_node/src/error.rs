@@ -89,6 +89,16 @@ pub enum CdmpError {
         /// What is wrong.
         reason: String,
     },
+    /// A Cartesian goal that the inverse kinematics could not reach inside the limits.
+    #[error(
+        "target {target:?} m is not reachable inside the limits: best residual {residual_m} m"
+    )]
+    Unreachable {
+        /// The target point [m, world].
+        target: [f64; 3],
+        /// The smallest distance reached [m].
+        residual_m: f64,
+    },
 }
 
 /// Result alias of the cdmp library.

@@ -10,9 +10,13 @@
 #![warn(missing_docs)]
 
 pub mod bounded;
+pub mod config;
 pub mod coupling;
 mod error;
+pub mod kinematics;
 
 pub use bounded::{BoundaryPolicy, Limits};
+pub use config::{CouplingConfig, RobotConfig};
 pub use coupling::{Coupling, CouplingInput, NoCoupling};
 pub use error::{check_finite, check_len, CdmpError, Result};
+pub use kinematics::{Chain, ChainSpec, LinkId, RobotModel};

@@ -1,0 +1,210 @@
+//! `config/robot.toml`: robot model, world placement, active joints, home posture, limits and
+//! coupling strengths. Shared with the Python bridge (which reads it with `tomllib`).
+//!
+//! ```toml
+//! [robot]
+//! model = "iCubGazeboV2_5"
+//! urdf = "build/icub/model_clean.urdf"
+//! base_position = [0.0, 0.0, 0.6]
+//! base_yaw = 3.141592653589793
+//! active_joints = ["torso_pitch", "torso_roll", "torso_yaw", "l_shoulder_pitch",
+//!                  "l_shoulder_roll", "l_shoulder_yaw", "l_elbow"]
+//! end_effector = "l_hand_dh_frame"
+//! monitored_links = ["l_upper_arm", "l_forearm", "l_hand"]
+//! [home]          # joint = value [rad]; unlisted joints at 0
+//! [limits]        # joint = [lower, upper] [rad]
+//! [coupling]      # optional, see CouplingConfig
+//! ```
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::bounded::Limits;
+use crate::error::{CdmpError, Result};
+use crate::kinematics::{Chain, ChainSpec, RobotModel};
+
+/// The `[robot]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSection {
+    /// icub-models model name (e.g. `iCubGazeboV2_5`).
+    pub model: String,
+    /// URDF path, relative to the repository root or absolute.
+    pub urdf: PathBuf,
+    /// World position of `root_link` [m].
+    pub base_position: [f64; 3],
+    /// Rotation of `root_link` about the world z axis [rad].
+    pub base_yaw: f64,
+    /// Active joints, in the order of the joint vector.
+    pub active_joints: Vec<String>,
+    /// End-effector frame (a URDF link).
+    pub end_effector: String,
+    /// Links whose distances to obstacles are monitored.
+    #[serde(default)]
+    pub monitored_links: Vec<String>,
+}
+
+/// Strengths of the coupling terms (the optional `[coupling]` table).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CouplingConfig {
+    /// Constant field of the reaching task: acceleration along the normal [m/s^2].
+    pub link_strength: f64,
+    /// Distance below which the link field acts [m].
+    pub link_influence_m: f64,
+    /// Factor of the "very strong field" run of the reaching check.
+    pub strong_factor: f64,
+    /// Board field, horizontal constant `beta_y` of Eq. 30 [m/s^2].
+    pub board_beta_y: f64,
+    /// Board field, vertical constant `beta_z` of Eq. 30 [m^2/s^2].
+    pub board_beta_z: f64,
+    /// Board field, constant `alpha` of Eq. 31 [m^0.5/s^2].
+    pub board_alpha: f64,
+    /// Spherical repulsor strength [m^2/s^2].
+    pub sphere_strength: f64,
+    /// Spherical repulsor influence distance from the surface [m].
+    pub sphere_influence_m: f64,
+}
+
+impl Default for CouplingConfig {
+    fn default() -> Self {
+        Self {
+            link_strength: 3.0,
+            link_influence_m: 0.03,
+            strong_factor: 1000.0,
+            board_beta_y: 0.5,
+            board_beta_z: 0.05,
+            board_alpha: 1.0,
+            sphere_strength: 0.05,
+            sphere_influence_m: 0.1,
+        }
+    }
+}
+
+/// The whole of `config/robot.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotConfig {
+    /// `[robot]`.
+    pub robot: RobotSection,
+    /// `[home]`: joint -> position [rad].
+    #[serde(default)]
+    pub home: BTreeMap<String, f64>,
+    /// `[limits]`: joint -> `[lower, upper]` [rad].
+    #[serde(default)]
+    pub limits: BTreeMap<String, [f64; 2]>,
+    /// `[coupling]` (defaults when absent).
+    #[serde(default)]
+    pub coupling: CouplingConfig,
+}
+
+impl RobotConfig {
+    /// Parses TOML text; `source_name` names it in errors.
+    ///
+    /// # Errors
+    /// [`CdmpError::InvalidModel`] when the text does not parse or misses a key.
+    pub fn from_toml_str(text: &str, source_name: &str) -> Result<Self> {
+        toml::from_str(text).map_err(|e| CdmpError::InvalidModel {
+            source_name: source_name.to_string(),
+            reason: e.to_string(),
+        })
+    }
+
+    /// Reads the file at `path`.
+    ///
+    /// # Errors
+    /// [`CdmpError::InvalidModel`] naming the file.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| CdmpError::InvalidModel {
+            source_name: path.display().to_string(),
+            reason: format!("cannot read file: {e}"),
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// The URDF to load, relative paths resolved against `repo_root`. When that file does not
+    /// exist (the cleaned copy is made by the Python set-up), falls back to the raw model of
+    /// the icub-models wheel in `repo_root/.venv/share/iCub/robots/<model>/model.urdf`, which
+    /// has the same kinematics.
+    pub fn urdf_path(&self, repo_root: &Path) -> PathBuf {
+        let configured = if self.robot.urdf.is_absolute() {
+            self.robot.urdf.clone()
+        } else {
+            repo_root.join(&self.robot.urdf)
+        };
+        if configured.exists() {
+            return configured;
+        }
+        let wheel = repo_root
+            .join(".venv/share/iCub/robots")
+            .join(&self.robot.model)
+            .join("model.urdf");
+        if wheel.exists() {
+            wheel
+        } else {
+            configured
+        }
+    }
+
+    /// The chain spec of the configured active joints, home and placement.
+    pub fn chain_spec(&self) -> ChainSpec {
+        let home: HashMap<String, f64> = self.home.iter().map(|(k, v)| (k.clone(), *v)).collect();
+        ChainSpec::new(
+            self.robot.active_joints.clone(),
+            home,
+            self.robot.base_position,
+            self.robot.base_yaw,
+        )
+    }
+
+    /// Loads the URDF and builds the chain.
+    ///
+    /// # Errors
+    /// As [`RobotModel::from_urdf_file`] and [`Chain::new`].
+    pub fn load_chain(&self, repo_root: &Path) -> Result<(RobotModel, Chain)> {
+        let model = RobotModel::from_urdf_file(self.urdf_path(repo_root))?;
+        let chain = Chain::new(&model, &self.chain_spec())?;
+        Ok((model, chain))
+    }
+
+    /// Limits of the active joints: from `[limits]`, or from the URDF (`chain`) for joints not
+    /// listed there.
+    ///
+    /// # Errors
+    /// [`CdmpError::InvalidLimits`] naming the joint (lower >= upper, or not finite).
+    pub fn active_limits(&self, chain: &Chain) -> Result<Limits> {
+        let urdf = chain.urdf_limits().ok();
+        let n = self.robot.active_joints.len();
+        let (mut lower, mut upper) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for (i, name) in self.robot.active_joints.iter().enumerate() {
+            let (l, u) = match (self.limits.get(name), &urdf) {
+                (Some(&[l, u]), _) => (l, u),
+                (None, Some(lim)) if i < lim.n_dofs() => (lim.lower()[i], lim.upper()[i]),
+                _ => (f64::NAN, f64::NAN),
+            };
+            if !(l.is_finite() && u.is_finite() && l < u) {
+                return Err(CdmpError::InvalidLimits {
+                    dof: i,
+                    name: name.clone(),
+                    lower: l,
+                    upper: u,
+                });
+            }
+            lower.push(l);
+            upper.push(u);
+        }
+        Limits::new(lower, upper)
+    }
+
+    /// Home posture of the active joints [rad] (0 where `[home]` has no entry), length
+    /// `n_dofs`.
+    pub fn active_home(&self) -> Vec<f64> {
+        self.robot
+            .active_joints
+            .iter()
+            .map(|n| self.home.get(n).copied().unwrap_or(0.0))
+            .collect()
+    }
+}
