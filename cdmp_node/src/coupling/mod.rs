@@ -62,3 +62,16 @@ where
         self(input, ddq)
     }
 }
+
+mod link_distance;
+mod obstacle;
+mod potentials;
+
+pub use link_distance::{
+    LinkCapsule, LinkDistance, LinkDistanceSource, ModelLinkDistances, SharedLinkDistances,
+};
+pub use obstacle::{end_effector_term, link_term, EndEffectorCoupling, LinkCoupling, SumCoupling};
+pub use potentials::{
+    board_field, constant_field, sphere_repulsion, BoardField, BoardRegion, CartesianField,
+    DistancePotential, SphereRepulsor,
+};

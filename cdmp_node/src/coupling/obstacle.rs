@@ -1,0 +1,296 @@
+//! Obstacle coupling terms mapped into joint space (Eq. 7 and 12).
+//!
+//! * End effector, Eq. 7: `ddq_e = J^+ ddx_e`, `J` the 3 x n position Jacobian of the
+//!   end-effector frame in the world, `ddx_e` from a [`CartesianField`].
+//! * Link, Eq. 12: `ddq_l = (J_o (I - J^+ J))^+ ddx_l`, `J_o` the position Jacobian of the
+//!   closest point on the link, `ddx_l = m(distance) n` along the obstacle normal `n` with the
+//!   magnitude of a [`DistancePotential`]. The end effector does not move to first order
+//!   (`J ddq_l = 0` where `J^+` is exact) while the link point moves along `n`.
+//!
+//! Both implement [`Coupling`]: they write joint accelerations [rad/s^2], which the core maps
+//! into exogenous space. `J^+` is the damped pseudoinverse of [`crate::kinematics`]; every
+//! output is finite (zero for non-finite input).
+
+use std::sync::Arc;
+
+use nalgebra::{DMatrix, DVector, Matrix3xX, MatrixXx3, Point3, Vector3};
+
+use super::link_distance::{LinkDistance, LinkDistanceSource};
+use super::potentials::{CartesianField, DistancePotential};
+use super::{Coupling, CouplingInput};
+use crate::error::Result;
+use crate::kinematics::{damped_pinv_3xn, null_space_projector, Chain, Damping, Frames, LinkId};
+
+/// `ddq = J^+ ddx` for a 3 x n `j` into `ddq` (length n), using the scratch `pinv`.
+/// Returns false (and zeros) if the result is not finite.
+pub fn end_effector_term(
+    j: &Matrix3xX<f64>,
+    ddx: &Vector3<f64>,
+    damping: &Damping,
+    pinv: &mut MatrixXx3<f64>,
+    ddq: &mut [f64],
+) -> bool {
+    damped_pinv_3xn(j, damping, pinv);
+    write_product(pinv, ddx, ddq, false)
+}
+
+/// `ddq += (J_o N)^+ ddx_l` (Eq. 12) with the null-space projector `n_proj = I - J^+ J`
+/// (n x n) and the 3 x n `j_o`; `a` and `a_pinv` are scratch. Returns false if the term was
+/// not finite (then nothing is added).
+pub fn link_term(
+    j_o: &Matrix3xX<f64>,
+    n_proj: &DMatrix<f64>,
+    ddx_l: &Vector3<f64>,
+    damping: &Damping,
+    a: &mut Matrix3xX<f64>,
+    a_pinv: &mut MatrixXx3<f64>,
+    ddq: &mut [f64],
+) -> bool {
+    if a.ncols() != j_o.ncols() {
+        *a = Matrix3xX::zeros(j_o.ncols());
+    }
+    j_o.mul_to(n_proj, a);
+    damped_pinv_3xn(a, damping, a_pinv);
+    write_product(a_pinv, ddx_l, ddq, true)
+}
+
+fn write_product(m: &MatrixXx3<f64>, v: &Vector3<f64>, out: &mut [f64], add: bool) -> bool {
+    let n = out.len().min(m.nrows());
+    let mut ok = true;
+    for i in 0..n {
+        let x = m[(i, 0)] * v.x + m[(i, 1)] * v.y + m[(i, 2)] * v.z;
+        if !x.is_finite() {
+            ok = false;
+        }
+    }
+    for (i, o) in out.iter_mut().enumerate() {
+        let x = if ok && i < n {
+            m[(i, 0)] * v.x + m[(i, 1)] * v.y + m[(i, 2)] * v.z
+        } else {
+            0.0
+        };
+        if add {
+            *o += x;
+        } else {
+            *o = x;
+        }
+    }
+    ok
+}
+
+/// Scratch buffers of the kinematic coupling terms (allocated once).
+#[derive(Debug, Clone)]
+struct Workspace {
+    frames: Frames,
+    j: Matrix3xX<f64>,
+    j_pinv: MatrixXx3<f64>,
+    n_proj: DMatrix<f64>,
+    j_o: Matrix3xX<f64>,
+    a: Matrix3xX<f64>,
+    a_pinv: MatrixXx3<f64>,
+}
+
+impl Workspace {
+    fn new(chain: &Chain) -> Self {
+        let n = chain.n_dofs();
+        Self {
+            frames: chain.frames(),
+            j: Matrix3xX::zeros(n),
+            j_pinv: MatrixXx3::zeros(n),
+            n_proj: DMatrix::zeros(n, n),
+            j_o: Matrix3xX::zeros(n),
+            a: Matrix3xX::zeros(n),
+            a_pinv: MatrixXx3::zeros(n),
+        }
+    }
+}
+
+/// Eq. 7: a Cartesian field on the end effector mapped through `J^+`.
+#[derive(Debug, Clone)]
+pub struct EndEffectorCoupling {
+    chain: Arc<Chain>,
+    ee: LinkId,
+    ee_local: Point3<f64>,
+    /// The fields acting on the end effector (summed).
+    pub fields: Vec<CartesianField>,
+    /// Damping of `J^+`.
+    pub damping: Damping,
+    ws: Workspace,
+}
+
+impl EndEffectorCoupling {
+    /// The term for the origin of the frame of link `end_effector`.
+    ///
+    /// # Errors
+    /// [`crate::CdmpError::UnknownName`] for an unknown link.
+    pub fn new(chain: Arc<Chain>, end_effector: &str, fields: Vec<CartesianField>) -> Result<Self> {
+        let ee = chain.link(end_effector)?;
+        let ws = Workspace::new(&chain);
+        Ok(Self {
+            chain,
+            ee,
+            ee_local: Point3::origin(),
+            fields,
+            damping: Damping::default(),
+            ws,
+        })
+    }
+
+    /// The Cartesian acceleration [m/s^2] of the fields at the point `p` [m].
+    pub fn cartesian_acceleration(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.fields
+            .iter()
+            .fold(Vector3::zeros(), |acc, f| acc + f.acceleration(p))
+    }
+}
+
+impl Coupling for EndEffectorCoupling {
+    fn joint_acceleration(&mut self, input: &CouplingInput<'_>, ddq: &mut [f64]) {
+        let ws = &mut self.ws;
+        if self.chain.update(input.q, &mut ws.frames).is_err() || ddq.len() != self.chain.n_dofs() {
+            ddq.fill(0.0);
+            return;
+        }
+        let p = self
+            .chain
+            .point_position(&ws.frames, self.ee, &self.ee_local);
+        let ddx = self
+            .fields
+            .iter()
+            .fold(Vector3::zeros(), |acc, f| acc + f.acceleration(&p.coords));
+        if ddx == Vector3::zeros() {
+            ddq.fill(0.0);
+            return;
+        }
+        self.chain
+            .point_jacobian(&ws.frames, self.ee, &self.ee_local, &mut ws.j);
+        end_effector_term(&ws.j, &ddx, &self.damping, &mut ws.j_pinv, ddq);
+    }
+}
+
+/// Eq. 12: link-obstacle avoidance in the null space of the end-effector task.
+#[derive(Debug, Clone)]
+pub struct LinkCoupling<S> {
+    chain: Arc<Chain>,
+    ee: LinkId,
+    /// Where the distances come from.
+    pub source: S,
+    /// Magnitude of `ddx_l` as a function of the signed distance.
+    pub potential: DistancePotential,
+    /// Damping of `J^+` and of `(J_o N)^+`.
+    pub damping: Damping,
+    distances: Vec<LinkDistance>,
+    ws: Workspace,
+}
+
+impl<S: LinkDistanceSource> LinkCoupling<S> {
+    /// The term keeping the origin of link `end_effector` still to first order.
+    ///
+    /// # Errors
+    /// [`crate::CdmpError::UnknownName`] for an unknown link.
+    pub fn new(
+        chain: Arc<Chain>,
+        end_effector: &str,
+        source: S,
+        potential: DistancePotential,
+    ) -> Result<Self> {
+        let ee = chain.link(end_effector)?;
+        let ws = Workspace::new(&chain);
+        Ok(Self {
+            chain,
+            ee,
+            source,
+            potential,
+            damping: Damping::default(),
+            distances: Vec::new(),
+            ws,
+        })
+    }
+
+    /// The distances used at the last evaluation.
+    pub fn last_distances(&self) -> &[LinkDistance] {
+        &self.distances
+    }
+}
+
+impl<S: LinkDistanceSource> Coupling for LinkCoupling<S> {
+    fn joint_acceleration(&mut self, input: &CouplingInput<'_>, ddq: &mut [f64]) {
+        ddq.fill(0.0);
+        let ws = &mut self.ws;
+        if self.chain.update(input.q, &mut ws.frames).is_err() || ddq.len() != self.chain.n_dofs() {
+            return;
+        }
+        self.source
+            .link_distances(&self.chain, &ws.frames, &mut self.distances);
+        let mut have_projector = false;
+        for d in &self.distances {
+            let m = self.potential.magnitude(d.distance);
+            let normal = Vector3::from(d.normal);
+            let nn = normal.norm();
+            if m == 0.0 || !(nn.is_finite() && nn > 1e-9) {
+                continue;
+            }
+            let Ok(link) = self.chain.link(&d.link_name) else {
+                continue;
+            };
+            let local = Point3::from(d.point_on_link_local);
+            if !local.coords.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            if !have_projector {
+                self.chain
+                    .point_jacobian(&ws.frames, self.ee, &Point3::origin(), &mut ws.j);
+                damped_pinv_3xn(&ws.j, &self.damping, &mut ws.j_pinv);
+                null_space_projector(&ws.j, &ws.j_pinv, &mut ws.n_proj);
+                have_projector = true;
+            }
+            self.chain
+                .point_jacobian(&ws.frames, link, &local, &mut ws.j_o);
+            let ddx_l = normal * (m / nn);
+            link_term(
+                &ws.j_o,
+                &ws.n_proj,
+                &ddx_l,
+                &self.damping,
+                &mut ws.a,
+                &mut ws.a_pinv,
+                ddq,
+            );
+        }
+    }
+}
+
+/// Sum of two coupling terms.
+#[derive(Debug, Clone)]
+pub struct SumCoupling<A, B> {
+    /// First term.
+    pub a: A,
+    /// Second term.
+    pub b: B,
+    scratch: DVector<f64>,
+}
+
+impl<A, B> SumCoupling<A, B> {
+    /// `a + b`.
+    pub fn new(a: A, b: B) -> Self {
+        Self {
+            a,
+            b,
+            scratch: DVector::zeros(0),
+        }
+    }
+}
+
+impl<A: Coupling, B: Coupling> Coupling for SumCoupling<A, B> {
+    fn joint_acceleration(&mut self, input: &CouplingInput<'_>, ddq: &mut [f64]) {
+        self.a.joint_acceleration(input, ddq);
+        if self.scratch.len() != ddq.len() {
+            self.scratch = DVector::zeros(ddq.len());
+        }
+        self.b
+            .joint_acceleration(input, self.scratch.as_mut_slice());
+        for (o, s) in ddq.iter_mut().zip(self.scratch.iter()) {
+            *o += s;
+        }
+    }
+}
