@@ -1,4 +1,5 @@
 //! Cartesian goals solved inside the limits (issue 3): the paper's three points.
+#![allow(clippy::approx_constant)] // 0.318 m is the paper's cup, not 1/pi
 
 mod kinematics_support;
 

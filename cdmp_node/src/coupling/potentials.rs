@@ -133,7 +133,7 @@ pub fn sphere_repulsion(p: &Vector3<f64>, s: &SphereRepulsor) -> Vector3<f64> {
     let c = Vector3::from(s.centre);
     let r = p - c;
     let dist_c = r.norm();
-    if !dist_c.is_finite() || !(s.influence > 0.0) {
+    if !dist_c.is_finite() || s.influence.is_nan() || s.influence <= 0.0 {
         return Vector3::zeros();
     }
     let d = dist_c - s.radius;

@@ -126,7 +126,7 @@ pub fn solve_position(
                     x
                 } else {
                     let sign = if (i + start) % 2 == 0 { 1.0 } else { -1.0 };
-                    let scale = 0.3 * ((start + 1) / 2) as f64;
+                    let scale = 0.3 * start.div_ceil(2) as f64;
                     (x + sign * scale).clamp(-opts.xi_max, opts.xi_max)
                 }
             })
@@ -152,8 +152,8 @@ pub fn solve_position(
                 break;
             }
             chain.point_jacobian(&frames, link, local, &mut jq);
-            for i in 0..n {
-                let t = xi[i].tanh();
+            for (i, x) in xi.iter().enumerate() {
+                let t = x.tanh();
                 let scale = limits.half_range(i) * (1.0 - t * t);
                 jx.set_column(i, &(jq.column(i) * scale));
             }
@@ -171,8 +171,8 @@ pub fn solve_position(
             if norm > opts.max_step {
                 dxi *= opts.max_step / norm;
             }
-            for i in 0..n {
-                xi[i] = (xi[i] + dxi[i]).clamp(-opts.xi_max, opts.xi_max);
+            for (x, d) in xi.iter_mut().zip(dxi.iter()) {
+                *x = (*x + d).clamp(-opts.xi_max, opts.xi_max);
             }
         }
         if best
