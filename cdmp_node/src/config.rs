@@ -72,7 +72,7 @@ impl Default for CouplingConfig {
     fn default() -> Self {
         Self {
             link_strength: 3.0,
-            link_influence_m: 0.03,
+            link_influence_m: 0.01,
             strong_factor: 1000.0,
             board_beta_y: 0.5,
             board_beta_z: 0.05,

@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 mod bench;
 mod plot;
+mod reach_model;
 mod toy;
 
 #[derive(Parser)]
@@ -33,6 +34,8 @@ enum Command {
     },
     /// Times imitation + rollout on a demonstration file (used by launch_scripts/bench_vs_python.sh).
     BenchRollout(bench::BenchArgs),
+    /// Reaching with link avoidance on the kinematic model (Fig. 4a-b, no simulator).
+    ReachModel(reach_model::ReachArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -54,5 +57,6 @@ fn main() -> Result<()> {
             toy::run(case, &out)
         }
         Command::BenchRollout(args) => bench::run(&args),
+        Command::ReachModel(args) => reach_model::run(&args),
     }
 }
