@@ -470,3 +470,84 @@ fn model_source_reports_the_upper_arm_against_a_box() {
     let w = chain.point_position(&frames, id, &Point3::from(d.point_on_link_local));
     assert!((w.coords - Vector3::from(d.point_on_link)).norm() < 1e-12);
 }
+
+/// The bound is a guarantee: coupled CDMP rollouts with absurd field strengths stay inside the
+/// limits and finite.
+#[test]
+fn absurd_field_strengths_keep_the_cdmp_inside_the_limits() {
+    let cfg = kinematics_support::robot_config();
+    let (_m, chain) = kinematics_support::icub_chain();
+    let chain = Arc::new(chain);
+    let limits = cfg.active_limits(&chain).unwrap();
+    let home = cfg.active_home();
+    let ee = chain.link(&cfg.robot.end_effector).unwrap();
+    let goal = cdmp::kinematics::solve_position(
+        &chain,
+        &limits,
+        ee,
+        &Point3::origin(),
+        &Point3::new(0.318, 0.113, 0.670),
+        &home,
+        &cdmp::kinematics::IkOptions::default(),
+    )
+    .unwrap()
+    .q;
+    let prim = cdmp::Primitive::min_jerk(
+        &cdmp::DmpConfig::default(),
+        &home,
+        &goal,
+        1.0,
+        Some(limits.clone()),
+    )
+    .unwrap();
+    let opts = cdmp::RolloutOptions {
+        dt: 2e-3,
+        duration: Some(1.5),
+        tau: None,
+    };
+    let capsule =
+        LinkCapsule::between_frames(&chain, &goal, "l_forearm", "l_elbow_1", "l_hand", 0.03)
+            .unwrap();
+    let f = chain.forward(&goal).unwrap();
+    let c = chain.link_pose(&f, capsule.link) * capsule.b;
+    let board = BoxObstacle::new(
+        Isometry3::translation(c.x, c.y, c.z + 0.02),
+        Vector3::new(0.2, 0.2, 0.01),
+    )
+    .unwrap();
+    for strength in [1e3, 1e6, 1e9, 1e15] {
+        let link = LinkCoupling::new(
+            chain.clone(),
+            &cfg.robot.end_effector,
+            ModelLinkDistances {
+                capsules: vec![capsule.clone()],
+                obstacles: vec![("b".into(), board)],
+            },
+            DistancePotential::Constant {
+                strength,
+                influence: 0.1,
+            },
+        )
+        .unwrap();
+        let ee_term = EndEffectorCoupling::new(
+            chain.clone(),
+            &cfg.robot.end_effector,
+            vec![CartesianField::Board(BoardField {
+                surface_z: 0.75,
+                edge_y: 0.05,
+                side: 1.0,
+                goal_z: 0.67,
+                beta_y: strength,
+                beta_z: strength,
+                alpha: strength,
+                min_gap: 1e-6,
+                max_acceleration: f64::INFINITY,
+            })],
+        )
+        .unwrap();
+        let mut both = cdmp::coupling::SumCoupling::new(link, ee_term);
+        let tr = prim.rollout(&home, &goal, &opts, &mut both).unwrap();
+        assert!(tr.is_finite(), "strength {strength}: non-finite trajectory");
+        assert_eq!(tr.limit_violations(&limits), 0, "strength {strength}");
+    }
+}

@@ -115,7 +115,7 @@ impl BoxObstacle {
         let mut x1 = hi - g * (hi - lo);
         let mut x2 = lo + g * (hi - lo);
         let (mut f1, mut f2) = (f(x1), f(x2));
-        for _ in 0..80 {
+        for _ in 0..60 {
             if f1 <= f2 {
                 hi = x2;
                 x2 = x1;
