@@ -28,6 +28,7 @@ pub mod dmp;
 mod error;
 pub mod experiments;
 pub mod kinematics;
+pub mod pi2;
 
 pub use bounded::{BoundaryPolicy, Limits};
 pub use config::{CouplingConfig, RobotConfig};

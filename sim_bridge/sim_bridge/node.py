@@ -13,12 +13,14 @@ Topics and services (relative names, so ``--namespace ns`` puts them all under /
   srv  sim/execute_rollout   cdmp_msgs/srv/ExecuteRollout      in a separate process and pybullet world
   srv  sim/reset             std_srvs/Trigger                  live robot back to the scene start, at rest
   srv  sim/snapshot          std_srvs/Trigger                  PNG of the live scene; message = path
+  srv  sim/release_ball      std_srvs/Trigger                  release the ball held in the live scene
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 import threading
 import time
@@ -44,6 +46,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup  # noqa: E402
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
@@ -115,9 +118,10 @@ class SimBridge(Node):
         self.create_service(ExecuteRollout, "sim/execute_rollout", self.on_execute_rollout, callback_group=srv_group)
         self.create_service(Trigger, "sim/reset", self.on_reset, callback_group=live_group)
         self.create_service(Trigger, "sim/snapshot", self.on_snapshot, callback_group=live_group)
+        self.create_service(Trigger, "sim/release_ball", self.on_release_ball, callback_group=live_group)
         js_hz = float(self.get_parameter("joint_state_hz").value)
         ld_hz = float(self.get_parameter("link_distance_hz").value)
-        self.create_timer(0.002, self.on_physics, callback_group=live_group)
+        self.create_timer(0.005, self.on_physics, callback_group=live_group)   # 5 physics steps a tick
         self.create_timer(1.0 / js_hz, self.publish_joint_states, callback_group=live_group)
         self.create_timer(1.0 / ld_hz, self.publish_link_distances, callback_group=live_group)
         self.wall0 = time.monotonic()   # real time starts now (the worker took a while to start)
@@ -251,6 +255,15 @@ class SimBridge(Node):
                 res.success, res.message = False, str(e)
         return res
 
+    def on_release_ball(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        with self.lock:
+            if self.live.scene.ball_constraint is None:
+                res.success, res.message = False, f"no ball held in the live scene {self.live.scene_name!r}"
+            else:
+                self.live.scene.release_ball()
+                res.success, res.message = True, "ball released"
+        return res
+
     def on_snapshot(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         from .snapshot import snapshot
 
@@ -329,21 +342,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gui", action="store_true", help="pybullet GUI for the live simulation")
     ap.add_argument("--snapshot", default=None, metavar="PATH", help="write a PNG of the live scene at start-up")
     a, ros_args = ap.parse_known_args(argv)
-    rclpy.init(args=[sys.argv[0], *ros_args])
+    # our own SIGINT/SIGTERM handling: set a flag, leave the spin loop, shut down in order
+    # (rclpy's handlers shut the context down under a spinning executor, which can raise)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    rclpy.init(args=[sys.argv[0], *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node: SimBridge | None = None
+    ex: MultiThreadedExecutor | None = None
     try:
         node = SimBridge(a.config, a.scenes, a.namespace, a.scene, a.gui)
         if a.snapshot:
             from .snapshot import snapshot
 
             node.get_logger().info(f"snapshot written to {snapshot(node.live, a.snapshot)}")
+            node.wall0 = time.monotonic() - node.live.steps / node.cfg.physics_hz   # not a lag
         ex = MultiThreadedExecutor(num_threads=3)
         ex.add_node(node)
-        ex.spin()
+        spinner = threading.Thread(target=ex.spin, name="sim_bridge_spin", daemon=True)
+        spinner.start()
+        while not stop.wait(0.2) and spinner.is_alive():
+            pass
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if ex is not None:
+            ex.shutdown(timeout_sec=5.0)
         if node is not None:
+            node.get_logger().info("sim_bridge stopping")
             node.close()
             node.destroy_node()
         if rclpy.ok():
