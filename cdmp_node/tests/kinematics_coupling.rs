@@ -1,4 +1,5 @@
 //! Obstacle coupling terms (Eq. 7, 12, 30-31) on the iCub chain, and bad input.
+#![allow(clippy::approx_constant)] // 0.318 m is the paper's cup, not 1/pi
 
 mod kinematics_support;
 
