@@ -49,4 +49,6 @@ fn reach_model_avoids_the_board_and_stays_inside_the_limits() {
         let meta = std::fs::metadata(out.path().join(png)).expect(png);
         assert!(meta.len() > 1000, "{png} is empty");
     }
+    let table = std::fs::read_to_string(out.path().join("table.md")).expect("table.md");
+    assert!(table.contains("-1.37 cm"), "{table}");
 }

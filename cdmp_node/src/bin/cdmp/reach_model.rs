@@ -10,7 +10,8 @@
 //!    `strong_factor` times stronger for a CDMP and for a plain DMP (only the DMP leaves the
 //!    limits).
 //!
-//! Writes `reach_model_distance.png`, `reach_model_strong_field.png` and `summary.json`.
+//! Writes `reach_model_distance.png`, `reach_model_strong_field.png`, `table.md` (paper next to
+//! ours) and `summary.json`.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -385,6 +386,33 @@ pub fn run(args: &ReachArgs) -> Result<()> {
             Series::dashed("upper limit", t, &hi, plot::BLACK),
         ],
     )?;
+    let table = format!(
+        "# Reaching with link avoidance (Fig. 4a-b), kinematic model only\n\n\
+         | quantity | paper | cdmp reach-model |\n|---|---|---|\n\
+         | upper arm to board, no coupling | -1.37 cm | {:+.2} cm |\n\
+         | upper arm to board, link coupling | +1.03 cm | {:+.2} cm |\n\
+         | final end effector, link coupling | (0.354, 0.083, 0.848) m | ({:.3}, {:.3}, {:.3}) m |\n\
+         | end-effector error, link coupling | 1.02 cm (from the two points) | {:.2} cm |\n\
+         | samples outside the limits, field x{}: CDMP | 0 (bounded) | {} |\n\
+         | samples outside the limits, field x{}: DMP | > 0 (unbounded) | {} of {} |\n\n\
+         The board is placed so that the capsule model of the upper arm (radius {} m) \
+         penetrates it by {} m at the uncoupled final pose (the paper's figure); the paper \
+         measured distances in pybullet on the link meshes.\n",
+        100.0 * summary.distance_without_m,
+        100.0 * summary.distance_with_m,
+        summary.ee_final_with_m[0],
+        summary.ee_final_with_m[1],
+        summary.ee_final_with_m[2],
+        100.0 * summary.ee_error_m,
+        summary.strong_factor,
+        summary.strong_field_cdmp_violations,
+        summary.strong_factor,
+        summary.strong_field_dmp_violations,
+        summary.n_samples,
+        args.radius,
+        args.penetration,
+    );
+    plot::write_atomic(&args.out.join("table.md"), &table)?;
     let json = serde_json::to_string_pretty(&summary)?;
     plot::write_atomic(&args.out.join("summary.json"), &json)?;
     println!("{json}");
