@@ -22,6 +22,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::bounded::Limits;
+use crate::coupling::{BoardField, DistancePotential, SphereRepulsor};
 use crate::error::{CdmpError, Result};
 use crate::kinematics::{Chain, ChainSpec, RobotModel};
 
@@ -79,6 +80,48 @@ impl Default for CouplingConfig {
             board_alpha: 1.0,
             sphere_strength: 0.05,
             sphere_influence_m: 0.1,
+        }
+    }
+}
+
+impl CouplingConfig {
+    /// The constant link field of the reaching task (`link_strength` within
+    /// `link_influence_m`), scaled by `factor` (1 for the normal run, `strong_factor` for the
+    /// "very strong field" one).
+    pub fn link_potential(&self, factor: f64) -> DistancePotential {
+        DistancePotential::Constant {
+            strength: self.link_strength * factor,
+            influence: self.link_influence_m,
+        }
+    }
+
+    /// The board field of Eq. 30-31 with the configured constants for a board whose lower
+    /// surface is at `surface_z` [m], with its vertical edge at `edge_y` [m] and covering the
+    /// side `side` (+1: towards +y) of it, and a goal at height `goal_z` [m]. `dz` is floored
+    /// at 1 mm and the acceleration capped at 100 m/s^2.
+    pub fn board_field(&self, surface_z: f64, edge_y: f64, side: f64, goal_z: f64) -> BoardField {
+        BoardField {
+            surface_z,
+            edge_y,
+            side,
+            goal_z,
+            beta_y: self.board_beta_y,
+            beta_z: self.board_beta_z,
+            alpha: self.board_alpha,
+            min_gap: 1e-3,
+            max_acceleration: 100.0,
+        }
+    }
+
+    /// A spherical repulsor with the configured strength and influence at `centre` [m] with
+    /// `radius` [m].
+    pub fn sphere(&self, centre: [f64; 3], radius: f64) -> SphereRepulsor {
+        SphereRepulsor {
+            centre,
+            radius,
+            influence: self.sphere_influence_m,
+            strength: self.sphere_strength,
+            min_gap: 1e-3,
         }
     }
 }

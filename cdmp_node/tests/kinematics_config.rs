@@ -1,0 +1,67 @@
+//! `config/robot.toml` as the Rust core reads it.
+
+mod kinematics_support;
+
+use cdmp::{CdmpError, RobotConfig};
+
+#[test]
+fn the_repository_config_loads_into_a_chain() {
+    let cfg = kinematics_support::robot_config();
+    assert_eq!(cfg.robot.active_joints.len(), 7);
+    assert_eq!(cfg.robot.end_effector, "l_hand_dh_frame");
+    let root = kinematics_support::repo_root();
+    let (_model, chain) = cfg.load_chain(&root).expect("chain from config");
+    assert_eq!(chain.n_dofs(), 7);
+    let limits = cfg.active_limits(&chain).unwrap();
+    assert_eq!(limits.lower()[6], 0.2618);
+    let home = cfg.active_home();
+    assert_eq!(home[3], -0.5236);
+    assert_eq!(chain.home(), home.as_slice());
+    for (i, &h) in home.iter().enumerate() {
+        assert!(h > limits.lower()[i] && h < limits.upper()[i]);
+    }
+    let p = cfg.coupling.link_potential(1.0);
+    assert!(p.magnitude(-0.01) > 0.0 && p.magnitude(1.0) == 0.0);
+    let strong = cfg.coupling.link_potential(cfg.coupling.strong_factor);
+    assert_eq!(
+        strong.magnitude(0.0),
+        p.magnitude(0.0) * cfg.coupling.strong_factor
+    );
+}
+
+#[test]
+fn bad_configs_name_the_problem() {
+    let base =
+        std::fs::read_to_string(kinematics_support::repo_root().join("config/robot.toml")).unwrap();
+    // a missing key
+    let no_ee = base.replace("end_effector = \"l_hand_dh_frame\"", "");
+    let e = RobotConfig::from_toml_str(&no_ee, "robot.toml").unwrap_err();
+    assert!(e.to_string().contains("end_effector"), "{e}");
+    // a typo in [robot]
+    let typo = base.replace("base_yaw =", "base_yawn =");
+    let e = RobotConfig::from_toml_str(&typo, "robot.toml").unwrap_err();
+    assert!(matches!(e, CdmpError::InvalidModel { .. }), "{e}");
+    // an unknown active joint
+    let unknown = base.replace("\"l_elbow\"]", "\"l_elbw\"]");
+    let cfg = RobotConfig::from_toml_str(&unknown, "robot.toml").unwrap();
+    let e = cfg
+        .load_chain(&kinematics_support::repo_root())
+        .map(|_| ())
+        .unwrap_err();
+    assert_eq!(
+        e,
+        CdmpError::UnknownName {
+            kind: "joint".into(),
+            name: "l_elbw".into()
+        }
+    );
+    // inverted limits
+    let inverted = base.replace("l_elbow = [0.2618, 1.8500]", "l_elbow = [1.85, 0.2618]");
+    let cfg = RobotConfig::from_toml_str(&inverted, "robot.toml").unwrap();
+    let (_m, chain) = cfg.load_chain(&kinematics_support::repo_root()).unwrap();
+    match cfg.active_limits(&chain) {
+        Err(CdmpError::InvalidLimits { name, .. }) => assert_eq!(name, "l_elbow"),
+        other => panic!("{other:?}"),
+    }
+    assert!(RobotConfig::from_file("/nonexistent/robot.toml").is_err());
+}
