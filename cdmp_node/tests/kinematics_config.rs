@@ -1,4 +1,5 @@
 //! `config/robot.toml` as the Rust core reads it.
+#![allow(clippy::approx_constant)] // iCub home values (-0.5236 rad) are the config's, not pi/6
 
 mod kinematics_support;
 
