@@ -169,6 +169,50 @@ impl Coupling for EndEffectorCoupling {
 }
 
 /// Eq. 12: link-obstacle avoidance in the null space of the end-effector task.
+///
+/// The distances come from a [`LinkDistanceSource`]: [`super::SharedLinkDistances`] for
+/// measurements (the online node writes the bridge's `/cdmp/link_distances` into it) or
+/// [`super::ModelLinkDistances`] for a capsule model.
+///
+/// # Examples
+/// ```
+/// use std::sync::Arc;
+/// use cdmp::coupling::{DistancePotential, LinkCoupling, LinkDistance, SharedLinkDistances};
+/// use cdmp::kinematics::{Chain, ChainSpec, RobotModel};
+/// use cdmp::{Coupling, CouplingInput};
+/// // a spatial 4-joint arm: redundant for a 3-D end-effector position
+/// let urdf = r#"<robot name="arm">
+///   <link name="root_link"/><link name="a"/><link name="b"/><link name="c"/><link name="d"/>
+///   <link name="hand"/>
+///   <joint name="j1" type="revolute"><parent link="root_link"/><child link="a"/>
+///     <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+///   <joint name="j2" type="revolute"><parent link="a"/><child link="b"/>
+///     <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+///   <joint name="j3" type="revolute"><origin xyz="0.3 0 0"/><parent link="b"/><child link="c"/>
+///     <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+///   <joint name="j4" type="revolute"><origin xyz="0.3 0 0"/><parent link="c"/><child link="d"/>
+///     <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+///   <joint name="h" type="fixed"><origin xyz="0.2 0 0"/><parent link="d"/><child link="hand"/></joint>
+/// </robot>"#;
+/// let model = RobotModel::from_urdf_str(urdf, "arm").unwrap();
+/// let names = ["j1", "j2", "j3", "j4"].map(String::from).to_vec();
+/// let chain = Arc::new(Chain::new(&model, &ChainSpec::new(names, Default::default(), [0.0; 3], 0.0)).unwrap());
+/// let measured = SharedLinkDistances::new();
+/// let potential = DistancePotential::Constant { strength: 1.0, influence: 0.05 };
+/// let mut term = LinkCoupling::new(chain.clone(), "hand", measured.clone(), potential).unwrap();
+/// // what a subscriber would do when a LinkDistanceArray arrives
+/// measured.set(vec![LinkDistance {
+///     link_name: "c".into(),
+///     distance: -0.01,
+///     point_on_link_local: [0.1, 0.0, 0.0],
+///     normal: [0.0, 0.0, 1.0],
+///     ..Default::default()
+/// }]);
+/// let q = [0.1, -0.4, 0.8, 0.3];
+/// let mut ddq = [0.0; 4];
+/// term.joint_acceleration(&CouplingInput { t: 0.0, s: 1.0, q: &q, dq: &[0.0; 4] }, &mut ddq);
+/// assert!(ddq.iter().all(|v| v.is_finite()) && ddq.iter().any(|&v| v != 0.0));
+/// ```
 #[derive(Debug, Clone)]
 pub struct LinkCoupling<S> {
     chain: Arc<Chain>,
