@@ -38,7 +38,7 @@ pub struct ReachArgs {
     #[arg(long)]
     pub urdf: Option<PathBuf>,
     /// End-effector goal [m].
-    #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], default_values_t = [0.350, 0.091, 0.853])]
+    #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true, default_values_t = [0.350, 0.091, 0.853])]
     pub goal: Vec<f64>,
     /// Penetration of the upper arm into the board at the uncoupled final pose [m].
     #[arg(long, default_value_t = 0.0137)]
