@@ -9,6 +9,10 @@ use crate::bounded::Limits;
 use crate::error::{check_finite, check_len, CdmpError, Result};
 
 /// Index of a link in a [`Chain`], from [`Chain::link`]. Lets the hot path avoid name look-ups.
+///
+/// Valid for the chain that returned it and for every chain built from the same
+/// [`RobotModel`]; an id or [`Frames`] from another model is a programming error (index out of
+/// bounds).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct LinkId(pub(crate) usize);
 
