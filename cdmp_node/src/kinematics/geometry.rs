@@ -109,7 +109,11 @@ impl BoxObstacle {
         b: &Point3<f64>,
         radius: f64,
     ) -> ClosestPoints {
-        let f = |t: f64| self.signed_distance(&a.coords.lerp(&b.coords, t).into());
+        // search in the box frame: one transform of the end points, not one per evaluation
+        let la = self.pose.inverse_transform_point(a).coords;
+        let lb = self.pose.inverse_transform_point(b).coords;
+        let h = self.half_extents;
+        let f = |t: f64| sd_local(&la.lerp(&lb, t), &h);
         let (mut lo, mut hi) = (0.0f64, 1.0f64);
         let g = 0.5 * (5.0f64.sqrt() - 1.0);
         let mut x1 = hi - g * (hi - lo);
