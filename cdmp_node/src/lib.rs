@@ -22,16 +22,20 @@
 #![warn(missing_docs)]
 
 pub mod bounded;
+pub mod config;
 pub mod coupling;
 pub mod dmp;
 mod error;
 pub mod experiments;
+pub mod kinematics;
 pub mod pi2;
 
 pub use bounded::{BoundaryPolicy, Limits};
+pub use config::{CouplingConfig, RobotConfig};
 pub use coupling::{Coupling, CouplingInput, NoCoupling};
 pub use dmp::{
     Demonstration, DmpConfig, ForcingScaling, Integrator, Primitive, Regression, RolloutOptions,
     Space, StepOutput, Trajectory,
 };
 pub use error::{check_finite, check_len, CdmpError, Result};
+pub use kinematics::{Chain, ChainSpec, LinkId, RobotModel};
