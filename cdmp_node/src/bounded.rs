@@ -239,7 +239,9 @@ mod tests {
     fn round_trip_inside() {
         let lim = Limits::new(vec![-0.3491], vec![1.2217]).unwrap();
         for &y in &[-0.3, 0.0, 0.5, 1.2] {
-            let (xi, adj) = lim.to_exogenous("goal", 0, y, BoundaryPolicy::Reject).unwrap();
+            let (xi, adj) = lim
+                .to_exogenous("goal", 0, y, BoundaryPolicy::Reject)
+                .unwrap();
             assert!(adj.is_none());
             assert!((lim.position(0, xi) - y).abs() < 1e-12);
         }

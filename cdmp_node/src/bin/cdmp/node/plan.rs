@@ -1,0 +1,167 @@
+//! The planning seam of the node: what it asks the core for, and the core behind it.
+//!
+//! [`Planner`] turns (start, goal, limits, obstacles) into a bounded trajectory; [`GoalSolver`]
+//! turns a Cartesian end-effector goal into a joint goal inside the limits (IK, from the
+//! kinematics module). The node only talks to these two traits, so the core and the kinematics
+//! plug in without touching the ROS code.
+
+use cdmp::bounded::{atanh_capped, to_joint};
+use cdmp::Limits;
+
+use super::validate::Obstacles;
+
+/// One planning problem. Slices have length `n_dofs`; `start` and `goal` lie strictly inside
+/// `limits` (checked by the node before).
+#[derive(Debug, Clone, Copy)]
+pub struct PlanRequest<'a> {
+    /// Start positions [rad] (measured).
+    pub start: &'a [f64],
+    /// Goal positions [rad].
+    pub goal: &'a [f64],
+    /// Active CDMP limits.
+    pub limits: &'a Limits,
+    /// Duration of the motion [s].
+    pub duration_s: f64,
+    /// Period of the samples [s].
+    pub dt_s: f64,
+    /// Obstacles currently held by the node (for coupling terms).
+    pub obstacles: &'a Obstacles,
+}
+
+/// A planned trajectory: row-major samples (`times.len()` rows of `n_dofs`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Plan {
+    /// Sample times [s], from 0, strictly increasing.
+    pub times: Vec<f64>,
+    /// Positions [rad].
+    pub positions: Vec<f64>,
+    /// Velocities [rad/s].
+    pub velocities: Vec<f64>,
+    /// Accelerations [rad/s^2].
+    pub accelerations: Vec<f64>,
+    /// Number of degrees of freedom.
+    pub n_dofs: usize,
+}
+
+/// Turns a planning problem into a bounded trajectory.
+pub trait Planner {
+    /// Short name for logs and status (`"cdmp"`, ...).
+    fn name(&self) -> &'static str;
+    /// Plans; the error text goes to the status topic.
+    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String>;
+}
+
+/// Sample times `0, dt, 2 dt, ..., duration` (the last one exactly `duration`).
+pub fn sample_times(duration: f64, dt: f64) -> Vec<f64> {
+    let n = (duration / dt).round().max(1.0) as usize;
+    (0..=n).map(|k| duration * k as f64 / n as f64).collect()
+}
+
+/// Minimum-jerk motion in the exogenous space of the CDMP transform (Eq. 19-20, 27-29):
+/// `xi(t) = xi_0 + (xi_g - xi_0) (10 r^3 - 15 r^4 + 6 r^5)`, `r = t / T`, mapped back through
+/// `y = d tanh(xi) + o`. Bounded by construction, zero velocity and acceleration at both ends.
+/// The fallback planner of the node (`planner = "min_jerk"`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MinJerkExogenous;
+
+impl Planner for MinJerkExogenous {
+    fn name(&self) -> &'static str {
+        "min_jerk"
+    }
+
+    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String> {
+        let n = req.limits.n_dofs();
+        let times = sample_times(req.duration_s, req.dt_s);
+        let lim = req.limits;
+        let xi = |q: &[f64]| -> Vec<f64> {
+            (0..n)
+                .map(|i| atanh_capped((q[i] - lim.centre(i)) / lim.half_range(i)))
+                .collect()
+        };
+        let (x0, xg) = (xi(req.start), xi(req.goal));
+        let t_end = req.duration_s;
+        let mut plan = Plan {
+            n_dofs: n,
+            ..Default::default()
+        };
+        for &t in &times {
+            let r = (t / t_end).clamp(0.0, 1.0);
+            let s = r * r * r * (10.0 - 15.0 * r + 6.0 * r * r);
+            let ds = 30.0 * r * r * (1.0 - r) * (1.0 - r) / t_end;
+            let dds = 60.0 * r * (1.0 - r) * (1.0 - 2.0 * r) / (t_end * t_end);
+            for i in 0..n {
+                let dx = xg[i] - x0[i];
+                let k = to_joint(
+                    lim.centre(i),
+                    lim.half_range(i),
+                    x0[i] + dx * s,
+                    dx * ds,
+                    dx * dds,
+                );
+                plan.positions.push(k.y);
+                plan.velocities.push(k.dy);
+                plan.accelerations.push(k.ddy);
+            }
+        }
+        plan.times = times;
+        Ok(plan)
+    }
+}
+
+/// Solves a Cartesian end-effector goal (world frame [m]) for a joint goal inside `limits`.
+pub trait GoalSolver {
+    /// Joint goal (length `n_dofs`) reaching `point` from `start`, or why not.
+    fn solve(
+        &mut self,
+        point: [f64; 3],
+        start: &[f64],
+        limits: &Limits,
+    ) -> Result<Vec<f64>, String>;
+}
+
+/// The solver used until the kinematics module (branch `kin`) is wired in: refuses, saying so.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoKinematics;
+
+impl GoalSolver for NoKinematics {
+    fn solve(&mut self, _: [f64; 3], _: &[f64], _: &Limits) -> Result<Vec<f64>, String> {
+        Err("Cartesian goals need the kinematics module (IK), which this build does not include yet".into())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn min_jerk_is_bounded_and_ends_at_rest() {
+        let lim = Limits::new(vec![-1.0, 0.0], vec![1.0, 2.0]).expect("valid");
+        let obstacles = Obstacles::new();
+        let req = PlanRequest {
+            start: &[0.0, 0.1],
+            goal: &[0.999, 1.99],
+            limits: &lim,
+            duration_s: 2.0,
+            dt_s: 0.01,
+            obstacles: &obstacles,
+        };
+        let p = MinJerkExogenous.plan(&req).expect("plans");
+        assert_eq!(p.times.len(), 201);
+        assert_eq!(*p.times.last().expect("non-empty"), 2.0);
+        let last = p.positions.len() - 2;
+        assert!((p.positions[last] - 0.999).abs() < 1e-9);
+        assert!((p.positions[last + 1] - 1.99).abs() < 1e-9);
+        assert!(p.velocities[last].abs() < 1e-12 && p.accelerations[last].abs() < 1e-9);
+        for (k, q) in p.positions.iter().enumerate() {
+            assert!(lim.contains(k % 2, *q), "sample {k}: {q}");
+        }
+    }
+
+    #[test]
+    fn sample_times_end_exactly() {
+        let t = sample_times(2.0, 0.001);
+        assert_eq!(t.len(), 2001);
+        assert_eq!(t[2000], 2.0);
+        assert!(t.windows(2).all(|w| w[1] > w[0]));
+    }
+}
