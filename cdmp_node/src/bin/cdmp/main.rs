@@ -20,7 +20,9 @@ enum Command {
 
 fn main() -> anyhow::Result<()> {
     env_logger::Builder::from_env(
-        env_logger::Env::default().default_filter_or("info,rustdds=warn,ros2_client=warn"),
+        env_logger::Env::default().default_filter_or(
+            "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error",
+        ),
     )
     .init();
     let cli = Cli::parse();

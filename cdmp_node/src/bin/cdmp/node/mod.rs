@@ -231,13 +231,11 @@ pub fn run(args: &NodeArgs) -> Result<()> {
 
     let executor = smol::LocalExecutor::new();
     let spinner = node.spinner().map_err(dds)?;
-    executor
-        .spawn(async move {
-            if let Err(e) = spinner.spin().await {
-                warn!("ros2 spinner stopped: {e:?}");
-            }
-        })
-        .detach();
+    let spin_task = executor.spawn(async move {
+        if let Err(e) = spinner.spin().await {
+            warn!("ros2 spinner stopped: {e:?}");
+        }
+    });
 
     let main_loop = async {
         let mut goals = std::pin::pin!(s_goal.async_stream());
@@ -296,10 +294,21 @@ pub fn run(args: &NodeArgs) -> Result<()> {
         "cdmp node stopping ({} trajectories published)",
         state.trajectories
     );
-    node.stop_spinner();
-    drop(executor);
+    // Drop order: readers and writers, then the node (which tells the spinner to stop), then wait
+    // for the spinner, then the participant, so that RustDDS can tell its peers we are leaving.
+    drop((s_goal, s_point, s_obst, s_lim, s_js, s_ld));
     drop(outputs);
     drop(node);
+    let stopped = smol::block_on(executor.run(async {
+        futures::select! {
+            _ = FutureExt::fuse(spin_task) => true,
+            _ = FutureExt::fuse(Timer::after(Duration::from_secs(2))) => false,
+        }
+    }));
+    if !stopped {
+        warn!("the ros2 spinner did not stop within 2 s");
+    }
+    drop(executor);
     drop(context);
     Ok(())
 }
