@@ -123,7 +123,8 @@ class CdmpClient:
         with self._lock:
             for s in msg.status:
                 values = {kv.key: kv.value for kv in s.values}
-                self.statuses.append(Status(values.get("input", s.name), s.level, s.message, values, now))
+                level = s.level if isinstance(s.level, int) else ord(s.level)  # byte -> bytes in rclpy
+                self.statuses.append(Status(values.get("input", s.name), level, s.message, values, now))
             self._lock.notify_all()
 
     def _on_trajectory(self, msg):
@@ -189,6 +190,12 @@ class CdmpClient:
         return self._pub_ld
 
     # -- publishing ----------------------------------------------------------------------------
+    def start_joint_states(self, names, positions, rate: float = 50.0):
+        """Publishes /joint_states at `rate` Hz from now on (a stand-in for the bridge);
+        `self.js_positions` may be changed while it runs."""
+        self.js_names, self.js_positions = list(names), list(positions)
+        self.node.create_timer(1.0 / rate, lambda: self.publish_joint_state(self.js_names, self.js_positions))
+
     def publish_joint_state(self, names, positions) -> Time:
         m = JointState()
         m.header.stamp = self.stamp()

@@ -1,0 +1,132 @@
+"""End to end over real DDS: the cdmp node binary and an rclpy client on a private domain id."""
+from __future__ import annotations
+
+import signal
+import subprocess
+
+import pytest
+
+from conftest import REPO, new_domain_id, ros_env_for, wait_for
+from node_helpers import (HOME, JOINTS, LOWER, UPPER, check_trajectory, connect, node_config,
+                          ready_client, start_node)
+
+cdmp_client = pytest.importorskip("cdmp_client", reason="rclpy missing: source launch_scripts/env.sh")
+
+
+@pytest.fixture
+def client(domain_id):
+    c = cdmp_client.CdmpClient(domain_id=domain_id, name="test_client")
+    try:
+        yield c
+    finally:
+        c.close()
+
+
+def test_joint_goal_gives_bounded_trajectory(processes, cdmp_bin, tmp_path, client):
+    node = start_node(processes, cdmp_bin, tmp_path)
+    ready_client(client, node)
+    n0 = len(client.trajectories)
+    goal = [0.2, 0.1, -0.3, -1.0, 1.0, 0.4, 1.2]
+    st = client.wait_status(client.publish_goal(JOINTS, goal), timeout=5.0)
+    assert st is not None and st.accepted, st
+    assert st.level == 0 and st.values["points"] == "201"
+    wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
+    final = check_trajectory(client.trajectories[-1][1])
+    assert final == pytest.approx(goal, abs=1e-9)
+    traj = client.trajectories[-1][1]
+    assert traj.points[0].positions == pytest.approx(HOME, abs=1e-9)
+    assert seconds_of(traj.points[-1]) == pytest.approx(2.0)
+    assert node.alive()
+
+
+def seconds_of(p):
+    return p.time_from_start.sec + p.time_from_start.nanosec * 1e-9
+
+
+def test_partial_goal_holds_other_joints(processes, cdmp_bin, tmp_path, client):
+    node = start_node(processes, cdmp_bin, tmp_path)
+    ready_client(client, node)
+    n0 = len(client.trajectories)
+    st = client.wait_status(client.publish_goal(["l_elbow"], [1.5]), timeout=5.0)
+    assert st is not None and st.accepted, st
+    wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
+    final = check_trajectory(client.trajectories[-1][1])
+    assert final == pytest.approx(HOME[:6] + [1.5], abs=1e-9)
+
+
+def test_limits_narrow_the_plan_and_reject_goals_outside(processes, cdmp_bin, tmp_path, client):
+    node = start_node(processes, cdmp_bin, tmp_path)
+    ready_client(client, node)
+    st = client.wait_status(client.publish_limits(["l_elbow"], [0.5], [1.3]), timeout=5.0)
+    assert st is not None and st.accepted, st
+    st = client.wait_status(client.publish_goal(["l_elbow"], [1.5]), timeout=5.0)
+    assert st is not None and not st.accepted
+    assert "position[0] (l_elbow) = 1.5 is not strictly inside the active limits [0.5, 1.3]" in st.message
+    n0 = len(client.trajectories)
+    st = client.wait_status(client.publish_goal(["l_elbow"], [1.29]), timeout=5.0)
+    assert st is not None and st.accepted, st
+    wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
+    lower, upper = list(LOWER), list(UPPER)
+    lower[6], upper[6] = 0.5, 1.3
+    check_trajectory(client.trajectories[-1][1], lower, upper)
+
+
+def test_1khz_plan(processes, cdmp_bin, tmp_path, client):
+    node = start_node(processes, cdmp_bin, tmp_path, dt_s=0.001)
+    ready_client(client, node)
+    n0 = len(client.trajectories)
+    st = client.wait_status(client.publish_goal(["l_shoulder_pitch"], [-1.2]), timeout=5.0)
+    assert st is not None and st.accepted and st.values["points"] == "2001", st
+    wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
+    check_trajectory(client.trajectories[-1][1])
+
+
+def test_goal_before_joint_states_is_rejected(processes, cdmp_bin, tmp_path, client):
+    node = start_node(processes, cdmp_bin, tmp_path)
+    connect(client, node)
+    st = client.wait_status(client.publish_goal(["l_elbow"], [1.0]), timeout=5.0)
+    assert st is not None and not st.accepted
+    assert "no valid /joint_states received yet" in st.message
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_stops_cleanly(processes, cdmp_bin, tmp_path, client, sig):
+    node = start_node(processes, cdmp_bin, tmp_path)
+    connect(client, node)
+    assert node.stop(sig, timeout=5.0) == 0, node.output()
+    out = node.output()
+    assert "cdmp node stopping" in out and "ERROR" not in out, out
+    # (Fast DDS peers drop the node from their graph only at lease expiry: RustDDS 0.15's endpoint
+    # disposals do not reach them before the process exits.)
+
+
+def test_domain_id_is_honoured(processes, cdmp_bin, tmp_path, domain_id):
+    node = start_node(processes, cdmp_bin, tmp_path)
+    other = cdmp_client.CdmpClient(domain_id=(domain_id + 1 - 100) % 120 + 100, name="other_domain")
+    try:
+        assert not other.wait_connected(timeout=3.0)
+    finally:
+        other.close()
+    wait_for(lambda: "ROS_DOMAIN_ID " + str(domain_id) in node.output(), 5.0, "the node's start line")
+
+
+@pytest.mark.parametrize("override, expected", [
+    ({"dt_s": "-0.01"}, "plan.dt_s = -0.01 must be finite and > 0"),
+    ({"upper": "[1.2217, 0.5236, 0.8727, 0.1745, 2.8065, 1.3963, 0.1]"}, "DoF 6"),
+    ({"mode": '"fast"'}, "unknown variant `fast`"),
+    ({"goal_policy": '{ kind = "pull_inside", margin = 1.5 }'}, "margin = 1.5"),
+])
+def test_bad_config_fails_with_clear_error(cdmp_bin, tmp_path, override, expected):
+    cfg = node_config(tmp_path, **override)
+    r = subprocess.run([cdmp_bin, "node", "--config", cfg], capture_output=True, text=True, timeout=20,
+                       env=ros_env_for(new_domain_id()), cwd=REPO)
+    assert r.returncode != 0
+    assert expected in r.stderr, r.stderr
+
+
+def test_bad_domain_id_fails_with_clear_error(cdmp_bin):
+    env = ros_env_for(0)
+    env["ROS_DOMAIN_ID"] = "banana"
+    r = subprocess.run([cdmp_bin, "node", "--config", REPO / "config" / "node.toml"], capture_output=True,
+                       text=True, timeout=20, env=env, cwd=REPO)
+    assert r.returncode != 0 and "ROS_DOMAIN_ID = 'banana'" in r.stderr, r.stderr
