@@ -32,7 +32,7 @@ def test_joint_goal_gives_bounded_trajectory(processes, cdmp_bin, tmp_path, clie
     assert st.level == 0 and st.values["points"] == "201"
     wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
     final = check_trajectory(client.trajectories[-1][1])
-    assert final == pytest.approx(goal, abs=1e-9)
+    assert final == pytest.approx(goal, abs=2e-3)  # the DMP's tail at t = tau
     traj = client.trajectories[-1][1]
     assert traj.points[0].positions == pytest.approx(HOME, abs=1e-9)
     assert seconds_of(traj.points[-1]) == pytest.approx(2.0)
@@ -51,7 +51,7 @@ def test_partial_goal_holds_other_joints(processes, cdmp_bin, tmp_path, client):
     assert st is not None and st.accepted, st
     wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
     final = check_trajectory(client.trajectories[-1][1])
-    assert final == pytest.approx(HOME[:6] + [1.5], abs=1e-9)
+    assert final == pytest.approx(HOME[:6] + [1.5], abs=2e-3)
 
 
 def test_limits_narrow_the_plan_and_reject_goals_outside(processes, cdmp_bin, tmp_path, client):

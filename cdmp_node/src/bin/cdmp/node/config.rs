@@ -73,10 +73,24 @@ pub struct JointsSection {
     pub upper: Vec<f64>,
 }
 
+/// Which planner turns goals into trajectories.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PlannerKind {
+    /// The CDMP of the core (a bounded primitive of the straight min-jerk line).
+    #[default]
+    Cdmp,
+    /// Min-jerk in exogenous space, without a DMP (a reference, and a fallback).
+    MinJerk,
+}
+
 /// `[plan]`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlanSection {
+    /// The planner.
+    #[serde(default)]
+    pub planner: PlannerKind,
     /// Duration of a planned motion [s].
     pub duration_s: f64,
     /// Period of the published trajectory points [s].

@@ -112,6 +112,16 @@ fn topic_name(full: &str) -> Result<Name> {
     Name::parse(full).map_err(|e| anyhow!("bad topic name {full}: {e:?}"))
 }
 
+/// Logs to stderr (`RUST_LOG` overrides the default filter).
+pub fn init_logging() {
+    env_logger::Builder::from_env(
+        env_logger::Env::default().default_filter_or(
+            "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error",
+        ),
+    )
+    .init();
+}
+
 /// Runs the node until SIGINT or SIGTERM.
 pub fn run(args: &NodeArgs) -> Result<()> {
     let cfg = NodeConfig::load(&args.config)?;
@@ -223,11 +233,11 @@ pub fn run(args: &NodeArgs) -> Result<()> {
         cfg.plan.duration_s,
         cfg.plan.dt_s
     );
-    let mut state = NodeState::new(
-        cfg,
-        Box::new(plan::MinJerkExogenous),
-        Box::new(plan::NoKinematics),
-    );
+    let planner: Box<dyn plan::Planner> = match cfg.plan.planner {
+        config::PlannerKind::Cdmp => Box::new(plan::CdmpPlanner::new(cfg.plan.n_basis)),
+        config::PlannerKind::MinJerk => Box::new(plan::MinJerkExogenous),
+    };
+    let mut state = NodeState::new(cfg, planner, Box::new(plan::NoKinematics));
 
     let executor = smol::LocalExecutor::new();
     let spinner = node.spinner().map_err(dds)?;

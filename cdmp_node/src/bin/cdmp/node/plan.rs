@@ -6,7 +6,7 @@
 //! plug in without touching the ROS code.
 
 use cdmp::bounded::{atanh_capped, to_joint};
-use cdmp::Limits;
+use cdmp::{DmpConfig, Limits, NoCoupling, Primitive, RolloutOptions};
 
 use super::validate::Obstacles;
 
@@ -55,6 +55,59 @@ pub trait Planner {
 pub fn sample_times(duration: f64, dt: f64) -> Vec<f64> {
     let n = (duration / dt).round().max(1.0) as usize;
     (0..=n).map(|k| duration * k as f64 / n as f64).collect()
+}
+
+/// The CDMP planner: a bounded primitive imitating the minimum-jerk straight joint-space line
+/// from start to goal (the paper's initial policy), rolled out over the plan's duration with
+/// `tau = duration`. Positions stay inside the active limits by construction (Eq. 19-20).
+#[derive(Debug, Clone)]
+pub struct CdmpPlanner {
+    /// DMP parameters (number of basis functions from the node config, the rest [3]'s defaults).
+    pub dmp: DmpConfig,
+}
+
+impl CdmpPlanner {
+    /// A planner with `n_basis` basis functions per DoF.
+    pub fn new(n_basis: usize) -> Self {
+        Self {
+            dmp: DmpConfig {
+                n_basis,
+                ..DmpConfig::default()
+            },
+        }
+    }
+}
+
+impl Planner for CdmpPlanner {
+    fn name(&self) -> &'static str {
+        "cdmp"
+    }
+
+    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String> {
+        let prim = Primitive::min_jerk(
+            &self.dmp,
+            req.start,
+            req.goal,
+            req.duration_s,
+            Some(req.limits.clone()),
+        )
+        .map_err(|e| e.to_string())?;
+        let opts = RolloutOptions {
+            dt: req.dt_s,
+            duration: Some(req.duration_s),
+            tau: Some(req.duration_s),
+        };
+        let tr = prim
+            .rollout(req.start, req.goal, &opts, &mut NoCoupling)
+            .map_err(|e| e.to_string())?;
+        Ok(Plan {
+            times: tr.times,
+            positions: tr.positions,
+            velocities: tr.velocities,
+            accelerations: tr.accelerations,
+            n_dofs: tr.n_dofs,
+        })
+    }
 }
 
 /// Minimum-jerk motion in the exogenous space of the CDMP transform (Eq. 19-20, 27-29):
@@ -152,6 +205,33 @@ mod tests {
         assert!((p.positions[last] - 0.999).abs() < 1e-9);
         assert!((p.positions[last + 1] - 1.99).abs() < 1e-9);
         assert!(p.velocities[last].abs() < 1e-12 && p.accelerations[last].abs() < 1e-9);
+        for (k, q) in p.positions.iter().enumerate() {
+            assert!(lim.contains(k % 2, *q), "sample {k}: {q}");
+        }
+    }
+
+    #[test]
+    fn cdmp_planner_reaches_the_goal_inside_the_limits() {
+        let lim = Limits::new(vec![-1.0, 0.0], vec![1.0, 2.0]).expect("valid");
+        let obstacles = Obstacles::new();
+        let req = PlanRequest {
+            start: &[0.0, 0.1],
+            goal: &[0.99, 1.99],
+            limits: &lim,
+            duration_s: 2.0,
+            dt_s: 0.01,
+            obstacles: &obstacles,
+        };
+        let p = CdmpPlanner::new(20).plan(&req).expect("plans");
+        assert_eq!(p.times.len(), 201);
+        let last = p.positions.len() - 2;
+        assert!(
+            (p.positions[last] - 0.99).abs() < 1e-3,
+            "{}",
+            p.positions[last]
+        );
+        assert!((p.positions[last + 1] - 1.99).abs() < 1e-3);
+        assert!(p.velocities[last].abs() < 1e-2, "{}", p.velocities[last]);
         for (k, q) in p.positions.iter().enumerate() {
             assert!(lim.contains(k % 2, *q), "sample {k}: {q}");
         }

@@ -462,6 +462,14 @@ impl NodeState {
             });
         }
         self.trajectories += 1;
+        let n = self.names().len();
+        let end = &traj.points[traj.points.len() - 1].positions;
+        let final_error = end
+            .iter()
+            .zip(&goal.positions)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        debug_assert_eq!(end.len(), n);
         let level = if note.is_empty() {
             Level::Ok
         } else {
@@ -479,6 +487,7 @@ impl NodeState {
             Some(&goal.stamp),
         )
         .with("points", traj.points.len())
+        .with("final_error", format!("{final_error:.3e}"))
         .with("goal", format!("{:?}", goal.positions));
         vec![Output::Trajectory(traj), Output::Status(status)]
     }
