@@ -79,7 +79,7 @@ class CdmpClient:
         self.statuses: list[Status] = []
         self.trajectories: list = []  # (receive time, JointTrajectory or raw bytes)
         self._stamp_counter = 0
-        rel = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        rel = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
         self.pub_goal = self.node.create_publisher(JointState, "/cdmp/goal", 10)
         self.pub_point = self.node.create_publisher(PointStamped, "/cdmp/goal_point", 10)
         self.pub_obstacles = self.node.create_publisher(MarkerArray, "/cdmp/obstacles", 10)
