@@ -1,5 +1,5 @@
-//! `cdmp`: the command-line tool (experiments, benchmarks) and, later, the ROS 2 node of cdmp.
-//! A thin shell: parsing, files and plots here; all mathematics in the `cdmp` library.
+//! `cdmp`: the command-line tool (experiments, benchmarks) and the ROS 2 node of cdmp.
+//! A thin shell: parsing, files, plots and ROS here; all mathematics in the `cdmp` library.
 
 use std::path::PathBuf;
 
@@ -7,6 +7,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
 
 mod bench;
+mod node;
 mod plot;
 mod reach_model;
 mod toy;
@@ -36,6 +37,8 @@ enum Command {
     BenchRollout(bench::BenchArgs),
     /// Reaching with link avoidance on the kinematic model (Fig. 4a-b, no simulator).
     ReachModel(reach_model::ReachArgs),
+    /// Run the ROS 2 node (`ROS_DOMAIN_ID` honoured; SIGINT/SIGTERM stop it).
+    Node(node::NodeArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -58,5 +61,9 @@ fn main() -> Result<()> {
         }
         Command::BenchRollout(args) => bench::run(&args),
         Command::ReachModel(args) => reach_model::run(&args),
+        Command::Node(args) => {
+            node::init_logging();
+            node::run(&args)
+        }
     }
 }
