@@ -7,6 +7,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
 
 mod bench;
+mod learn;
 mod node;
 mod plot;
 mod reach_model;
@@ -39,6 +40,8 @@ enum Command {
     ReachModel(reach_model::ReachArgs),
     /// Run the ROS 2 node (`ROS_DOMAIN_ID` honoured; SIGINT/SIGTERM stop it).
     Node(node::NodeArgs),
+    /// PI² learning of a task's shape and goal over sim bridges (`ROS_DOMAIN_ID` honoured).
+    Learn(learn::LearnArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -61,6 +64,10 @@ fn main() -> Result<()> {
         }
         Command::BenchRollout(args) => bench::run(&args),
         Command::ReachModel(args) => reach_model::run(&args),
+        Command::Learn(args) => {
+            node::init_logging();
+            learn::run(&args)
+        }
         Command::Node(args) => {
             node::init_logging();
             node::run(&args)
