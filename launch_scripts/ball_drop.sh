@@ -1,0 +1,108 @@
+#!/usr/bin/env bash
+# The ball-drop experiment (paper Sec. IV-C, Fig. 4c-d, 5, 6): N sim bridges in their own
+# namespaces on a private ROS_DOMAIN_ID, R learning runs of PI² (different seeds) over them, then
+# DIR/summary.json, DIR/table.md and the plots. Everything started here is stopped on exit, also on
+# failure or Ctrl-C.
+#
+#   launch_scripts/ball_drop.sh [--runs 10] [--out results/ball_drop] [--bridges 2] [--updates 12]
+#       [--rollouts 5] [--seed0 1] [--timeout 30] [--speedup] [--no-snapshots]
+#
+# --speedup: one more learning run (seed0) with 1 bridge and with all bridges, timed
+# (DIR/speedup.json). Requires `cargo build --release` and the venv (launch_scripts/setup.sh).
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+# shellcheck source=/dev/null
+source "$here/env.sh"
+
+runs=10 out="$CDMP_ROOT/results/ball_drop" bridges=2 updates=12 rollouts=5 seed0=1 timeout=30
+speedup=0 snapshots=1
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --runs) runs="$2"; shift 2 ;;
+    --out) out="$2"; shift 2 ;;
+    --bridges) bridges="$2"; shift 2 ;;
+    --updates) updates="$2"; shift 2 ;;
+    --rollouts) rollouts="$2"; shift 2 ;;
+    --seed0) seed0="$2"; shift 2 ;;
+    --timeout) timeout="$2"; shift 2 ;;
+    --speedup) speedup=1; shift ;;
+    --no-snapshots) snapshots=0; shift ;;
+    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    *) echo "ball_drop.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+for v in runs bridges updates rollouts; do
+  if ! [[ "${!v}" =~ ^[0-9]+$ ]] || [ "${!v}" -lt 1 ]; then
+    echo "ball_drop.sh: --$v = '${!v}' must be a positive integer" >&2; exit 2
+  fi
+done
+[ -x "$CDMP_BIN" ] || { echo "ball_drop.sh: $CDMP_BIN missing: run cargo build --release" >&2; exit 2; }
+
+out="$(realpath -m "$out")"
+mkdir -p "$out/runs" "$out/logs"
+rm -f "$out"/runs/skill_*.json
+# a private domain unless the caller chose one
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$((120 + $$ % 100))}"
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+
+pids=()
+cleanup() {
+  local rc=$?
+  for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
+  for pid in "${pids[@]}"; do
+    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL "$pid" 2>/dev/null || true
+  done
+  exit $rc
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+names=()
+for i in $(seq 0 $((bridges - 1))); do
+  ns="bd$i"
+  names+=("$ns")
+  python -m sim_bridge.node --scene ball_drop --namespace "$ns" >"$out/logs/bridge_$ns.log" 2>&1 &
+  pids+=($!)
+done
+bridge_list="$(IFS=,; echo "${names[*]}")"
+echo "[ball_drop] ROS_DOMAIN_ID=$ROS_DOMAIN_ID, bridges $bridge_list, $runs runs x $updates updates x $rollouts rollouts -> $out"
+
+learn() {  # seed bridges outdir logname
+  "$CDMP_BIN" learn --task ball_drop --updates "$updates" --rollouts "$rollouts" --seed "$1" \
+    --bridges "$2" --timeout "$timeout" --out "$3" 2> >(tee "$out/logs/$4.log" >&2)
+}
+
+failed=0
+t0=$(date +%s.%N)
+for r in $(seq 0 $((runs - 1))); do
+  seed=$((seed0 + r))
+  echo "[ball_drop] run $((r + 1))/$runs (seed $seed)"
+  if ! learn "$seed" "$bridge_list" "$out/runs" "run_seed$seed" >"$out/logs/run_seed$seed.json"; then
+    echo "[ball_drop] run with seed $seed FAILED (log: $out/logs/run_seed$seed.log)" >&2
+    failed=$((failed + 1))
+  fi
+done
+t1=$(date +%s.%N)
+echo "[ball_drop] $runs runs in $(echo "$t1 - $t0" | bc) s ($failed failed)"
+
+sp_args=()
+if [ "$speedup" = 1 ]; then
+  echo "[ball_drop] speedup: one run (seed $seed0) with 1 bridge, then with $bridges"
+  s0=$(date +%s.%N); learn "$seed0" "${names[0]}" "$out/speedup_1" speedup_1 >/dev/null; s1=$(date +%s.%N)
+  learn "$seed0" "$bridge_list" "$out/speedup_n" speedup_n >/dev/null; s2=$(date +%s.%N)
+  python - "$out/speedup.json" "$s0" "$s1" "$s2" "$bridges" <<'EOF'
+import json, sys
+p, s0, s1, s2, n = sys.argv[1], *map(float, sys.argv[2:5]), int(sys.argv[5])
+a, b = s1 - s0, s2 - s1
+json.dump({"wall_s_1": a, "wall_s_n": b, "n_bridges": n, "speedup": a / b}, open(p, "w"), indent=2)
+print(f"[ball_drop] 1 bridge {a:.1f} s, {n} bridges {b:.1f} s: speedup x{a / b:.2f}")
+EOF
+  sp_args=(--speedup "$out/speedup.json")
+fi
+
+snap_args=()
+[ "$snapshots" = 1 ] || snap_args=(--no-snapshots)
+python "$here/ball_drop.py" --out "$out" "${sp_args[@]}" "${snap_args[@]}"
+echo "[ball_drop] summary: $out/summary.json"
+[ "$failed" = 0 ]
