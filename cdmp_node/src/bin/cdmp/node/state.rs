@@ -436,6 +436,7 @@ impl NodeState {
             dt_s: self.cfg.plan.dt_s,
             obstacles: &self.obstacles,
         };
+        let t_plan = Instant::now();
         let plan = match self.planner.plan(&req) {
             Ok(p) => p,
             Err(e) => {
@@ -461,6 +462,7 @@ impl NodeState {
                 reason: format!("internal error, trajectory not published: {e}"),
             });
         }
+        let plan_us = t_plan.elapsed().as_secs_f64() * 1e6;
         self.trajectories += 1;
         let n = self.names().len();
         let end = &traj.points[traj.points.len() - 1].positions;
@@ -488,6 +490,7 @@ impl NodeState {
         )
         .with("points", traj.points.len())
         .with("final_error", format!("{final_error:.3e}"))
+        .with("plan_us", format!("{plan_us:.0}"))
         .with("goal", format!("{:?}", goal.positions));
         vec![Output::Trajectory(traj), Output::Status(status)]
     }
