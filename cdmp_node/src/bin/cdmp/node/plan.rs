@@ -25,6 +25,7 @@ pub struct PlanRequest<'a> {
     /// Period of the samples [s].
     pub dt_s: f64,
     /// Obstacles currently held by the node (for coupling terms).
+    #[allow(dead_code)] // read by the link coupling once the kinematics module is integrated
     pub obstacles: &'a Obstacles,
 }
 

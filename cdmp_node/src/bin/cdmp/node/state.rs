@@ -174,18 +174,9 @@ impl NodeState {
     }
 
     /// The active limits.
+    #[cfg(test)]
     pub fn limits(&self) -> &Limits {
         &self.limits
-    }
-
-    /// The config.
-    pub fn config(&self) -> &NodeConfig {
-        &self.cfg
-    }
-
-    /// The obstacles held.
-    pub fn obstacles(&self) -> &Obstacles {
-        &self.obstacles
     }
 
     /// When the pending goal (if any) may be planned; `now` if at once.
@@ -617,6 +608,7 @@ impl NodeState {
     }
 
     /// Whether the link coupling is on (fresh link distances).
+    #[cfg(test)]
     pub fn coupling_on(&self) -> bool {
         self.coupling_on
     }

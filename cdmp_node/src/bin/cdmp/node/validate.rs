@@ -56,6 +56,9 @@ impl fmt::Display for F {
     }
 }
 
+/// `(dof, received, used)` of positions pulled inside the limits by a boundary policy.
+pub type Adjusted = Vec<(usize, f64, f64)>;
+
 /// Result of a validation.
 pub type Checked<T> = Result<T, Rejected>;
 
@@ -142,7 +145,7 @@ pub struct JointGoal {
     /// Joints not named in the message (held at their start position).
     pub held: Vec<usize>,
     /// `(dof, received, used)` of goals pulled inside the limits by the goal policy.
-    pub adjusted: Vec<(usize, f64, f64)>,
+    pub adjusted: Adjusted,
 }
 
 fn outside(field: &str, i: usize, name: &str, v: f64, lim: &Limits, dof: usize) -> Rejected {
@@ -227,7 +230,7 @@ pub fn start_state(
     names: &[String],
     limits: &Limits,
     policy: BoundaryPolicy,
-) -> Checked<(Vec<f64>, Vec<(usize, f64, f64)>)> {
+) -> Checked<(Vec<f64>, Adjusted)> {
     let mut out = q.to_vec();
     let mut adjusted = Vec::new();
     for (dof, &v) in q.iter().enumerate() {
