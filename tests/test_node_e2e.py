@@ -1,8 +1,10 @@
 """End to end over real DDS: the cdmp node binary and an rclpy client on a private domain id."""
 from __future__ import annotations
 
+import math
 import signal
 import subprocess
+import time
 
 import pytest
 
@@ -130,3 +132,37 @@ def test_bad_domain_id_fails_with_clear_error(cdmp_bin):
     r = subprocess.run([cdmp_bin, "node", "--config", REPO / "config" / "node.toml"], capture_output=True,
                        text=True, timeout=20, env=env, cwd=REPO)
     assert r.returncode != 0 and "ROS_DOMAIN_ID = 'banana'" in r.stderr, r.stderr
+
+
+def test_online_mode_streams_bounded_segments(processes, cdmp_bin, tmp_path, client):
+    node = start_node(processes, cdmp_bin, tmp_path, mode='"online"')
+    ready_client(client, node)
+    n0 = len(client.trajectories)
+    goal = [0.1, 0.0, 0.2, -0.9, 0.9, 0.3, 1.1]
+    stamp = client.publish_goal(JOINTS, goal)
+    wait_for(lambda: any(s.values.get("online") == "finished" and s.values.get("stamp") == cdmp_client.stamp_text(stamp)
+                         for s in client.statuses), 10.0, "the online motion to finish")
+    segs = [t for _, t in client.trajectories[n0:]]
+    assert len(segs) >= 40, len(segs)  # 2 s in segments every 20 ms (fewer if the machine is busy)
+    for t in segs:
+        for p in t.points:
+            assert all(lo <= q <= hi for q, lo, hi in zip(p.positions, LOWER, UPPER))
+            assert all(map(math.isfinite, list(p.positions) + list(p.velocities) + list(p.accelerations)))
+    final = check_trajectory(segs[-1])
+    assert final == pytest.approx(goal, abs=2e-3)
+
+
+def test_link_distances_stale_switch_coupling_off(processes, cdmp_bin, tmp_path, client):
+    from cdmp_msgs.msg import LinkDistance
+    node = start_node(processes, cdmp_bin, tmp_path, mode='"online"')
+    connect(client, node)
+    ld = LinkDistance(link_name="l_upper_arm", obstacle_id="board/1", distance=0.05)
+    ld.normal.z = 1.0
+    t_sent = time.monotonic()
+    client.publish_link_distances([ld])
+    wait_for(lambda: any(s.input == "/cdmp/link_distances" and s.values.get("coupling") == "on"
+                         for s in client.statuses), 5.0, "coupling on")
+    st = wait_for(lambda: next((s for s in client.statuses if s.values.get("coupling") == "off"), None),
+                  5.0, "coupling off once the distances are stale")
+    assert "older than inputs.link_distance_timeout_s = 0.2 s: link coupling off" in st.message
+    assert st.received - t_sent >= 0.2

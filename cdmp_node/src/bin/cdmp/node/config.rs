@@ -270,9 +270,19 @@ impl NodeConfig {
         if i.max_obstacles == 0 {
             bail!("inputs.max_obstacles = 0 must be >= 1");
         }
+        if self.node.mode == Mode::Online && p.planner != PlannerKind::Cdmp {
+            bail!("node.mode = \"online\" needs plan.planner = \"cdmp\" (an integrator to step)");
+        }
         let o = &self.online;
         positive("online.period_s", o.period_s)?;
         positive("online.horizon_s", o.horizon_s)?;
+        if o.period_s < p.dt_s {
+            bail!(
+                "online.period_s = {} must be >= plan.dt_s = {}",
+                o.period_s,
+                p.dt_s
+            );
+        }
         if o.horizon_s < o.period_s {
             bail!(
                 "online.horizon_s = {} must be >= online.period_s = {}",

@@ -6,7 +6,7 @@
 //! plug in without touching the ROS code.
 
 use cdmp::bounded::{atanh_capped, to_joint};
-use cdmp::{DmpConfig, Limits, NoCoupling, Primitive, RolloutOptions};
+use cdmp::{Coupling, DmpConfig, Integrator, Limits, NoCoupling, Primitive, RolloutOptions};
 
 use super::validate::Obstacles;
 
@@ -50,6 +50,13 @@ pub trait Planner {
     fn name(&self) -> &'static str;
     /// Plans; the error text goes to the status topic.
     fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String>;
+
+    /// An integrator for the online mode (stepped in real time by the node), if this planner
+    /// has one.
+    fn integrator(&mut self, req: &PlanRequest<'_>) -> Result<Integrator, String> {
+        let _ = req;
+        Err(format!("planner '{}' has no online mode", self.name()))
+    }
 }
 
 /// Sample times `0, dt, 2 dt, ..., duration` (the last one exactly `duration`).
@@ -79,20 +86,32 @@ impl CdmpPlanner {
     }
 }
 
-impl Planner for CdmpPlanner {
-    fn name(&self) -> &'static str {
-        "cdmp"
-    }
-
-    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String> {
-        let prim = Primitive::min_jerk(
+impl CdmpPlanner {
+    fn primitive(&self, req: &PlanRequest<'_>) -> Result<Primitive, String> {
+        Primitive::min_jerk(
             &self.dmp,
             req.start,
             req.goal,
             req.duration_s,
             Some(req.limits.clone()),
         )
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| e.to_string())
+    }
+}
+
+impl Planner for CdmpPlanner {
+    fn name(&self) -> &'static str {
+        "cdmp"
+    }
+
+    fn integrator(&mut self, req: &PlanRequest<'_>) -> Result<Integrator, String> {
+        self.primitive(req)?
+            .integrator(req.start, req.goal, Some(req.duration_s))
+            .map_err(|e| e.to_string())
+    }
+
+    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String> {
+        let prim = self.primitive(req)?;
         let opts = RolloutOptions {
             dt: req.dt_s,
             duration: Some(req.duration_s),
@@ -159,6 +178,31 @@ impl Planner for MinJerkExogenous {
         }
         plan.times = times;
         Ok(plan)
+    }
+}
+
+/// Builds the link coupling term (Eq. 8-12) of the online mode from the latest link distances.
+pub trait LinkCouplingSource {
+    /// The coupling for these distances and obstacles, or `None` when this build cannot compute
+    /// one (no kinematics).
+    fn coupling(
+        &mut self,
+        distances: &[super::validate::LinkDistanceSample],
+        obstacles: &Obstacles,
+    ) -> Option<Box<dyn Coupling>>;
+}
+
+/// No link coupling (until the kinematics module supplies the link Jacobians).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoLinkCoupling;
+
+impl LinkCouplingSource for NoLinkCoupling {
+    fn coupling(
+        &mut self,
+        _: &[super::validate::LinkDistanceSample],
+        _: &Obstacles,
+    ) -> Option<Box<dyn Coupling>> {
+        None
     }
 }
 

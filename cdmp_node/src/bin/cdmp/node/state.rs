@@ -8,13 +8,13 @@
 
 use std::time::{Duration, Instant};
 
-use cdmp::Limits;
+use cdmp::{Coupling, Integrator, Limits, NoCoupling};
 
 use super::config::{Mode, NodeConfig};
 use super::msgs::{
     JointLimits, JointState, JointTrajectory, LinkDistanceArray, MarkerArray, PointStamped, Time,
 };
-use super::plan::{GoalSolver, PlanRequest, Planner};
+use super::plan::{GoalSolver, LinkCouplingSource, NoLinkCoupling, PlanRequest, Planner};
 use super::validate::{self, LinkDistanceSample, Obstacles, Rejected, F};
 
 /// Severity of a status, as `diagnostic_msgs/DiagnosticStatus.level`.
@@ -130,8 +130,20 @@ struct PendingGoal {
     note: String,
 }
 
+/// A motion of the online mode: an integrator stepped with the wall clock.
+struct OnlineMotion {
+    it: Integrator,
+    started: Instant,
+    duration: f64,
+    input: &'static str,
+    stamp: Time,
+    segments: u64,
+}
+
 /// The node's state and logic.
 pub struct NodeState {
+    online: Option<OnlineMotion>,
+    links: Box<dyn LinkCouplingSource>,
     cfg: NodeConfig,
     hard: Limits,
     limits: Limits,
@@ -153,6 +165,8 @@ impl NodeState {
     pub fn new(cfg: NodeConfig, planner: Box<dyn Planner>, solver: Box<dyn GoalSolver>) -> Self {
         let hard = cfg.hard_limits();
         Self {
+            online: None,
+            links: Box::new(NoLinkCoupling),
             limits: hard.clone(),
             hard,
             cfg,
@@ -363,13 +377,192 @@ impl NodeState {
         out
     }
 
-    /// Timer: plans the pending goal when its slot has come.
+    /// Replaces the source of the online link coupling (the kinematics integration point).
+    #[allow(dead_code)] // used once the kinematics module is integrated
+    pub fn set_link_coupling(&mut self, links: Box<dyn LinkCouplingSource>) {
+        self.links = links;
+    }
+
+    /// Timer: plans the pending goal when its slot has come; in online mode also advances the
+    /// running motion and streams its next segment.
     pub fn on_tick(&mut self, now: Instant) -> Vec<Output> {
-        if self.due(now).is_some_and(|d| d <= now) {
+        let mut out = if self.due(now).is_some_and(|d| d <= now) {
             self.plan_pending(now)
         } else {
             Vec::new()
+        };
+        if self.cfg.node.mode == Mode::Online {
+            out.extend(self.step_online(now));
         }
+        out
+    }
+
+    /// The coupling of the online mode: the link term when distances are fresh and the build
+    /// can compute it, else none.
+    fn online_coupling(&mut self) -> Box<dyn Coupling> {
+        if self.coupling_on {
+            if let Some((d, _)) = &self.distances {
+                if let Some(c) = self.links.coupling(d, &self.obstacles) {
+                    return c;
+                }
+            }
+        }
+        Box::new(NoCoupling)
+    }
+
+    /// Starts (or retargets) the online motion towards `goal`.
+    fn start_online(
+        &mut self,
+        goal: &PendingGoal,
+        start: &[f64],
+        note: &str,
+        now: Instant,
+    ) -> Vec<Output> {
+        let reject = |r: Rejected| {
+            vec![Output::Status(Status::rejected(
+                goal.input,
+                &r,
+                Some(&goal.stamp),
+            ))]
+        };
+        if let Some(m) = &mut self.online {
+            // a running motion is retargeted: the goal system moves the goal smoothly
+            if let Err(e) = m.it.set_goal(&goal.positions) {
+                return reject(Rejected {
+                    field: "position".into(),
+                    value: format!("{:?}", goal.positions),
+                    reason: format!("cannot retarget the online motion: {e}"),
+                });
+            }
+            m.duration = m.it.time() + self.cfg.plan.duration_s;
+            m.input = goal.input;
+            m.stamp = goal.stamp.clone();
+            let st = Status::accepted(
+                goal.input,
+                Level::Ok,
+                format!("online motion retargeted{note}"),
+                Some(&goal.stamp),
+            )
+            .with("online", "retarget");
+            let mut out = vec![Output::Status(st)];
+            out.extend(self.step_online(now));
+            return out;
+        }
+        let req = PlanRequest {
+            start,
+            goal: &goal.positions,
+            limits: &self.limits,
+            duration_s: self.cfg.plan.duration_s,
+            dt_s: self.cfg.plan.dt_s,
+            obstacles: &self.obstacles,
+        };
+        let it = match self.planner.integrator(&req) {
+            Ok(it) => it,
+            Err(e) => {
+                return reject(Rejected {
+                    field: "plan".into(),
+                    value: self.planner.name().into(),
+                    reason: format!("planning failed: {e}"),
+                })
+            }
+        };
+        self.online = Some(OnlineMotion {
+            it,
+            started: now,
+            duration: self.cfg.plan.duration_s,
+            input: goal.input,
+            stamp: goal.stamp.clone(),
+            segments: 0,
+        });
+        let level = if note.is_empty() {
+            Level::Ok
+        } else {
+            Level::Warn
+        };
+        let st = Status::accepted(
+            goal.input,
+            level,
+            format!(
+                "online motion of {} s started, segments of {} s every {} s{note}",
+                self.cfg.plan.duration_s, self.cfg.online.horizon_s, self.cfg.online.period_s
+            ),
+            Some(&goal.stamp),
+        )
+        .with("online", "start");
+        let mut out = vec![Output::Status(st)];
+        out.extend(self.step_online(now));
+        out
+    }
+
+    /// Advances the online motion to `now` and streams the next segment (the last one at rest).
+    fn step_online(&mut self, now: Instant) -> Vec<Output> {
+        let mut coupling = self.online_coupling();
+        let names = self.cfg.joints.names.clone();
+        let dt = self.cfg.plan.dt_s;
+        let horizon = self.cfg.online.horizon_s;
+        let Some(m) = &mut self.online else {
+            return Vec::new();
+        };
+        let elapsed = now.duration_since(m.started).as_secs_f64().min(m.duration);
+        while m.it.time() + 0.5 * dt < elapsed {
+            m.it.step(dt, coupling.as_mut());
+        }
+        let mut preview = m.it.clone();
+        let remaining = (m.duration - preview.time()).max(0.0);
+        let last = remaining <= horizon + 0.5 * dt;
+        let steps = ((if last { remaining } else { horizon }) / dt)
+            .round()
+            .max(1.0) as usize;
+        let n = names.len();
+        let (mut times, mut pos, mut vel, mut acc) = (
+            Vec::with_capacity(steps + 1),
+            Vec::with_capacity((steps + 1) * n),
+            Vec::with_capacity((steps + 1) * n),
+            Vec::with_capacity((steps + 1) * n),
+        );
+        for k in 0..=steps {
+            let o = if k < steps {
+                preview.step(dt, coupling.as_mut())
+            } else {
+                preview.current(coupling.as_mut())
+            };
+            times.push(k as f64 * dt);
+            pos.extend_from_slice(o.y);
+            vel.extend_from_slice(o.dy);
+            acc.extend_from_slice(o.ddy);
+        }
+        let traj = validate::trajectory_segment(&names, &times, &pos, &vel, &acc, last);
+        let (input, stamp) = (m.input, m.stamp.clone());
+        m.segments += 1;
+        let segments = m.segments;
+        if let Err(e) = validate::check_segment(&traj, &names, &self.limits, last) {
+            self.online = None;
+            return vec![Output::Status(Status::rejected(
+                input,
+                &Rejected {
+                    field: "trajectory".into(),
+                    value: "online".into(),
+                    reason: format!("internal error, online motion stopped: {e}"),
+                },
+                Some(&stamp),
+            ))];
+        }
+        self.trajectories += 1;
+        let mut out = vec![Output::Trajectory(traj)];
+        if last {
+            self.online = None;
+            out.push(Output::Status(
+                Status::accepted(
+                    input,
+                    Level::Ok,
+                    format!("online motion finished after {segments} segments"),
+                    Some(&stamp),
+                )
+                .with("online", "finished")
+                .with("segments", segments),
+            ));
+        }
+        out
     }
 
     fn plan_pending(&mut self, now: Instant) -> Vec<Output> {
@@ -418,6 +611,9 @@ impl NodeState {
                 "; measured start of {} = {got} pulled inside the limits to {used}",
                 self.names()[*dof]
             ));
+        }
+        if self.cfg.node.mode == Mode::Online {
+            return self.start_online(&goal, &start, &note, now);
         }
         let req = PlanRequest {
             start: &start,
@@ -500,6 +696,9 @@ impl NodeState {
             Ok(l) => {
                 self.limits = l;
                 let mut what = format!("active limits of {} joint(s) updated", msg.name.len());
+                if self.online.take().is_some() {
+                    what.push_str("; the running online motion was stopped (send the goal again)");
+                }
                 if state.is_none() {
                     what.push_str(" (no measured state yet: not checked against it)");
                 }
@@ -594,7 +793,11 @@ impl NodeState {
         }
         self.coupling_on = fresh;
         let what = if fresh {
-            "link distances fresh: link coupling on".to_string()
+            if self.cfg.node.mode == Mode::Online {
+                "link distances fresh: link coupling on (a zero term until the kinematics module is integrated)".to_string()
+            } else {
+                "link distances fresh: link coupling on".to_string()
+            }
         } else {
             format!(
                 "link distances missing or older than inputs.link_distance_timeout_s = {max} s: link coupling off"
@@ -741,6 +944,58 @@ mod tests {
         let out = n.update_coupling(t0 + Duration::from_millis(300));
         assert!(!n.coupling_on());
         assert!(statuses(&out)[0].message.contains("link coupling off"));
+    }
+
+    #[test]
+    fn online_mode_streams_bounded_segments_and_ends_at_rest() {
+        let cfg = NodeConfig::parse(
+            &SMALL
+                .replace("[plan]", "[plan]\nplanner = \"cdmp\"")
+                .replace(
+                    "name = \"cdmp_test\"",
+                    "name = \"cdmp_test\"\nmode = \"online\"",
+                ),
+        )
+        .expect("valid");
+        let mut n = NodeState::new(
+            cfg,
+            Box::new(crate::node::plan::CdmpPlanner::new(10)),
+            Box::new(NoKinematics),
+        );
+        let t0 = Instant::now();
+        n.on_joint_state(&js(&["a", "b"], &[0.0, 1.0]), t0);
+        let out = n.on_goal(&js(&["a", "b"], &[0.9, 1.9]), t0);
+        assert_eq!(trajectories(&out), 1, "{out:?}");
+        assert_eq!(statuses(&out)[0].get("online"), Some("start"));
+        let mut segs = Vec::new();
+        let mut finished = false;
+        for k in 1..=60 {
+            let out = n.on_tick(t0 + Duration::from_millis(20 * k));
+            for o in &out {
+                if let Output::Trajectory(t) = o {
+                    segs.push(t.clone());
+                }
+            }
+            if statuses(&out)
+                .iter()
+                .any(|s| s.get("online") == Some("finished"))
+            {
+                finished = true;
+                break;
+            }
+        }
+        assert!(finished && segs.len() >= 40, "{}", segs.len());
+        let lim = n.limits().clone();
+        for s in &segs[..segs.len() - 1] {
+            validate::check_segment(s, n.names(), &lim, false).expect("bounded");
+        }
+        let last = segs.last().expect("segments");
+        validate::check_trajectory(last, n.names(), &lim).expect("final at rest");
+        let end = &last.points[last.points.len() - 1].positions;
+        assert!(
+            (end[0] - 0.9).abs() < 2e-3 && (end[1] - 1.9).abs() < 2e-3,
+            "{end:?}"
+        );
     }
 
     #[test]

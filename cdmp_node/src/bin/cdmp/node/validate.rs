@@ -648,6 +648,19 @@ pub fn joint_trajectory(
     velocities: &[f64],
     accelerations: &[f64],
 ) -> JointTrajectory {
+    trajectory_segment(names, times, positions, velocities, accelerations, true)
+}
+
+/// Like [`joint_trajectory`]; the last point is brought to rest only if `rest_at_end` (a
+/// streamed segment of the online mode ends in motion).
+pub fn trajectory_segment(
+    names: &[String],
+    times: &[f64],
+    positions: &[f64],
+    velocities: &[f64],
+    accelerations: &[f64],
+    rest_at_end: bool,
+) -> JointTrajectory {
     let n = names.len();
     let last = times.len().saturating_sub(1);
     let points = times
@@ -655,7 +668,7 @@ pub fn joint_trajectory(
         .enumerate()
         .map(|(k, &t)| {
             let row = k * n..(k + 1) * n;
-            let (vel, acc) = if k == last {
+            let (vel, acc) = if k == last && rest_at_end {
                 (vec![0.0; n], vec![0.0; n])
             } else {
                 (
@@ -686,6 +699,16 @@ pub fn check_trajectory(
     traj: &JointTrajectory,
     names: &[String],
     limits: &Limits,
+) -> Result<(), String> {
+    check_segment(traj, names, limits, true)
+}
+
+/// [`check_trajectory`] for a streamed segment: rest at the end only if `rest_at_end`.
+pub fn check_segment(
+    traj: &JointTrajectory,
+    names: &[String],
+    limits: &Limits,
+    rest_at_end: bool,
 ) -> Result<(), String> {
     if traj.joint_names != names {
         return Err(format!(
@@ -733,11 +756,12 @@ pub fn check_trajectory(
         prev = t;
     }
     let end = &traj.points[traj.points.len() - 1];
-    if end
-        .velocities
-        .iter()
-        .chain(&end.accelerations)
-        .any(|&v| v != 0.0)
+    if rest_at_end
+        && end
+            .velocities
+            .iter()
+            .chain(&end.accelerations)
+            .any(|&v| v != 0.0)
     {
         return Err("the last point has non-zero velocity or acceleration".into());
     }
