@@ -38,7 +38,10 @@ pub enum CdmpError {
         reason: String,
     },
     /// Joint limits with `lower >= upper`.
-    #[error("limits of DoF {dof} ({name}): lower {lower} must be < upper {upper}")]
+    #[error(
+        "limits of DoF {dof}{}: lower {lower} must be < upper {upper}",
+        joint_label(name)
+    )]
     InvalidLimits {
         /// Index of the DoF.
         dof: usize,
@@ -51,7 +54,8 @@ pub enum CdmpError {
     },
     /// A position (goal, start, demonstration sample) on or outside the limits of a CDMP.
     #[error(
-        "{field} of DoF {dof} ({name}) = {value} is not strictly inside the limits [{lower}, {upper}]"
+        "{field} of DoF {dof}{} = {value} is not strictly inside the limits [{lower}, {upper}]",
+        joint_label(name)
     )]
     OutsideLimits {
         /// Name of the input (e.g. `goal`, `start`, `demonstration.positions[17]`).
@@ -99,6 +103,15 @@ pub enum CdmpError {
         /// The smallest distance reached [m].
         residual_m: f64,
     },
+}
+
+/// ` (joint_name)` when a name is known, nothing otherwise.
+fn joint_label(name: &str) -> String {
+    if name.is_empty() {
+        String::new()
+    } else {
+        format!(" ({name})")
+    }
 }
 
 /// Result alias of the cdmp library.

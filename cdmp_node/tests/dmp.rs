@@ -287,7 +287,7 @@ fn errors_name_field_dof_and_value() {
     let e = Primitive::imitate(&DmpConfig::default(), &demo, Some(lim.clone())).unwrap_err();
     assert!(
         e.to_string()
-            .contains("demonstration.positions[1] of DoF 0 () = 1.2"),
+            .contains("demonstration.positions[1] of DoF 0 = 1.2"),
         "{e}"
     );
     let cfg = DmpConfig {
