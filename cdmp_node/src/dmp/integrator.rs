@@ -64,7 +64,10 @@ pub struct Integrator {
     basis: Basis,
     n_basis: usize,
     weights: Vec<f64>,
-    scaling: Vec<DofScaling>,
+    // forcing scale k = k_fixed + (g - x0) * k_inv_amp (branch-free DofScaling::factor)
+    k_fixed: Vec<f64>,
+    k_inv_amp: Vec<f64>,
+    inv_tau: f64,
     limits: Option<Limits>,
     boundary: crate::bounded::BoundaryPolicy,
     // state (DMP space)
@@ -103,7 +106,17 @@ impl Integrator {
     ) -> Self {
         let n = x_start.len();
         let n_basis = basis.len();
+        let (k_fixed, k_inv_amp) = scaling
+            .iter()
+            .map(|s| match *s {
+                DofScaling::Amplitude { amplitude } => (0.0, 1.0 / amplitude),
+                DofScaling::Fixed => (1.0, 0.0),
+            })
+            .unzip();
         Self {
+            k_fixed,
+            k_inv_amp,
+            inv_tau: 1.0 / tau,
             n,
             alpha_z: cfg.alpha_z,
             beta_z: cfg.beta_z,
@@ -113,7 +126,6 @@ impl Integrator {
             basis,
             n_basis,
             weights,
-            scaling,
             limits,
             boundary: cfg.boundary,
             t: 0.0,
@@ -226,6 +238,8 @@ impl Integrator {
     fn evaluate<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
         let tau = self.tau;
         let tau2 = tau * tau;
+        let inv_tau = self.inv_tau;
+        let inv_tau2 = inv_tau * inv_tau;
         // joint-space position and velocity for the coupling term
         match &self.limits {
             Some(l) => {
@@ -234,13 +248,13 @@ impl Integrator {
                     let t = bounded::tanh_capped(self.x[i]);
                     self.th[i] = t;
                     self.y[i] = (d * t + o).clamp(l.lower()[i], l.upper()[i]);
-                    self.dy[i] = d * (1.0 - t * t) * (self.z[i] / tau);
+                    self.dy[i] = d * (1.0 - t * t) * (self.z[i] * inv_tau);
                 }
             }
             None => {
                 for i in 0..self.n {
                     self.y[i] = self.x[i];
-                    self.dy[i] = self.z[i] / tau;
+                    self.dy[i] = self.z[i] * inv_tau;
                 }
             }
         }
@@ -260,7 +274,7 @@ impl Integrator {
         for i in 0..self.n {
             let w = &self.weights[i * self.n_basis + lo..i * self.n_basis + hi];
             let mut f = dot(phi, w);
-            f *= self.s * self.scaling[i].factor(self.g[i], self.x0[i]);
+            f *= self.s * (self.k_fixed[i] + (self.g[i] - self.x0[i]) * self.k_inv_amp[i]);
             let c = match &self.limits {
                 Some(l) => {
                     let d = l.half_range(i);
@@ -288,15 +302,15 @@ impl Integrator {
                 for i in 0..self.n {
                     let d = l.half_range(i);
                     let t = self.th[i];
-                    let dxi = self.z[i] / tau;
-                    let ddxi = self.acc[i] / tau2;
+                    let dxi = self.z[i] * inv_tau;
+                    let ddxi = self.acc[i] * inv_tau2;
                     self.ddy[i] =
                         d * (1.0 - t * t) * ddxi - 2.0 * d * t * (1.0 - t * t) * dxi * dxi;
                 }
             }
             None => {
                 for i in 0..self.n {
-                    self.ddy[i] = self.acc[i] / tau2;
+                    self.ddy[i] = self.acc[i] * inv_tau2;
                 }
             }
         }
