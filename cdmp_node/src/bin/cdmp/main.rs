@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 mod bench;
 mod node;
 mod plot;
+mod reach_model;
 mod toy;
 
 #[derive(Parser)]
@@ -34,6 +35,8 @@ enum Command {
     },
     /// Times imitation + rollout on a demonstration file (used by launch_scripts/bench_vs_python.sh).
     BenchRollout(bench::BenchArgs),
+    /// Reaching with link avoidance on the kinematic model (Fig. 4a-b, no simulator).
+    ReachModel(reach_model::ReachArgs),
     /// Run the ROS 2 node (`ROS_DOMAIN_ID` honoured; SIGINT/SIGTERM stop it).
     Node(node::NodeArgs),
 }
@@ -57,6 +60,7 @@ fn main() -> Result<()> {
             toy::run(case, &out)
         }
         Command::BenchRollout(args) => bench::run(&args),
+        Command::ReachModel(args) => reach_model::run(&args),
         Command::Node(args) => {
             node::init_logging();
             node::run(&args)
