@@ -22,6 +22,7 @@ def node_config(tmp: Path, **overrides) -> Path:
     for key, value in overrides.items():
         text, n = re.subn(rf"(?m)^{key}\s*=.*$", f"{key} = {value}", text)
         assert n == 1, f"no unique key {key} in node.toml"
+    text = text.replace('robot = "robot.toml"', f'robot = "{REPO / "config" / "robot.toml"}"')
     path = tmp / "node.toml"
     path.write_text(text)
     return path

@@ -166,3 +166,19 @@ def test_link_distances_stale_switch_coupling_off(processes, cdmp_bin, tmp_path,
                   5.0, "coupling off once the distances are stale")
     assert "older than inputs.link_distance_timeout_s = 0.2 s: link coupling off" in st.message
     assert st.received - t_sent >= 0.2
+
+
+def test_goal_point_solved_inside_the_limits(processes, cdmp_bin, tmp_path, client):
+    """The paper's reaching goal (Fig. 4a): IK inside the limits, then a bounded plan."""
+    node = start_node(processes, cdmp_bin, tmp_path)
+    ready_client(client, node)
+    n0 = len(client.trajectories)
+    st = client.wait_status(client.publish_goal_point(0.350, 0.091, 0.853), timeout=10.0)
+    assert st is not None and st.accepted, st
+    assert st.input == "/cdmp/goal_point" and "IK for (0.35, 0.091, 0.853)" in st.message
+    wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
+    final = check_trajectory(client.trajectories[-1][1])
+    assert all(lo < q < hi for q, lo, hi in zip(final, LOWER, UPPER))
+    st = client.wait_status(client.publish_goal_point(3.0, 0.0, 0.8), timeout=10.0)
+    assert st is not None and not st.accepted
+    assert "point (3, 0, 0.8) has no joint solution" in st.message, st.message

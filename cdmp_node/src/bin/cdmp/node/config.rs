@@ -3,7 +3,7 @@
 //! Every check names the key and the value it refuses, e.g.
 //! `joints.lower[2] (torso_yaw) = 1 must be < joints.upper[2] = 0.5`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _, Result};
 use cdmp::{BoundaryPolicy, Limits};
@@ -37,6 +37,25 @@ pub struct NodeConfig {
     /// Online mode parameters.
     #[serde(default)]
     pub online: OnlineSection,
+    /// The kinematic model (IK of Cartesian goals); absent = Cartesian goals are refused.
+    #[serde(default)]
+    pub kinematics: Option<KinematicsSection>,
+}
+
+/// `[kinematics]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KinematicsSection {
+    /// The robot config (config/robot.toml: URDF, placement, active joints, end effector);
+    /// relative to the directory of the node config.
+    pub robot: PathBuf,
+    /// Accepted IK residual [m].
+    #[serde(default = "default_ik_tolerance")]
+    pub ik_tolerance_m: f64,
+}
+
+fn default_ik_tolerance() -> f64 {
+    1e-4
 }
 
 /// `[node]`.
@@ -194,7 +213,14 @@ impl NodeConfig {
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read node config {}", path.display()))?;
-        Self::parse(&text).with_context(|| format!("invalid node config {}", path.display()))
+        let mut cfg = Self::parse(&text)
+            .with_context(|| format!("invalid node config {}", path.display()))?;
+        if let Some(k) = &mut cfg.kinematics {
+            if k.robot.is_relative() {
+                k.robot = path.parent().unwrap_or(Path::new(".")).join(&k.robot);
+            }
+        }
+        Ok(cfg)
     }
 
     /// Parses and validates a node config from TOML text.
@@ -272,6 +298,9 @@ impl NodeConfig {
         }
         if self.node.mode == Mode::Online && p.planner != PlannerKind::Cdmp {
             bail!("node.mode = \"online\" needs plan.planner = \"cdmp\" (an integrator to step)");
+        }
+        if let Some(k) = &self.kinematics {
+            positive("kinematics.ik_tolerance_m", k.ik_tolerance_m)?;
         }
         let o = &self.online;
         positive("online.period_s", o.period_s)?;

@@ -237,7 +237,15 @@ pub fn run(args: &NodeArgs) -> Result<()> {
         config::PlannerKind::Cdmp => Box::new(plan::CdmpPlanner::new(cfg.plan.n_basis)),
         config::PlannerKind::MinJerk => Box::new(plan::MinJerkExogenous),
     };
-    let mut state = NodeState::new(cfg, planner, Box::new(plan::NoKinematics));
+    let solver: Box<dyn plan::GoalSolver> = match &cfg.kinematics {
+        Some(k) => Box::new(plan::IkSolver::load(
+            &k.robot,
+            &cfg.joints.names,
+            k.ik_tolerance_m,
+        )?),
+        None => Box::new(plan::NoKinematics),
+    };
+    let mut state = NodeState::new(cfg, planner, solver);
 
     let executor = smol::LocalExecutor::new();
     let spinner = node.spinner().map_err(dds)?;

@@ -217,6 +217,77 @@ pub trait GoalSolver {
     ) -> Result<Vec<f64>, String>;
 }
 
+/// IK of the end effector with the core's kinematics: a joint goal strictly inside the active
+/// limits, searched from the measured start (posture preference).
+pub struct IkSolver {
+    chain: cdmp::Chain,
+    end_effector: cdmp::LinkId,
+    opts: cdmp::kinematics::IkOptions,
+}
+
+impl IkSolver {
+    /// Loads the robot config and its URDF; the chain's joints must be `joints`, in order.
+    pub fn load(
+        robot_toml: &std::path::Path,
+        joints: &[String],
+        tolerance: f64,
+    ) -> anyhow::Result<Self> {
+        use anyhow::Context as _;
+        let cfg = cdmp::RobotConfig::from_file(robot_toml)
+            .with_context(|| format!("kinematics.robot = {}", robot_toml.display()))?;
+        // config/robot.toml sits in <repo>/config: paths in it are relative to <repo>
+        let root = robot_toml
+            .canonicalize()
+            .ok()
+            .and_then(|p| p.parent().and_then(|d| d.parent()).map(|d| d.to_path_buf()))
+            .unwrap_or_else(|| std::path::PathBuf::from("."));
+        let (_, chain) = cfg
+            .load_chain(&root)
+            .with_context(|| format!("loading the URDF of {}", robot_toml.display()))?;
+        let names: Vec<&str> = chain.joint_names();
+        if names != joints.iter().map(String::as_str).collect::<Vec<_>>() {
+            anyhow::bail!(
+                "the active joints of {} ({names:?}) differ from joints.names ({joints:?})",
+                robot_toml.display()
+            );
+        }
+        let end_effector = chain
+            .link(&cfg.robot.end_effector)
+            .with_context(|| format!("robot.end_effector = '{}'", cfg.robot.end_effector))?;
+        let opts = cdmp::kinematics::IkOptions {
+            tolerance,
+            ..Default::default()
+        };
+        Ok(Self {
+            chain,
+            end_effector,
+            opts,
+        })
+    }
+}
+
+impl GoalSolver for IkSolver {
+    fn solve(
+        &mut self,
+        point: [f64; 3],
+        start: &[f64],
+        limits: &Limits,
+    ) -> Result<Vec<f64>, String> {
+        let target = nalgebra::Point3::new(point[0], point[1], point[2]);
+        cdmp::kinematics::solve_position(
+            &self.chain,
+            limits,
+            self.end_effector,
+            &nalgebra::Point3::origin(),
+            &target,
+            start,
+            &self.opts,
+        )
+        .map(|s| s.q)
+        .map_err(|e| e.to_string())
+    }
+}
+
 /// The solver used until the kinematics module (branch `kin`) is wired in: refuses, saying so.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoKinematics;

@@ -474,7 +474,7 @@ impl NodeState {
             stamp: goal.stamp.clone(),
             segments: 0,
         });
-        let level = if note.is_empty() {
+        let level = if !note.contains("pulled inside") {
             Level::Ok
         } else {
             Level::Warn
@@ -659,7 +659,7 @@ impl NodeState {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         debug_assert_eq!(end.len(), n);
-        let level = if note.is_empty() {
+        let level = if !note.contains("pulled inside") {
             Level::Ok
         } else {
             Level::Warn
