@@ -79,3 +79,32 @@ def test_joint_goal_executed_by_the_simulator(sim):
 
 def test_cartesian_goal_executed_by_the_simulator(sim):
     reach(sim, lambda c: c.publish_goal_point(0.350, 0.091, 0.853))
+
+
+def test_online_mode_with_the_bridge_link_distances(tmp_path, cdmp_bin):
+    """Online mode against the reaching scene: the bridge's link distances switch the link
+    coupling on, the streamed segments move the simulated arm to the goal, inside the limits."""
+    domain = new_domain_id()
+    procs = Processes(tmp_path, ros_env_for(domain))
+    bridge = testing.BridgeProcess(domain, scene="reaching")
+    client = None
+    try:
+        node = start_node(procs, cdmp_bin, tmp_path, mode='"online"')
+        client = cdmp_client.CdmpClient(domain_id=domain, name="online_bridge_client")
+        connect(client, node, timeout=60.0)
+        wait_for(lambda: any(s.values.get("coupling") == "on" for s in client.statuses), 30.0,
+                 "the link coupling to switch on from the bridge's distances")
+        on = next(s for s in client.statuses if s.values.get("coupling") == "on")
+        assert on.message == "accepted: link distances fresh: link coupling on"
+        stamp = client.publish_goal(["l_shoulder_pitch", "l_elbow"], [-0.8, 1.2])
+        wait_for(lambda: any(s.values.get("online") == "finished" and s.values.get("stamp") == cdmp_client.stamp_text(stamp)
+                             for s in client.statuses), 15.0, "the online motion to finish")
+        for _, t in client.trajectories:
+            for p in t.points:
+                assert all(lo <= q <= hi for q, lo, hi in zip(p.positions, LOWER, UPPER))
+        assert node.alive() and bridge.alive()
+    finally:
+        if client is not None:
+            client.close()
+        procs.stop_all()
+        assert bridge.stop() == 0, bridge.output()

@@ -237,15 +237,21 @@ pub fn run(args: &NodeArgs) -> Result<()> {
         config::PlannerKind::Cdmp => Box::new(plan::CdmpPlanner::new(cfg.plan.n_basis)),
         config::PlannerKind::MinJerk => Box::new(plan::MinJerkExogenous),
     };
-    let solver: Box<dyn plan::GoalSolver> = match &cfg.kinematics {
-        Some(k) => Box::new(plan::IkSolver::load(
-            &k.robot,
-            &cfg.joints.names,
+    let kinematics = match &cfg.kinematics {
+        Some(k) => Some((
+            plan::Kinematics::load(&k.robot, &cfg.joints.names)?,
             k.ik_tolerance_m,
-        )?),
+        )),
+        None => None,
+    };
+    let solver: Box<dyn plan::GoalSolver> = match &kinematics {
+        Some((kin, tol)) => Box::new(kin.ik(*tol)),
         None => Box::new(plan::NoKinematics),
     };
     let mut state = NodeState::new(cfg, planner, solver);
+    if let Some((kin, _)) = kinematics {
+        state.set_link_coupling(Box::new(kin));
+    }
 
     let executor = smol::LocalExecutor::new();
     let spinner = node.spinner().map_err(dds)?;

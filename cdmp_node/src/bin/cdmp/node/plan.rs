@@ -217,21 +217,19 @@ pub trait GoalSolver {
     ) -> Result<Vec<f64>, String>;
 }
 
-/// IK of the end effector with the core's kinematics: a joint goal strictly inside the active
-/// limits, searched from the measured start (posture preference).
-pub struct IkSolver {
-    chain: cdmp::Chain,
+/// The robot's kinematic model as the node uses it: the chain of the active joints, the end
+/// effector and the coupling strengths of `config/robot.toml`.
+#[derive(Clone)]
+pub struct Kinematics {
+    chain: std::sync::Arc<cdmp::Chain>,
+    end_effector_name: String,
     end_effector: cdmp::LinkId,
-    opts: cdmp::kinematics::IkOptions,
+    coupling: cdmp::CouplingConfig,
 }
 
-impl IkSolver {
+impl Kinematics {
     /// Loads the robot config and its URDF; the chain's joints must be `joints`, in order.
-    pub fn load(
-        robot_toml: &std::path::Path,
-        joints: &[String],
-        tolerance: f64,
-    ) -> anyhow::Result<Self> {
+    pub fn load(robot_toml: &std::path::Path, joints: &[String]) -> anyhow::Result<Self> {
         use anyhow::Context as _;
         let cfg = cdmp::RobotConfig::from_file(robot_toml)
             .with_context(|| format!("kinematics.robot = {}", robot_toml.display()))?;
@@ -254,15 +252,61 @@ impl IkSolver {
         let end_effector = chain
             .link(&cfg.robot.end_effector)
             .with_context(|| format!("robot.end_effector = '{}'", cfg.robot.end_effector))?;
-        let opts = cdmp::kinematics::IkOptions {
-            tolerance,
-            ..Default::default()
-        };
         Ok(Self {
-            chain,
+            chain: std::sync::Arc::new(chain),
+            end_effector_name: cfg.robot.end_effector.clone(),
             end_effector,
-            opts,
+            coupling: cfg.coupling,
         })
+    }
+
+    /// The IK solver of Cartesian goals.
+    pub fn ik(&self, tolerance: f64) -> IkSolver {
+        IkSolver {
+            kin: self.clone(),
+            opts: cdmp::kinematics::IkOptions {
+                tolerance,
+                ..Default::default()
+            },
+        }
+    }
+}
+
+/// IK of the end effector with the core's kinematics: a joint goal strictly inside the active
+/// limits, searched from the measured start (posture preference).
+pub struct IkSolver {
+    kin: Kinematics,
+    opts: cdmp::kinematics::IkOptions,
+}
+
+/// The link coupling of Eq. 8-12 from measured link distances (the bridge's
+/// `/cdmp/link_distances`), with the constant field of `[coupling]` in `config/robot.toml`.
+impl LinkCouplingSource for Kinematics {
+    fn coupling(
+        &mut self,
+        distances: &[super::validate::LinkDistanceSample],
+        _obstacles: &Obstacles,
+    ) -> Option<Box<dyn Coupling>> {
+        let measured: Vec<cdmp::coupling::LinkDistance> = distances
+            .iter()
+            .map(|d| cdmp::coupling::LinkDistance {
+                link_name: d.link.clone(),
+                obstacle_id: d.obstacle.clone(),
+                distance: d.distance,
+                point_on_link: d.point_on_link,
+                point_on_link_local: d.point_on_link_local,
+                point_on_obstacle: [0.0; 3],
+                normal: d.normal,
+            })
+            .collect();
+        let term = cdmp::coupling::LinkCoupling::new(
+            self.chain.clone(),
+            &self.end_effector_name,
+            measured,
+            self.coupling.link_potential(1.0),
+        )
+        .ok()?;
+        Some(Box::new(term))
     }
 }
 
@@ -275,9 +319,9 @@ impl GoalSolver for IkSolver {
     ) -> Result<Vec<f64>, String> {
         let target = nalgebra::Point3::new(point[0], point[1], point[2]);
         cdmp::kinematics::solve_position(
-            &self.chain,
+            &self.kin.chain,
             limits,
-            self.end_effector,
+            self.kin.end_effector,
             &nalgebra::Point3::origin(),
             &target,
             start,

@@ -144,6 +144,7 @@ struct OnlineMotion {
 pub struct NodeState {
     online: Option<OnlineMotion>,
     links: Box<dyn LinkCouplingSource>,
+    has_link_coupling: bool,
     cfg: NodeConfig,
     hard: Limits,
     limits: Limits,
@@ -167,6 +168,7 @@ impl NodeState {
         Self {
             online: None,
             links: Box::new(NoLinkCoupling),
+            has_link_coupling: false,
             limits: hard.clone(),
             hard,
             cfg,
@@ -377,10 +379,10 @@ impl NodeState {
         out
     }
 
-    /// Replaces the source of the online link coupling (the kinematics integration point).
-    #[allow(dead_code)] // used once the kinematics module is integrated
+    /// Sets the source of the online link coupling (the kinematic model).
     pub fn set_link_coupling(&mut self, links: Box<dyn LinkCouplingSource>) {
         self.links = links;
+        self.has_link_coupling = true;
     }
 
     /// Timer: plans the pending goal when its slot has come; in online mode also advances the
@@ -793,10 +795,16 @@ impl NodeState {
         }
         self.coupling_on = fresh;
         let what = if fresh {
-            if self.cfg.node.mode == Mode::Online {
-                "link distances fresh: link coupling on (a zero term until the kinematics module is integrated)".to_string()
-            } else {
-                "link distances fresh: link coupling on".to_string()
+            match (self.cfg.node.mode, self.has_link_coupling) {
+                (Mode::Online, true) => "link distances fresh: link coupling on".to_string(),
+                (Mode::Online, false) => {
+                    "link distances fresh, but no [kinematics] in the config: no link coupling"
+                        .to_string()
+                }
+                (Mode::Plan, _) => {
+                    "link distances fresh (used by the online mode; plan mode ignores them)"
+                        .to_string()
+                }
             }
         } else {
             format!(
@@ -996,6 +1004,76 @@ mod tests {
             (end[0] - 0.9).abs() < 2e-3 && (end[1] - 1.9).abs() < 2e-3,
             "{end:?}"
         );
+    }
+
+    /// A link coupling source pushing joint 0 down hard (stands in for the kinematic model).
+    struct Push;
+    impl LinkCouplingSource for Push {
+        fn coupling(
+            &mut self,
+            _: &[LinkDistanceSample],
+            _: &Obstacles,
+        ) -> Option<Box<dyn Coupling>> {
+            Some(Box::new(cdmp::coupling::ConstantCoupling::new(vec![
+                -1e4, 0.0,
+            ])))
+        }
+    }
+
+    fn online_node() -> NodeState {
+        let cfg = NodeConfig::parse(&SMALL.replace(
+            "name = \"cdmp_test\"",
+            "name = \"cdmp_test\"\nmode = \"online\"",
+        ))
+        .expect("valid");
+        NodeState::new(
+            cfg,
+            Box::new(crate::node::plan::CdmpPlanner::new(10)),
+            Box::new(NoKinematics),
+        )
+    }
+
+    /// Final position of joint 0 after an online motion to 0.9, with distances refreshed every
+    /// tick (`fresh`) or only at the start (stale after 0.2 s), and whether it stayed inside.
+    fn online_end(fresh: bool) -> (f64, bool) {
+        let mut n = online_node();
+        n.set_link_coupling(Box::new(Push));
+        let t0 = Instant::now();
+        n.on_joint_state(&js(&["a", "b"], &[0.0, 1.0]), t0);
+        n.on_link_distances(&LinkDistanceArray::default(), t0);
+        n.on_goal(&js(&["a"], &[0.9]), t0);
+        let mut last_a = f64::NAN;
+        let mut inside = true;
+        for k in 1..=200 {
+            let now = t0 + Duration::from_millis(20 * k);
+            if fresh {
+                n.on_link_distances(&LinkDistanceArray::default(), now);
+            }
+            let mut out = n.update_coupling(now);
+            out.extend(n.on_tick(now));
+            for o in &out {
+                if let Output::Trajectory(t) = o {
+                    for p in &t.points {
+                        inside &= n.limits().contains(0, p.positions[0]);
+                    }
+                    last_a = t.points[t.points.len() - 1].positions[0];
+                }
+            }
+            if n.online.is_none() {
+                break;
+            }
+        }
+        (last_a, inside)
+    }
+
+    #[test]
+    fn online_link_coupling_acts_only_while_distances_are_fresh() {
+        let (with, inside) = online_end(true);
+        let (stale, _) = online_end(false);
+        // the strong push drives joint 0 towards its lower limit, never beyond it
+        assert!(inside);
+        assert!(with < -0.9, "{with}");
+        assert!((stale - 0.9).abs() < 0.01, "{stale}");
     }
 
     #[test]
