@@ -173,7 +173,8 @@ class CdmpClient:
 
     def wait_connected(self, timeout: float = 15.0) -> bool:
         """Waits until the node's subscriptions and publishers are matched with ours."""
-        pubs = [self.pub_goal, self.pub_js, self.pub_obstacles, self.pub_point, self.limits_publisher()]
+        pubs = [self.pub_goal, self.pub_js, self.pub_obstacles, self.pub_point, self.limits_publisher(),
+                self.link_distances_publisher()]
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if all(p.get_subscription_count() > 0 for p in pubs) and \

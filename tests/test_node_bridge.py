@@ -10,7 +10,7 @@ import threading
 
 import pytest
 
-from conftest import Processes, new_domain_id, ros_env_for, wait_for
+from e2e_support import Processes, new_domain_id, ros_env_for, wait_for
 from node_helpers import JOINTS, LOWER, UPPER, check_trajectory, connect, start_node
 
 cdmp_client = pytest.importorskip("cdmp_client", reason="rclpy missing: source launch_scripts/env.sh")

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from conftest import REPO, new_domain_id, ros_env_for, wait_for
+from e2e_support import REPO, new_domain_id, ros_env_for, wait_for
 from node_helpers import (HOME, JOINTS, LOWER, UPPER, check_trajectory, connect, node_config,
                           ready_client, start_node)
 

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from conftest import Processes, new_domain_id, ros_env_for, wait_for
+from e2e_support import Processes, new_domain_id, ros_env_for, wait_for
 from node_helpers import HOME, JOINTS, LOWER, UPPER, check_trajectory, ready_client, start_node
 
 cdmp_client = pytest.importorskip("cdmp_client", reason="rclpy missing: source launch_scripts/env.sh")
