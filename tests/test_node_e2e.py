@@ -182,3 +182,46 @@ def test_goal_point_solved_inside_the_limits(processes, cdmp_bin, tmp_path, clie
     st = client.wait_status(client.publish_goal_point(3.0, 0.0, 0.8), timeout=10.0)
     assert st is not None and not st.accepted
     assert "point (3, 0, 0.8) has no joint solution" in st.message, st.message
+
+
+def quaternion_z_to(n):
+    """(x, y, z, w) of the rotation taking +z onto the unit vector n."""
+    ax = (-n[1], n[0], 0.0)  # z x n
+    s = math.sqrt(ax[0] ** 2 + ax[1] ** 2)
+    angle = math.atan2(s, n[2])
+    if s < 1e-12:
+        return (0.0, 0.0, 0.0, 1.0) if n[2] > 0 else (1.0, 0.0, 0.0, 0.0)
+    k = math.sin(angle / 2) / s
+    return (ax[0] * k, ax[1] * k, 0.0, math.cos(angle / 2))
+
+
+def test_plan_mode_link_coupling_with_a_board(processes, cdmp_bin, tmp_path, client):
+    """The board of the reaching experiment (placed by `cdmp reach-model` where the uncoupled
+    upper arm ends 1.37 cm inside it) as a /cdmp/obstacles cube: the node's plan is coupled
+    (link_coupling = on) and ends elsewhere than the uncoupled one, inside the limits."""
+    import json
+    subprocess.run([cdmp_bin, "reach-model", "--out", tmp_path / "rm"], check=True, capture_output=True,
+                   timeout=60, cwd=REPO)
+    board = json.loads((tmp_path / "rm" / "summary.json").read_text())
+    node = start_node(processes, cdmp_bin, tmp_path)
+    ready_client(client, node)
+
+    def plan_point():
+        n0 = len(client.trajectories)
+        st = client.wait_status(client.publish_goal_point(0.350, 0.091, 0.853), timeout=10.0)
+        assert st is not None and st.accepted, st
+        wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
+        return st, check_trajectory(client.trajectories[-1][1])
+
+    st, free = plan_point()
+    assert st.values["link_coupling"] == "off"
+    mk = cdmp_client.marker("board", 1, "cube", board["board_centre_m"], [2 * h for h in board["board_half_extents_m"]])
+    q = quaternion_z_to(board["board_normal"])
+    mk.pose.orientation.x, mk.pose.orientation.y, mk.pose.orientation.z, mk.pose.orientation.w = q
+    st = client.wait_status(client.publish_markers([mk]), timeout=5.0)
+    assert st is not None and st.accepted and st.level == 0, st
+    st, coupled = plan_point()
+    assert st.values["link_coupling"] == "on"
+    diff = max(abs(a - b) for a, b in zip(free, coupled))
+    print(f"final joints: free {free}, coupled {coupled}, max diff {diff}")
+    assert diff > 1e-3, (free, coupled)

@@ -52,6 +52,31 @@ pub struct KinematicsSection {
     /// Accepted IK residual [m].
     #[serde(default = "default_ik_tolerance")]
     pub ik_tolerance_m: f64,
+    /// Factor on the link field strength of `[coupling]` in the robot config (plan mode).
+    #[serde(default = "default_factor")]
+    pub link_field_factor: f64,
+    /// Capsule models of links, for link-obstacle distances in plan mode (from the obstacles of
+    /// `/cdmp/obstacles`); none = plan mode without link coupling.
+    #[serde(default)]
+    pub capsules: Vec<CapsuleSection>,
+}
+
+/// `[[kinematics.capsules]]`: a link modelled as a capsule between the origins of two frames.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CapsuleSection {
+    /// The link the capsule belongs to (its points are expressed in this link's frame).
+    pub link: String,
+    /// Frame at one end of the segment.
+    pub from: String,
+    /// Frame at the other end.
+    pub to: String,
+    /// Radius [m].
+    pub radius_m: f64,
+}
+
+fn default_factor() -> f64 {
+    1.0
 }
 
 fn default_ik_tolerance() -> f64 {
@@ -301,6 +326,10 @@ impl NodeConfig {
         }
         if let Some(k) = &self.kinematics {
             positive("kinematics.ik_tolerance_m", k.ik_tolerance_m)?;
+            non_negative("kinematics.link_field_factor", k.link_field_factor)?;
+            for (i, c) in k.capsules.iter().enumerate() {
+                positive(&format!("kinematics.capsules[{i}].radius_m"), c.radius_m)?;
+            }
         }
         let o = &self.online;
         positive("online.period_s", o.period_s)?;

@@ -239,7 +239,12 @@ pub fn run(args: &NodeArgs) -> Result<()> {
     };
     let kinematics = match &cfg.kinematics {
         Some(k) => Some((
-            plan::Kinematics::load(&k.robot, &cfg.joints.names)?,
+            plan::Kinematics::load(
+                &k.robot,
+                &cfg.joints.names,
+                &k.capsules,
+                k.link_field_factor,
+            )?,
             k.ik_tolerance_m,
         )),
         None => None,

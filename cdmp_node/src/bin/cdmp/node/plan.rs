@@ -48,8 +48,8 @@ pub struct Plan {
 pub trait Planner {
     /// Short name for logs and status (`"cdmp"`, ...).
     fn name(&self) -> &'static str;
-    /// Plans; the error text goes to the status topic.
-    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String>;
+    /// Plans with the coupling term `coupling`; the error text goes to the status topic.
+    fn plan(&mut self, req: &PlanRequest<'_>, coupling: &mut dyn Coupling) -> Result<Plan, String>;
 
     /// An integrator for the online mode (stepped in real time by the node), if this planner
     /// has one.
@@ -110,7 +110,7 @@ impl Planner for CdmpPlanner {
             .map_err(|e| e.to_string())
     }
 
-    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String> {
+    fn plan(&mut self, req: &PlanRequest<'_>, coupling: &mut dyn Coupling) -> Result<Plan, String> {
         let prim = self.primitive(req)?;
         let opts = RolloutOptions {
             dt: req.dt_s,
@@ -118,7 +118,7 @@ impl Planner for CdmpPlanner {
             tau: Some(req.duration_s),
         };
         let tr = prim
-            .rollout(req.start, req.goal, &opts, &mut NoCoupling)
+            .rollout(req.start, req.goal, &opts, coupling)
             .map_err(|e| e.to_string())?;
         Ok(Plan {
             times: tr.times,
@@ -142,7 +142,12 @@ impl Planner for MinJerkExogenous {
         "min_jerk"
     }
 
-    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String> {
+    /// Ignores `coupling` (no dynamical system to couple).
+    fn plan(
+        &mut self,
+        req: &PlanRequest<'_>,
+        _coupling: &mut dyn Coupling,
+    ) -> Result<Plan, String> {
         let n = req.limits.n_dofs();
         let times = sample_times(req.duration_s, req.dt_s);
         let lim = req.limits;
@@ -190,6 +195,18 @@ pub trait LinkCouplingSource {
         distances: &[super::validate::LinkDistanceSample],
         obstacles: &Obstacles,
     ) -> Option<Box<dyn Coupling>>;
+
+    /// The link coupling of plan mode, from distances of a link model to `obstacles`
+    /// (`None`: no model, or no obstacles).
+    fn plan_coupling(&mut self, obstacles: &Obstacles) -> Option<Box<dyn Coupling>> {
+        let _ = obstacles;
+        None
+    }
+
+    /// Whether [`Self::plan_coupling`] has a link model to use.
+    fn has_link_model(&self) -> bool {
+        false
+    }
 }
 
 /// No link coupling (until the kinematics module supplies the link Jacobians).
@@ -225,11 +242,18 @@ pub struct Kinematics {
     end_effector_name: String,
     end_effector: cdmp::LinkId,
     coupling: cdmp::CouplingConfig,
+    capsules: Vec<cdmp::coupling::LinkCapsule>,
+    field_factor: f64,
 }
 
 impl Kinematics {
     /// Loads the robot config and its URDF; the chain's joints must be `joints`, in order.
-    pub fn load(robot_toml: &std::path::Path, joints: &[String]) -> anyhow::Result<Self> {
+    pub fn load(
+        robot_toml: &std::path::Path,
+        joints: &[String],
+        capsules: &[super::config::CapsuleSection],
+        field_factor: f64,
+    ) -> anyhow::Result<Self> {
         use anyhow::Context as _;
         let cfg = cdmp::RobotConfig::from_file(robot_toml)
             .with_context(|| format!("kinematics.robot = {}", robot_toml.display()))?;
@@ -252,11 +276,24 @@ impl Kinematics {
         let end_effector = chain
             .link(&cfg.robot.end_effector)
             .with_context(|| format!("robot.end_effector = '{}'", cfg.robot.end_effector))?;
+        let home = cfg.active_home();
+        let capsules = capsules
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                cdmp::coupling::LinkCapsule::between_frames(
+                    &chain, &home, &c.link, &c.from, &c.to, c.radius_m,
+                )
+                .with_context(|| format!("kinematics.capsules[{i}] (link '{}')", c.link))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
         Ok(Self {
             chain: std::sync::Arc::new(chain),
             end_effector_name: cfg.robot.end_effector.clone(),
             end_effector,
             coupling: cfg.coupling,
+            capsules,
+            field_factor,
         })
     }
 
@@ -303,7 +340,53 @@ impl LinkCouplingSource for Kinematics {
             self.chain.clone(),
             &self.end_effector_name,
             measured,
-            self.coupling.link_potential(1.0),
+            self.coupling.link_potential(self.field_factor),
+        )
+        .ok()?;
+        Some(Box::new(term))
+    }
+
+    fn has_link_model(&self) -> bool {
+        !self.capsules.is_empty()
+    }
+
+    /// Capsules of the config against the obstacles as boxes (spheres and cylinders by their
+    /// bounding boxes).
+    fn plan_coupling(&mut self, obstacles: &Obstacles) -> Option<Box<dyn Coupling>> {
+        if self.capsules.is_empty() || obstacles.is_empty() {
+            return None;
+        }
+        let boxes = obstacles
+            .iter()
+            .filter_map(|(id, o)| {
+                let half = match o.shape {
+                    super::validate::Shape::Box { size } => size.map(|v| 0.5 * v),
+                    super::validate::Shape::Sphere { radius } => [radius; 3],
+                    super::validate::Shape::Cylinder { radius, height } => {
+                        [radius, radius, 0.5 * height]
+                    }
+                };
+                let [x, y, z, w] = o.orientation;
+                let pose = nalgebra::Isometry3::from_parts(
+                    nalgebra::Translation3::new(o.position[0], o.position[1], o.position[2]),
+                    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                        w, x, y, z,
+                    )),
+                );
+                cdmp::kinematics::BoxObstacle::new(pose, nalgebra::Vector3::from(half))
+                    .ok()
+                    .map(|b| (id.clone(), b))
+            })
+            .collect();
+        let source = cdmp::coupling::ModelLinkDistances {
+            capsules: self.capsules.clone(),
+            obstacles: boxes,
+        };
+        let term = cdmp::coupling::LinkCoupling::new(
+            self.chain.clone(),
+            &self.end_effector_name,
+            source,
+            self.coupling.link_potential(self.field_factor),
         )
         .ok()?;
         Some(Box::new(term))
@@ -358,7 +441,7 @@ mod tests {
             dt_s: 0.01,
             obstacles: &obstacles,
         };
-        let p = MinJerkExogenous.plan(&req).expect("plans");
+        let p = MinJerkExogenous.plan(&req, &mut NoCoupling).expect("plans");
         assert_eq!(p.times.len(), 201);
         assert_eq!(*p.times.last().expect("non-empty"), 2.0);
         let last = p.positions.len() - 2;
@@ -382,7 +465,9 @@ mod tests {
             dt_s: 0.01,
             obstacles: &obstacles,
         };
-        let p = CdmpPlanner::new(20).plan(&req).expect("plans");
+        let p = CdmpPlanner::new(20)
+            .plan(&req, &mut NoCoupling)
+            .expect("plans");
         assert_eq!(p.times.len(), 201);
         let last = p.positions.len() - 2;
         assert!(

@@ -626,7 +626,10 @@ impl NodeState {
             obstacles: &self.obstacles,
         };
         let t_plan = Instant::now();
-        let plan = match self.planner.plan(&req) {
+        let link = self.links.plan_coupling(&self.obstacles);
+        let coupled = link.is_some();
+        let mut coupling: Box<dyn Coupling> = link.unwrap_or_else(|| Box::new(NoCoupling));
+        let plan = match self.planner.plan(&req, coupling.as_mut()) {
             Ok(p) => p,
             Err(e) => {
                 return reject(Rejected {
@@ -680,6 +683,7 @@ impl NodeState {
         .with("points", traj.points.len())
         .with("final_error", format!("{final_error:.3e}"))
         .with("plan_us", format!("{plan_us:.0}"))
+        .with("link_coupling", if coupled { "on" } else { "off" })
         .with("goal", format!("{:?}", goal.positions));
         vec![Output::Trajectory(traj), Output::Status(status)]
     }
@@ -747,9 +751,12 @@ impl NodeState {
                     up.deleted,
                     self.obstacles.len()
                 ));
-                let level = if self.cfg.node.mode == Mode::Plan && !self.obstacles.is_empty() {
+                let level = if self.cfg.node.mode == Mode::Plan
+                    && !self.obstacles.is_empty()
+                    && !self.links.has_link_model()
+                {
                     what.push_str(
-                        " (plan mode: link coupling from obstacles needs the kinematics module)",
+                        " (plan mode: no link coupling, the config has no [[kinematics.capsules]])",
                     );
                     Level::Warn
                 } else {
