@@ -6,7 +6,7 @@
 //! plug in without touching the ROS code.
 
 use cdmp::bounded::{atanh_capped, to_joint};
-use cdmp::{Coupling, DmpConfig, Integrator, Limits, NoCoupling, Primitive, RolloutOptions};
+use cdmp::{Coupling, DmpConfig, Integrator, Limits, Primitive, RolloutOptions};
 
 use super::validate::Obstacles;
 
@@ -428,6 +428,7 @@ impl GoalSolver for NoKinematics {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cdmp::NoCoupling;
 
     #[test]
     fn min_jerk_is_bounded_and_ends_at_rest() {
