@@ -44,7 +44,8 @@ def config_text(dt: float, duration: float) -> str:
     text = (ROOT / "config" / "node.toml").read_text()
     text = re.sub(r"(?m)^dt_s\s*=.*$", f"dt_s = {dt}", text)
     text = re.sub(r"(?m)^duration_s\s*=.*$", f"duration_s = {duration}", text)
-    return text
+    # the copy lives in a temporary directory: point it at the repository's robot config
+    return text.replace('robot = "robot.toml"', f'robot = "{ROOT / "config" / "robot.toml"}"')
 
 
 def run_rate(binary: Path, dt: float, duration: float, n_goals: int, gap: float, domain: int, log_dir: Path):
@@ -60,7 +61,9 @@ def run_rate(binary: Path, dt: float, duration: float, n_goals: int, gap: float,
         client = cdmp_client.CdmpClient(domain_id=domain, name="bench_latency", raw_trajectories=True)
         client.start_joint_states(cdmp_client.ARM_JOINTS, cdmp_client.HOME, rate=50.0)
         if not client.wait_connected(timeout=30.0):
-            raise RuntimeError(f"node not found on domain {domain}")
+            log.flush()
+            raise RuntimeError(f"node not found on domain {domain}; its log:\n"
+                               + (log_dir / f"node_dt{dt}.log").read_text(errors="replace"))
         # warm-up: the first samples after matching can be late (recipes/ros2.md)
         for _ in range(3):
             n = len(client.trajectories)
