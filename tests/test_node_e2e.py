@@ -1,12 +1,14 @@
 """End to end over real DDS: the cdmp node binary and an rclpy client on a private domain id."""
 from __future__ import annotations
 
+import math
 import signal
 import subprocess
+import time
 
 import pytest
 
-from conftest import REPO, new_domain_id, ros_env_for, wait_for
+from e2e_support import REPO, new_domain_id, ros_env_for, wait_for
 from node_helpers import (HOME, JOINTS, LOWER, UPPER, check_trajectory, connect, node_config,
                           ready_client, start_node)
 
@@ -130,3 +132,96 @@ def test_bad_domain_id_fails_with_clear_error(cdmp_bin):
     r = subprocess.run([cdmp_bin, "node", "--config", REPO / "config" / "node.toml"], capture_output=True,
                        text=True, timeout=20, env=env, cwd=REPO)
     assert r.returncode != 0 and "ROS_DOMAIN_ID = 'banana'" in r.stderr, r.stderr
+
+
+def test_online_mode_streams_bounded_segments(processes, cdmp_bin, tmp_path, client):
+    node = start_node(processes, cdmp_bin, tmp_path, mode='"online"')
+    ready_client(client, node)
+    n0 = len(client.trajectories)
+    goal = [0.1, 0.0, 0.2, -0.9, 0.9, 0.3, 1.1]
+    stamp = client.publish_goal(JOINTS, goal)
+    wait_for(lambda: any(s.values.get("online") == "finished" and s.values.get("stamp") == cdmp_client.stamp_text(stamp)
+                         for s in client.statuses), 10.0, "the online motion to finish")
+    segs = [t for _, t in client.trajectories[n0:]]
+    assert len(segs) >= 40, len(segs)  # 2 s in segments every 20 ms (fewer if the machine is busy)
+    for t in segs:
+        for p in t.points:
+            assert all(lo <= q <= hi for q, lo, hi in zip(p.positions, LOWER, UPPER))
+            assert all(map(math.isfinite, list(p.positions) + list(p.velocities) + list(p.accelerations)))
+    final = check_trajectory(segs[-1])
+    assert final == pytest.approx(goal, abs=2e-3)
+
+
+def test_link_distances_stale_switch_coupling_off(processes, cdmp_bin, tmp_path, client):
+    from cdmp_msgs.msg import LinkDistance
+    node = start_node(processes, cdmp_bin, tmp_path, mode='"online"')
+    connect(client, node)
+    ld = LinkDistance(link_name="l_upper_arm", obstacle_id="board/1", distance=0.05)
+    ld.normal.z = 1.0
+    t_sent = time.monotonic()
+    client.publish_link_distances([ld])
+    wait_for(lambda: any(s.input == "/cdmp/link_distances" and s.values.get("coupling") == "on"
+                         for s in client.statuses), 5.0, "coupling on")
+    st = wait_for(lambda: next((s for s in client.statuses if s.values.get("coupling") == "off"), None),
+                  5.0, "coupling off once the distances are stale")
+    assert "older than inputs.link_distance_timeout_s = 0.2 s: link coupling off" in st.message
+    assert st.received - t_sent >= 0.2
+
+
+def test_goal_point_solved_inside_the_limits(processes, cdmp_bin, tmp_path, client):
+    """The paper's reaching goal (Fig. 4a): IK inside the limits, then a bounded plan."""
+    node = start_node(processes, cdmp_bin, tmp_path)
+    ready_client(client, node)
+    n0 = len(client.trajectories)
+    st = client.wait_status(client.publish_goal_point(0.350, 0.091, 0.853), timeout=10.0)
+    assert st is not None and st.accepted, st
+    assert st.input == "/cdmp/goal_point" and "IK for (0.35, 0.091, 0.853)" in st.message
+    wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
+    final = check_trajectory(client.trajectories[-1][1])
+    assert all(lo < q < hi for q, lo, hi in zip(final, LOWER, UPPER))
+    st = client.wait_status(client.publish_goal_point(3.0, 0.0, 0.8), timeout=10.0)
+    assert st is not None and not st.accepted
+    assert "point (3, 0, 0.8) has no joint solution" in st.message, st.message
+
+
+def quaternion_z_to(n):
+    """(x, y, z, w) of the rotation taking +z onto the unit vector n."""
+    ax = (-n[1], n[0], 0.0)  # z x n
+    s = math.sqrt(ax[0] ** 2 + ax[1] ** 2)
+    angle = math.atan2(s, n[2])
+    if s < 1e-12:
+        return (0.0, 0.0, 0.0, 1.0) if n[2] > 0 else (1.0, 0.0, 0.0, 0.0)
+    k = math.sin(angle / 2) / s
+    return (ax[0] * k, ax[1] * k, 0.0, math.cos(angle / 2))
+
+
+def test_plan_mode_link_coupling_with_a_board(processes, cdmp_bin, tmp_path, client):
+    """The board of the reaching experiment (placed by `cdmp reach-model` where the uncoupled
+    upper arm ends 1.37 cm inside it) as a /cdmp/obstacles cube: the node's plan is coupled
+    (link_coupling = on) and ends elsewhere than the uncoupled one, inside the limits."""
+    import json
+    subprocess.run([cdmp_bin, "reach-model", "--out", tmp_path / "rm"], check=True, capture_output=True,
+                   timeout=60, cwd=REPO)
+    board = json.loads((tmp_path / "rm" / "summary.json").read_text())
+    node = start_node(processes, cdmp_bin, tmp_path)
+    ready_client(client, node)
+
+    def plan_point():
+        n0 = len(client.trajectories)
+        st = client.wait_status(client.publish_goal_point(0.350, 0.091, 0.853), timeout=10.0)
+        assert st is not None and st.accepted, st
+        wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
+        return st, check_trajectory(client.trajectories[-1][1])
+
+    st, free = plan_point()
+    assert st.values["link_coupling"] == "off"
+    mk = cdmp_client.marker("board", 1, "cube", board["board_centre_m"], [2 * h for h in board["board_half_extents_m"]])
+    q = quaternion_z_to(board["board_normal"])
+    mk.pose.orientation.x, mk.pose.orientation.y, mk.pose.orientation.z, mk.pose.orientation.w = q
+    st = client.wait_status(client.publish_markers([mk]), timeout=5.0)
+    assert st is not None and st.accepted and st.level == 0, st
+    st, coupled = plan_point()
+    assert st.values["link_coupling"] == "on"
+    diff = max(abs(a - b) for a, b in zip(free, coupled))
+    print(f"final joints: free {free}, coupled {coupled}, max diff {diff}")
+    assert diff > 1e-3, (free, coupled)

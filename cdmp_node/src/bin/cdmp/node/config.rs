@@ -3,7 +3,7 @@
 //! Every check names the key and the value it refuses, e.g.
 //! `joints.lower[2] (torso_yaw) = 1 must be < joints.upper[2] = 0.5`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _, Result};
 use cdmp::{BoundaryPolicy, Limits};
@@ -37,6 +37,50 @@ pub struct NodeConfig {
     /// Online mode parameters.
     #[serde(default)]
     pub online: OnlineSection,
+    /// The kinematic model (IK of Cartesian goals); absent = Cartesian goals are refused.
+    #[serde(default)]
+    pub kinematics: Option<KinematicsSection>,
+}
+
+/// `[kinematics]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KinematicsSection {
+    /// The robot config (config/robot.toml: URDF, placement, active joints, end effector);
+    /// relative to the directory of the node config.
+    pub robot: PathBuf,
+    /// Accepted IK residual [m].
+    #[serde(default = "default_ik_tolerance")]
+    pub ik_tolerance_m: f64,
+    /// Factor on the link field strength of `[coupling]` in the robot config (plan mode).
+    #[serde(default = "default_factor")]
+    pub link_field_factor: f64,
+    /// Capsule models of links, for link-obstacle distances in plan mode (from the obstacles of
+    /// `/cdmp/obstacles`); none = plan mode without link coupling.
+    #[serde(default)]
+    pub capsules: Vec<CapsuleSection>,
+}
+
+/// `[[kinematics.capsules]]`: a link modelled as a capsule between the origins of two frames.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CapsuleSection {
+    /// The link the capsule belongs to (its points are expressed in this link's frame).
+    pub link: String,
+    /// Frame at one end of the segment.
+    pub from: String,
+    /// Frame at the other end.
+    pub to: String,
+    /// Radius [m].
+    pub radius_m: f64,
+}
+
+fn default_factor() -> f64 {
+    1.0
+}
+
+fn default_ik_tolerance() -> f64 {
+    1e-4
 }
 
 /// `[node]`.
@@ -194,7 +238,14 @@ impl NodeConfig {
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read node config {}", path.display()))?;
-        Self::parse(&text).with_context(|| format!("invalid node config {}", path.display()))
+        let mut cfg = Self::parse(&text)
+            .with_context(|| format!("invalid node config {}", path.display()))?;
+        if let Some(k) = &mut cfg.kinematics {
+            if k.robot.is_relative() {
+                k.robot = path.parent().unwrap_or(Path::new(".")).join(&k.robot);
+            }
+        }
+        Ok(cfg)
     }
 
     /// Parses and validates a node config from TOML text.
@@ -270,9 +321,26 @@ impl NodeConfig {
         if i.max_obstacles == 0 {
             bail!("inputs.max_obstacles = 0 must be >= 1");
         }
+        if self.node.mode == Mode::Online && p.planner != PlannerKind::Cdmp {
+            bail!("node.mode = \"online\" needs plan.planner = \"cdmp\" (an integrator to step)");
+        }
+        if let Some(k) = &self.kinematics {
+            positive("kinematics.ik_tolerance_m", k.ik_tolerance_m)?;
+            non_negative("kinematics.link_field_factor", k.link_field_factor)?;
+            for (i, c) in k.capsules.iter().enumerate() {
+                positive(&format!("kinematics.capsules[{i}].radius_m"), c.radius_m)?;
+            }
+        }
         let o = &self.online;
         positive("online.period_s", o.period_s)?;
         positive("online.horizon_s", o.horizon_s)?;
+        if o.period_s < p.dt_s {
+            bail!(
+                "online.period_s = {} must be >= plan.dt_s = {}",
+                o.period_s,
+                p.dt_s
+            );
+        }
         if o.horizon_s < o.period_s {
             bail!(
                 "online.horizon_s = {} must be >= online.period_s = {}",

@@ -6,7 +6,7 @@
 //! plug in without touching the ROS code.
 
 use cdmp::bounded::{atanh_capped, to_joint};
-use cdmp::{DmpConfig, Limits, NoCoupling, Primitive, RolloutOptions};
+use cdmp::{Coupling, DmpConfig, Integrator, Limits, Primitive, RolloutOptions};
 
 use super::validate::Obstacles;
 
@@ -25,6 +25,7 @@ pub struct PlanRequest<'a> {
     /// Period of the samples [s].
     pub dt_s: f64,
     /// Obstacles currently held by the node (for coupling terms).
+    #[allow(dead_code)] // read by the link coupling once the kinematics module is integrated
     pub obstacles: &'a Obstacles,
 }
 
@@ -47,8 +48,15 @@ pub struct Plan {
 pub trait Planner {
     /// Short name for logs and status (`"cdmp"`, ...).
     fn name(&self) -> &'static str;
-    /// Plans; the error text goes to the status topic.
-    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String>;
+    /// Plans with the coupling term `coupling`; the error text goes to the status topic.
+    fn plan(&mut self, req: &PlanRequest<'_>, coupling: &mut dyn Coupling) -> Result<Plan, String>;
+
+    /// An integrator for the online mode (stepped in real time by the node), if this planner
+    /// has one.
+    fn integrator(&mut self, req: &PlanRequest<'_>) -> Result<Integrator, String> {
+        let _ = req;
+        Err(format!("planner '{}' has no online mode", self.name()))
+    }
 }
 
 /// Sample times `0, dt, 2 dt, ..., duration` (the last one exactly `duration`).
@@ -78,27 +86,39 @@ impl CdmpPlanner {
     }
 }
 
-impl Planner for CdmpPlanner {
-    fn name(&self) -> &'static str {
-        "cdmp"
-    }
-
-    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String> {
-        let prim = Primitive::min_jerk(
+impl CdmpPlanner {
+    fn primitive(&self, req: &PlanRequest<'_>) -> Result<Primitive, String> {
+        Primitive::min_jerk(
             &self.dmp,
             req.start,
             req.goal,
             req.duration_s,
             Some(req.limits.clone()),
         )
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| e.to_string())
+    }
+}
+
+impl Planner for CdmpPlanner {
+    fn name(&self) -> &'static str {
+        "cdmp"
+    }
+
+    fn integrator(&mut self, req: &PlanRequest<'_>) -> Result<Integrator, String> {
+        self.primitive(req)?
+            .integrator(req.start, req.goal, Some(req.duration_s))
+            .map_err(|e| e.to_string())
+    }
+
+    fn plan(&mut self, req: &PlanRequest<'_>, coupling: &mut dyn Coupling) -> Result<Plan, String> {
+        let prim = self.primitive(req)?;
         let opts = RolloutOptions {
             dt: req.dt_s,
             duration: Some(req.duration_s),
             tau: Some(req.duration_s),
         };
         let tr = prim
-            .rollout(req.start, req.goal, &opts, &mut NoCoupling)
+            .rollout(req.start, req.goal, &opts, coupling)
             .map_err(|e| e.to_string())?;
         Ok(Plan {
             times: tr.times,
@@ -122,7 +142,12 @@ impl Planner for MinJerkExogenous {
         "min_jerk"
     }
 
-    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, String> {
+    /// Ignores `coupling` (no dynamical system to couple).
+    fn plan(
+        &mut self,
+        req: &PlanRequest<'_>,
+        _coupling: &mut dyn Coupling,
+    ) -> Result<Plan, String> {
         let n = req.limits.n_dofs();
         let times = sample_times(req.duration_s, req.dt_s);
         let lim = req.limits;
@@ -161,6 +186,43 @@ impl Planner for MinJerkExogenous {
     }
 }
 
+/// Builds the link coupling term (Eq. 8-12) of the online mode from the latest link distances.
+pub trait LinkCouplingSource {
+    /// The coupling for these distances and obstacles, or `None` when this build cannot compute
+    /// one (no kinematics).
+    fn coupling(
+        &mut self,
+        distances: &[super::validate::LinkDistanceSample],
+        obstacles: &Obstacles,
+    ) -> Option<Box<dyn Coupling>>;
+
+    /// The link coupling of plan mode, from distances of a link model to `obstacles`
+    /// (`None`: no model, or no obstacles).
+    fn plan_coupling(&mut self, obstacles: &Obstacles) -> Option<Box<dyn Coupling>> {
+        let _ = obstacles;
+        None
+    }
+
+    /// Whether [`Self::plan_coupling`] has a link model to use.
+    fn has_link_model(&self) -> bool {
+        false
+    }
+}
+
+/// No link coupling (until the kinematics module supplies the link Jacobians).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoLinkCoupling;
+
+impl LinkCouplingSource for NoLinkCoupling {
+    fn coupling(
+        &mut self,
+        _: &[super::validate::LinkDistanceSample],
+        _: &Obstacles,
+    ) -> Option<Box<dyn Coupling>> {
+        None
+    }
+}
+
 /// Solves a Cartesian end-effector goal (world frame [m]) for a joint goal inside `limits`.
 pub trait GoalSolver {
     /// Joint goal (length `n_dofs`) reaching `point` from `start`, or why not.
@@ -170,6 +232,187 @@ pub trait GoalSolver {
         start: &[f64],
         limits: &Limits,
     ) -> Result<Vec<f64>, String>;
+}
+
+/// The robot's kinematic model as the node uses it: the chain of the active joints, the end
+/// effector and the coupling strengths of `config/robot.toml`.
+#[derive(Clone)]
+pub struct Kinematics {
+    chain: std::sync::Arc<cdmp::Chain>,
+    end_effector_name: String,
+    end_effector: cdmp::LinkId,
+    coupling: cdmp::CouplingConfig,
+    capsules: Vec<cdmp::coupling::LinkCapsule>,
+    field_factor: f64,
+}
+
+impl Kinematics {
+    /// Loads the robot config and its URDF; the chain's joints must be `joints`, in order.
+    pub fn load(
+        robot_toml: &std::path::Path,
+        joints: &[String],
+        capsules: &[super::config::CapsuleSection],
+        field_factor: f64,
+    ) -> anyhow::Result<Self> {
+        use anyhow::Context as _;
+        let cfg = cdmp::RobotConfig::from_file(robot_toml)
+            .with_context(|| format!("kinematics.robot = {}", robot_toml.display()))?;
+        // config/robot.toml sits in <repo>/config: paths in it are relative to <repo>
+        let root = robot_toml
+            .canonicalize()
+            .ok()
+            .and_then(|p| p.parent().and_then(|d| d.parent()).map(|d| d.to_path_buf()))
+            .unwrap_or_else(|| std::path::PathBuf::from("."));
+        let (_, chain) = cfg
+            .load_chain(&root)
+            .with_context(|| format!("loading the URDF of {}", robot_toml.display()))?;
+        let names: Vec<&str> = chain.joint_names();
+        if names != joints.iter().map(String::as_str).collect::<Vec<_>>() {
+            anyhow::bail!(
+                "the active joints of {} ({names:?}) differ from joints.names ({joints:?})",
+                robot_toml.display()
+            );
+        }
+        let end_effector = chain
+            .link(&cfg.robot.end_effector)
+            .with_context(|| format!("robot.end_effector = '{}'", cfg.robot.end_effector))?;
+        let home = cfg.active_home();
+        let capsules = capsules
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                cdmp::coupling::LinkCapsule::between_frames(
+                    &chain, &home, &c.link, &c.from, &c.to, c.radius_m,
+                )
+                .with_context(|| format!("kinematics.capsules[{i}] (link '{}')", c.link))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        Ok(Self {
+            chain: std::sync::Arc::new(chain),
+            end_effector_name: cfg.robot.end_effector.clone(),
+            end_effector,
+            coupling: cfg.coupling,
+            capsules,
+            field_factor,
+        })
+    }
+
+    /// The IK solver of Cartesian goals.
+    pub fn ik(&self, tolerance: f64) -> IkSolver {
+        IkSolver {
+            kin: self.clone(),
+            opts: cdmp::kinematics::IkOptions {
+                tolerance,
+                ..Default::default()
+            },
+        }
+    }
+}
+
+/// IK of the end effector with the core's kinematics: a joint goal strictly inside the active
+/// limits, searched from the measured start (posture preference).
+pub struct IkSolver {
+    kin: Kinematics,
+    opts: cdmp::kinematics::IkOptions,
+}
+
+/// The link coupling of Eq. 8-12 from measured link distances (the bridge's
+/// `/cdmp/link_distances`), with the constant field of `[coupling]` in `config/robot.toml`.
+impl LinkCouplingSource for Kinematics {
+    fn coupling(
+        &mut self,
+        distances: &[super::validate::LinkDistanceSample],
+        _obstacles: &Obstacles,
+    ) -> Option<Box<dyn Coupling>> {
+        let measured: Vec<cdmp::coupling::LinkDistance> = distances
+            .iter()
+            .map(|d| cdmp::coupling::LinkDistance {
+                link_name: d.link.clone(),
+                obstacle_id: d.obstacle.clone(),
+                distance: d.distance,
+                point_on_link: d.point_on_link,
+                point_on_link_local: d.point_on_link_local,
+                point_on_obstacle: [0.0; 3],
+                normal: d.normal,
+            })
+            .collect();
+        let term = cdmp::coupling::LinkCoupling::new(
+            self.chain.clone(),
+            &self.end_effector_name,
+            measured,
+            self.coupling.link_potential(self.field_factor),
+        )
+        .ok()?;
+        Some(Box::new(term))
+    }
+
+    fn has_link_model(&self) -> bool {
+        !self.capsules.is_empty()
+    }
+
+    /// Capsules of the config against the obstacles as boxes (spheres and cylinders by their
+    /// bounding boxes).
+    fn plan_coupling(&mut self, obstacles: &Obstacles) -> Option<Box<dyn Coupling>> {
+        if self.capsules.is_empty() || obstacles.is_empty() {
+            return None;
+        }
+        let boxes = obstacles
+            .iter()
+            .filter_map(|(id, o)| {
+                let half = match o.shape {
+                    super::validate::Shape::Box { size } => size.map(|v| 0.5 * v),
+                    super::validate::Shape::Sphere { radius } => [radius; 3],
+                    super::validate::Shape::Cylinder { radius, height } => {
+                        [radius, radius, 0.5 * height]
+                    }
+                };
+                let [x, y, z, w] = o.orientation;
+                let pose = nalgebra::Isometry3::from_parts(
+                    nalgebra::Translation3::new(o.position[0], o.position[1], o.position[2]),
+                    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                        w, x, y, z,
+                    )),
+                );
+                cdmp::kinematics::BoxObstacle::new(pose, nalgebra::Vector3::from(half))
+                    .ok()
+                    .map(|b| (id.clone(), b))
+            })
+            .collect();
+        let source = cdmp::coupling::ModelLinkDistances {
+            capsules: self.capsules.clone(),
+            obstacles: boxes,
+        };
+        let term = cdmp::coupling::LinkCoupling::new(
+            self.chain.clone(),
+            &self.end_effector_name,
+            source,
+            self.coupling.link_potential(self.field_factor),
+        )
+        .ok()?;
+        Some(Box::new(term))
+    }
+}
+
+impl GoalSolver for IkSolver {
+    fn solve(
+        &mut self,
+        point: [f64; 3],
+        start: &[f64],
+        limits: &Limits,
+    ) -> Result<Vec<f64>, String> {
+        let target = nalgebra::Point3::new(point[0], point[1], point[2]);
+        cdmp::kinematics::solve_position(
+            &self.kin.chain,
+            limits,
+            self.kin.end_effector,
+            &nalgebra::Point3::origin(),
+            &target,
+            start,
+            &self.opts,
+        )
+        .map(|s| s.q)
+        .map_err(|e| e.to_string())
+    }
 }
 
 /// The solver used until the kinematics module (branch `kin`) is wired in: refuses, saying so.
@@ -185,6 +428,7 @@ impl GoalSolver for NoKinematics {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cdmp::NoCoupling;
 
     #[test]
     fn min_jerk_is_bounded_and_ends_at_rest() {
@@ -198,7 +442,7 @@ mod tests {
             dt_s: 0.01,
             obstacles: &obstacles,
         };
-        let p = MinJerkExogenous.plan(&req).expect("plans");
+        let p = MinJerkExogenous.plan(&req, &mut NoCoupling).expect("plans");
         assert_eq!(p.times.len(), 201);
         assert_eq!(*p.times.last().expect("non-empty"), 2.0);
         let last = p.positions.len() - 2;
@@ -222,7 +466,9 @@ mod tests {
             dt_s: 0.01,
             obstacles: &obstacles,
         };
-        let p = CdmpPlanner::new(20).plan(&req).expect("plans");
+        let p = CdmpPlanner::new(20)
+            .plan(&req, &mut NoCoupling)
+            .expect("plans");
         assert_eq!(p.times.len(), 201);
         let last = p.positions.len() - 2;
         assert!(

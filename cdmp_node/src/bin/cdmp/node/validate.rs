@@ -56,6 +56,9 @@ impl fmt::Display for F {
     }
 }
 
+/// `(dof, received, used)` of positions pulled inside the limits by a boundary policy.
+pub type Adjusted = Vec<(usize, f64, f64)>;
+
 /// Result of a validation.
 pub type Checked<T> = Result<T, Rejected>;
 
@@ -142,7 +145,7 @@ pub struct JointGoal {
     /// Joints not named in the message (held at their start position).
     pub held: Vec<usize>,
     /// `(dof, received, used)` of goals pulled inside the limits by the goal policy.
-    pub adjusted: Vec<(usize, f64, f64)>,
+    pub adjusted: Adjusted,
 }
 
 fn outside(field: &str, i: usize, name: &str, v: f64, lim: &Limits, dof: usize) -> Rejected {
@@ -227,7 +230,7 @@ pub fn start_state(
     names: &[String],
     limits: &Limits,
     policy: BoundaryPolicy,
-) -> Checked<(Vec<f64>, Vec<(usize, f64, f64)>)> {
+) -> Checked<(Vec<f64>, Adjusted)> {
     let mut out = q.to_vec();
     let mut adjusted = Vec::new();
     for (dof, &v) in q.iter().enumerate() {
@@ -645,6 +648,19 @@ pub fn joint_trajectory(
     velocities: &[f64],
     accelerations: &[f64],
 ) -> JointTrajectory {
+    trajectory_segment(names, times, positions, velocities, accelerations, true)
+}
+
+/// Like [`joint_trajectory`]; the last point is brought to rest only if `rest_at_end` (a
+/// streamed segment of the online mode ends in motion).
+pub fn trajectory_segment(
+    names: &[String],
+    times: &[f64],
+    positions: &[f64],
+    velocities: &[f64],
+    accelerations: &[f64],
+    rest_at_end: bool,
+) -> JointTrajectory {
     let n = names.len();
     let last = times.len().saturating_sub(1);
     let points = times
@@ -652,7 +668,7 @@ pub fn joint_trajectory(
         .enumerate()
         .map(|(k, &t)| {
             let row = k * n..(k + 1) * n;
-            let (vel, acc) = if k == last {
+            let (vel, acc) = if k == last && rest_at_end {
                 (vec![0.0; n], vec![0.0; n])
             } else {
                 (
@@ -683,6 +699,16 @@ pub fn check_trajectory(
     traj: &JointTrajectory,
     names: &[String],
     limits: &Limits,
+) -> Result<(), String> {
+    check_segment(traj, names, limits, true)
+}
+
+/// [`check_trajectory`] for a streamed segment: rest at the end only if `rest_at_end`.
+pub fn check_segment(
+    traj: &JointTrajectory,
+    names: &[String],
+    limits: &Limits,
+    rest_at_end: bool,
 ) -> Result<(), String> {
     if traj.joint_names != names {
         return Err(format!(
@@ -730,11 +756,12 @@ pub fn check_trajectory(
         prev = t;
     }
     let end = &traj.points[traj.points.len() - 1];
-    if end
-        .velocities
-        .iter()
-        .chain(&end.accelerations)
-        .any(|&v| v != 0.0)
+    if rest_at_end
+        && end
+            .velocities
+            .iter()
+            .chain(&end.accelerations)
+            .any(|&v| v != 0.0)
     {
         return Err("the last point has non-zero velocity or acceleration".into());
     }
