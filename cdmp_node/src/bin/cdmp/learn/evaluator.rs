@@ -124,16 +124,6 @@ impl<T: Transport> BridgeEvaluator<T> {
         }
     }
 
-    /// The transport (e.g. to reach its node).
-    pub fn transport(&self) -> &T {
-        &self.transport
-    }
-
-    /// Live bridges.
-    pub fn n_alive(&self) -> usize {
-        self.alive.iter().filter(|&&a| a).count()
-    }
-
     fn request(&self, tr: &Trajectory) -> ExecuteRolloutRequest {
         ExecuteRolloutRequest {
             scene: self.scene.clone(),

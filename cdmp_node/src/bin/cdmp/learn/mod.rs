@@ -9,6 +9,7 @@
 //!   the spinner on smol's executor.
 
 pub mod evaluator;
+pub mod service;
 pub mod skill;
 pub mod transport;
 
@@ -120,7 +121,8 @@ pub fn default_config() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/learn.toml")
 }
 
-/// Builds the task named `task` (only `ball_drop`).
+/// Builds the task named `task` (only `ball_drop`); the config's relative paths are resolved
+/// against `root`.
 ///
 /// # Errors
 /// Unknown task name, config and IK errors.
@@ -128,8 +130,10 @@ pub fn build_task(cfg: &LearnConfig, root: &Path, task: &str) -> Result<BallDrop
     if task != "ball_drop" {
         bail!("task = '{task}' is unknown; known tasks: ball_drop");
     }
-    let robot = RobotConfig::from_file(root.join(&cfg.learn.robot))?;
-    let (_, chain) = robot.load_chain(root)?;
+    let robot_path = root.join(&cfg.learn.robot);
+    let robot = RobotConfig::from_file(&robot_path)?;
+    // the URDF path of robot.toml is relative to the repository holding robot.toml
+    let (_, chain) = robot.load_chain(&repo_root_of(&robot_path))?;
     let scene = BallDropScene::from_file(root.join(&cfg.learn.scenes))?;
     Ok(BallDropTask::build(
         &robot,
@@ -338,6 +342,8 @@ pub fn learn<T: Transport>(
                 initial_eval,
                 records: Vec::new(),
                 learned_positions: initial.positions.clone(),
+                learned_velocities: initial.velocities.clone(),
+                learned_accelerations: initial.accelerations.clone(),
                 initial_positions: initial.positions.clone(),
                 learned_dt: task.settings.dt,
                 wall_time_s: 0.0,
@@ -386,6 +392,8 @@ pub fn learn<T: Transport>(
         skill.primitive = learner.learned_primitive()?;
         skill.goal = learner.goal();
         skill.learned_positions = tr.positions.clone();
+        skill.learned_velocities = tr.velocities.clone();
+        skill.learned_accelerations = tr.accelerations.clone();
         skill.records = eval.records.clone();
         skill.next_noise_std = [
             rep.shape_noise_std * learner_decay(req, task),

@@ -60,6 +60,12 @@ pub struct SkillFile {
     pub records: Vec<RolloutRecord>,
     /// The learned (noise-free) trajectory's positions, row-major `[sample][joint]` [rad].
     pub learned_positions: Vec<f64>,
+    /// Its velocities [rad/s], same layout.
+    #[serde(default)]
+    pub learned_velocities: Vec<f64>,
+    /// Its accelerations [rad/s^2], same layout.
+    #[serde(default)]
+    pub learned_accelerations: Vec<f64>,
     /// The initial policy's trajectory, same layout.
     pub initial_positions: Vec<f64>,
     /// Sample period of both [s].

@@ -69,6 +69,13 @@ pub async fn dispatch<T: Transport>(
     timeout: Duration,
     attempts: &mut Vec<Attempt>,
 ) -> Result<Vec<ExecuteRolloutResponse>> {
+    if alive.len() != t.n_bridges() {
+        return Err(anyhow!(
+            "{} alive flags for {} bridges",
+            alive.len(),
+            t.n_bridges()
+        ));
+    }
     let results: RefCell<Vec<Option<ExecuteRolloutResponse>>> =
         RefCell::new(vec![None; reqs.len()]);
     let queue: RefCell<VecDeque<usize>> = RefCell::new((0..reqs.len()).collect());
@@ -103,9 +110,7 @@ pub async fn dispatch<T: Transport>(
                     if rejected.borrow().is_some() {
                         return None;
                     }
-                    let Some(i) = queue.borrow_mut().pop_front() else {
-                        return None;
-                    };
+                    let i = queue.borrow_mut().pop_front()?;
                     let call = t.call(b, &reqs[i]).fuse();
                     let mut timer = FutureExt::fuse(Timer::after(timeout));
                     futures::pin_mut!(call);

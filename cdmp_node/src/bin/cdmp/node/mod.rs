@@ -31,6 +31,13 @@ pub struct NodeArgs {
     /// Node config (TOML), e.g. config/node.toml.
     #[arg(long)]
     pub config: PathBuf,
+    /// Learning config of `/cdmp/learn` (default: learn.toml beside `--config`).
+    #[arg(long)]
+    pub learn_config: Option<PathBuf>,
+    /// A skill file written by `cdmp learn` or `/cdmp/learn`: validated at start, its learned
+    /// trajectory published once on /cdmp/trajectory a second after the start.
+    #[arg(long)]
+    pub skill: Option<PathBuf>,
 }
 
 /// The DDS domain id: `ROS_DOMAIN_ID` if set (0..=232), else 0.
@@ -126,6 +133,41 @@ pub fn init_logging() {
 pub fn run(args: &NodeArgs) -> Result<()> {
     let cfg = NodeConfig::load(&args.config)?;
     let domain = domain_id()?;
+    // learning (issue 6): /cdmp/learn runs in a thread of its own; a skill file to replay
+    let learn_config = args.learn_config.clone().unwrap_or_else(|| {
+        args.config
+            .parent()
+            .unwrap_or(std::path::Path::new("."))
+            .join("learn.toml")
+    });
+    let mut learning = crate::learn::service::LearnService::new(&learn_config, domain)?;
+    let skill = match &args.skill {
+        Some(p) => {
+            let s = crate::learn::skill::SkillFile::load(p)?;
+            if s.joint_names != cfg.joints.names {
+                bail!(
+                    "--skill {}: joints {:?} differ from the node's joints.names {:?}",
+                    p.display(),
+                    s.joint_names,
+                    cfg.joints.names
+                );
+            }
+            info!(
+                "skill {} loaded: task {}, seed {}, {} updates, final policy {}",
+                p.display(),
+                s.task,
+                s.seed,
+                s.updates_done,
+                if s.eval_success.last().copied().unwrap_or(false) {
+                    "succeeds"
+                } else {
+                    "fails"
+                }
+            );
+            Some(crate::learn::service::skill_trajectory(&s))
+        }
+        None => None,
+    };
     let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
     ctrlc::set_handler(move || {
         let _ = stop_tx.try_send(());
@@ -211,6 +253,24 @@ pub fn run(args: &NodeArgs) -> Result<()> {
     let s_ld = node
         .create_subscription::<msgs::LinkDistanceArray>(&t_ld, Some(sensor_qos.clone()))
         .map_err(dds)?;
+    let learn_server = node
+        .create_server::<msgs::LearnPI2Request, msgs::LearnPI2Response>(
+            ros2_client::ServiceMapping::Enhanced,
+            &topic_name(crate::learn::service::LEARN_SERVICE)?,
+            &ros2_client::ServiceTypeName::new("cdmp_msgs", "LearnPI2"),
+            out_qos.clone(),
+            out_qos.clone(),
+        )
+        .map_err(dds)?;
+    let t_progress = topic(
+        &mut node,
+        crate::learn::service::PROGRESS_TOPIC,
+        ros2_client::MessageTypeName::new("cdmp_msgs", "LearningProgress"),
+        &out_qos,
+    )?;
+    let progress_pub = node
+        .create_publisher::<msgs::LearningProgress>(&t_progress, Some(out_qos.clone()))
+        .map_err(dds)?;
     let outputs = Outputs {
         node_name: cfg.node.name.clone(),
         trajectory: node
@@ -276,6 +336,12 @@ pub fn run(args: &NodeArgs) -> Result<()> {
         let mut tick = StreamExt::fuse(Timer::interval(tick_period));
         let mut due = Timer::never();
         let mut stop = std::pin::pin!(stop_rx.recv().fuse());
+        let mut learn_requests = learn_server.receive_request_stream();
+        let mut learn_events = std::pin::pin!(learning.rx.clone());
+        let mut skill_due = match skill {
+            Some(_) => Timer::after(Duration::from_secs(1)),
+            None => Timer::never(),
+        };
         loop {
             match state.due(Instant::now()) {
                 Some(t) => due.set_at(t),
@@ -313,12 +379,50 @@ pub fn run(args: &NodeArgs) -> Result<()> {
                     out.extend(state.on_tick(now));
                     out
                 },
+                r = learn_requests.select_next_some() => match r {
+                    Ok((id, req)) => {
+                        info!("{}: task '{}', {} updates x {} rollouts, seed {}", crate::learn::service::LEARN_SERVICE,
+                              req.task, req.updates, req.rollouts_per_update, req.seed);
+                        if let Some(resp) = learning.on_request(id, &req) {
+                            warn!("{}: {}", crate::learn::service::LEARN_SERVICE, resp.message);
+                            if let Err(e) = learn_server.async_send_response(id, resp).await {
+                                warn!("{}: reply failed: {e:?}", crate::learn::service::LEARN_SERVICE);
+                            }
+                        }
+                        Vec::new()
+                    }
+                    Err(e) => { warn!("{}: {e:?}", crate::learn::service::LEARN_SERVICE); Vec::new() }
+                },
+                ev = learn_events.select_next_some() => {
+                    match ev {
+                        crate::learn::service::Event::Progress(p) => {
+                            if let Err(e) = progress_pub.publish(p) {
+                                warn!("publishing {} failed: {e:?}", crate::learn::service::PROGRESS_TOPIC);
+                            }
+                        }
+                        crate::learn::service::Event::Done(id, resp) => {
+                            if resp.success { info!("{}: {}", crate::learn::service::LEARN_SERVICE, resp.message) }
+                            else { warn!("{}: {}", crate::learn::service::LEARN_SERVICE, resp.message) }
+                            if let Err(e) = learn_server.async_send_response(id, *resp).await {
+                                warn!("{}: reply failed: {e:?}", crate::learn::service::LEARN_SERVICE);
+                            }
+                        }
+                    }
+                    Vec::new()
+                },
+                _ = FutureExt::fuse(&mut skill_due) => {
+                    skill_due = Timer::never();
+                    skill.clone().map(state::Output::Trajectory).into_iter().collect()
+                },
                 _ = stop => break,
             };
             outputs.publish(out);
         }
     };
     smol::block_on(executor.run(main_loop));
+    learning.shutdown(Duration::from_secs(5));
+    drop(learn_server);
+    drop(progress_pub);
     info!(
         "cdmp node stopping ({} trajectories published)",
         state.trajectories

@@ -1,0 +1,289 @@
+//! `/cdmp/learn` (cdmp_msgs/srv/LearnPI2) and `/cdmp/learning_progress` in the node: a learning
+//! run goes to a thread of its own (with its own DDS participant and bridge clients), so the node
+//! keeps serving while it learns; the thread reports progress and the final reply through a
+//! channel that the node's main loop selects on.
+//!
+//! One run at a time: a request while one runs is refused at once. A request whose skill file
+//! (`<skill_dir>/skill_<task>_seed<S>.json`) holds fewer updates of the same task and seed
+//! resumes it (a retry after a failure continues from the last saved update).
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use anyhow::{anyhow, bail, Result};
+use ros2_client::RmwRequestId;
+
+use super::evaluator::BridgeEvaluator;
+use super::skill::SkillFile;
+use super::{build_task, parse_noise_mode, skill_path, LearnConfig, LearnRequest, RosBridges};
+use crate::node::msgs::{
+    Header, JointTrajectory, LearnPI2Request, LearnPI2Response, LearningProgress, Time,
+};
+use crate::node::validate::joint_trajectory;
+
+/// The service of the node.
+pub const LEARN_SERVICE: &str = "/cdmp/learn";
+/// The progress topic.
+pub const PROGRESS_TOPIC: &str = "/cdmp/learning_progress";
+
+/// What the learning thread tells the node.
+pub enum Event {
+    /// After every update.
+    Progress(LearningProgress),
+    /// The reply to the request `id`.
+    Done(RmwRequestId, Box<LearnPI2Response>),
+}
+
+/// The learning side of the node.
+pub struct LearnService {
+    cfg: LearnConfig,
+    root: PathBuf,
+    domain: u16,
+    busy: Arc<AtomicBool>,
+    stop: Arc<AtomicBool>,
+    tx: smol::channel::Sender<Event>,
+    /// Events for the main loop.
+    pub rx: smol::channel::Receiver<Event>,
+    thread: Option<JoinHandle<()>>,
+}
+
+fn now_stamp() -> Time {
+    let d = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap_or_default();
+    Time {
+        sec: d.as_secs() as i32,
+        nanosec: d.subsec_nanos(),
+    }
+}
+
+fn failure(message: String) -> LearnPI2Response {
+    LearnPI2Response {
+        success: false,
+        message,
+        first_success_rollout: -1,
+        ..Default::default()
+    }
+}
+
+/// The learned trajectory of a skill as a JointTrajectory.
+pub fn skill_trajectory(s: &SkillFile) -> JointTrajectory {
+    let n = s.joint_names.len().max(1);
+    let k = s.learned_positions.len() / n;
+    let times: Vec<f64> = (0..k).map(|i| i as f64 * s.learned_dt).collect();
+    let zeros = vec![0.0; s.learned_positions.len()];
+    let vel = if s.learned_velocities.len() == s.learned_positions.len() {
+        &s.learned_velocities
+    } else {
+        &zeros
+    };
+    let acc = if s.learned_accelerations.len() == s.learned_positions.len() {
+        &s.learned_accelerations
+    } else {
+        &zeros
+    };
+    joint_trajectory(&s.joint_names, &times, &s.learned_positions, vel, acc)
+}
+
+/// The reply of a finished run.
+pub fn response_of(s: &SkillFile, path: &Path) -> LearnPI2Response {
+    LearnPI2Response {
+        success: true,
+        message: format!(
+            "{} updates of {} rollouts; final policy {}",
+            s.updates_done,
+            s.rollouts_per_update,
+            if s.eval_success.last().copied().unwrap_or(false) {
+                "drops the ball in the cup"
+            } else {
+                "misses the cup"
+            }
+        ),
+        rollout_costs: s.rollout_costs.clone(),
+        eval_costs: s.eval_costs.clone(),
+        first_success_rollout: s.first_success_rollout.map_or(-1, |f| f as i32),
+        trajectory: skill_trajectory(s),
+        skill_file: path.display().to_string(),
+    }
+}
+
+impl LearnService {
+    /// Loads and validates the learning config at node start.
+    ///
+    /// # Errors
+    /// A bad config (named).
+    pub fn new(config: &Path, domain: u16) -> Result<Self> {
+        let cfg = LearnConfig::load(config)?;
+        let (tx, rx) = smol::channel::unbounded();
+        Ok(Self {
+            cfg,
+            root: super::repo_root_of(config),
+            domain,
+            busy: Arc::new(AtomicBool::new(false)),
+            stop: Arc::new(AtomicBool::new(false)),
+            tx,
+            rx,
+            thread: None,
+        })
+    }
+
+    fn parse(&self, r: &LearnPI2Request) -> Result<LearnRequest> {
+        let task = if r.task.trim().is_empty() {
+            "ball_drop".to_string()
+        } else {
+            r.task.trim().to_string()
+        };
+        if task != "ball_drop" {
+            bail!("task = '{task}' is unknown; known tasks: ball_drop");
+        }
+        let rollouts = if r.rollouts_per_update == 0 {
+            self.cfg.ball_drop.pi2.rollouts_per_update
+        } else {
+            r.rollouts_per_update as usize
+        };
+        let req = LearnRequest {
+            task,
+            updates: r.updates as usize,
+            rollouts,
+            noise_std: (r.noise_std != 0.0).then_some(r.noise_std),
+            noise_decay: (r.noise_decay != 0.0).then_some(r.noise_decay),
+            noise_mode: parse_noise_mode(&r.noise_mode)?,
+            seed: r.seed,
+        };
+        req.pi2_config(&self.cfg.ball_drop.pi2, 0)?;
+        Ok(req)
+    }
+
+    /// Handles one request: `Some(reply)` at once when it is refused (bad values, busy), `None`
+    /// when a learning thread was started (its reply comes as [`Event::Done`]).
+    pub fn on_request(
+        &mut self,
+        id: RmwRequestId,
+        r: &LearnPI2Request,
+    ) -> Option<LearnPI2Response> {
+        if self.busy.load(Ordering::SeqCst) {
+            return Some(failure(
+                "a learning run is in progress: one at a time (watch /cdmp/learning_progress)"
+                    .into(),
+            ));
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        let req = match self.parse(r) {
+            Ok(q) => q,
+            Err(e) => return Some(failure(format!("LearnPI2 request refused: {e:#}"))),
+        };
+        self.busy.store(true, Ordering::SeqCst);
+        let (cfg, root, domain) = (self.cfg.clone(), self.root.clone(), self.domain);
+        let (busy, stop, tx) = (self.busy.clone(), self.stop.clone(), self.tx.clone());
+        let spawned = std::thread::Builder::new()
+            .name("cdmp-learn".into())
+            .spawn(move || {
+                let resp = match run_job(&cfg, &root, domain, &req, &stop, &tx) {
+                    Ok(r) => r,
+                    Err(e) => failure(format!("{e:#}")),
+                };
+                busy.store(false, Ordering::SeqCst);
+                let _ = tx.send_blocking(Event::Done(id, Box::new(resp)));
+            });
+        match spawned {
+            Ok(h) => {
+                self.thread = Some(h);
+                None
+            }
+            Err(e) => {
+                self.busy.store(false, Ordering::SeqCst);
+                Some(failure(format!("cannot start the learning thread: {e}")))
+            }
+        }
+    }
+
+    /// Asks a running job to stop after its update in flight and waits up to `wait` for it.
+    pub fn shutdown(&mut self, wait: Duration) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            let t0 = std::time::Instant::now();
+            while !t.is_finished() && t0.elapsed() < wait {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            if t.is_finished() {
+                let _ = t.join();
+            } else {
+                log::warn!("the learning thread did not stop within {wait:?}");
+            }
+        }
+    }
+}
+
+fn run_job(
+    cfg: &LearnConfig,
+    root: &Path,
+    domain: u16,
+    req: &LearnRequest,
+    stop: &AtomicBool,
+    tx: &smol::channel::Sender<Event>,
+) -> Result<LearnPI2Response> {
+    let task = Arc::new(build_task(cfg, root, &req.task)?);
+    let dir = root.join(&cfg.learn.skill_dir);
+    let path = skill_path(&dir, &req.task, req.seed);
+    let resume = match SkillFile::load(&path) {
+        Ok(s) if s.task == req.task && s.seed == req.seed && s.updates_done < req.updates => {
+            log::info!(
+                "/cdmp/learn: resuming {} at update {}",
+                path.display(),
+                s.updates_done
+            );
+            Some(s)
+        }
+        _ => None,
+    };
+    let bridges = cfg.learn.bridges.clone();
+    let ros = RosBridges::new(
+        domain,
+        &format!("cdmp_learner_{}", std::process::id()),
+        &bridges,
+    )?;
+    let alive = ros.wait(Duration::from_secs_f64(cfg.learn.connect_timeout_s));
+    if !alive.iter().any(|&a| a) {
+        return Err(anyhow!(
+            "none of the sim bridges {:?} answered within {} s (ROS_DOMAIN_ID {domain})",
+            bridges
+                .iter()
+                .map(|b| super::transport::service_name(b))
+                .collect::<Vec<_>>(),
+            cfg.learn.connect_timeout_s
+        ));
+    }
+    let mut eval = BridgeEvaluator::new(
+        ros.transport,
+        alive,
+        task.clone(),
+        Duration::from_secs_f64(cfg.learn.timeout_s),
+    );
+    let mut on_update = |p: &super::Progress| {
+        let msg = LearningProgress {
+            header: Header {
+                stamp: now_stamp(),
+                frame_id: String::new(),
+            },
+            task: req.task.clone(),
+            seed: req.seed,
+            update: p.update as u32,
+            updates_total: p.updates_total as u32,
+            rollouts_done: p.rollouts_done as u32,
+            cost_mean: p.cost_mean,
+            cost_std: p.cost_std,
+            cost_min: p.cost_min,
+            eval_cost: p.eval_cost,
+            eval_success: p.eval_success,
+            noise_std: p.noise_std,
+        };
+        let _ = tx.send_blocking(Event::Progress(msg));
+    };
+    let skill = super::learn(&task, &mut eval, req, &path, resume, stop, &mut on_update)?;
+    Ok(response_of(&skill, &path))
+}

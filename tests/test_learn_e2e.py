@@ -1,0 +1,211 @@
+"""PI² learning end to end over DDS: `cdmp learn` and the node's /cdmp/learn against real sim
+bridges (pybullet) on a private ROS_DOMAIN_ID, and the faults: a bridge that hangs or dies
+mid-learning. Every process is stopped at the end (pass or fail); every wait has a deadline.
+
+Run with `source launch_scripts/env.sh; pytest tests/test_learn_e2e.py` (needs target/release/cdmp).
+"""
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from e2e_support import REPO, wait_for
+
+rclpy = pytest.importorskip("rclpy")
+pytest.importorskip("cdmp_msgs")
+
+from cdmp_msgs.msg import LearningProgress  # noqa: E402
+from cdmp_msgs.srv import LearnPI2  # noqa: E402
+
+
+def start_bridge(processes, ns: str):
+    return processes.start(f"bridge_{ns}", ["python", "-m", "sim_bridge.node", "--scene", "ball_drop",
+                                            "--namespace", ns])
+
+
+def wait_bridge_up(bridge, timeout: float = 60.0) -> None:
+    wait_for(lambda: "sim_bridge up" in bridge.output() or not bridge.alive(), timeout, f"{bridge.name} up")
+    assert bridge.alive(), bridge.output()
+
+
+def learn_config(tmp_path: Path, bridges: list[str], timeout_s: float = 20.0) -> Path:
+    """A learn.toml with absolute paths (robot and scenes of the repository), the given bridges and a
+    skill directory under tmp_path."""
+    text = (REPO / "config" / "learn.toml").read_text()
+    lines = []
+    for line in text.splitlines():
+        key = line.split("=")[0].strip()
+        if key == "robot":
+            line = f'robot = "{REPO / "config" / "robot.toml"}"'
+        elif key == "scenes":
+            line = f'scenes = "{REPO / "config" / "scenes.toml"}"'
+        elif key == "bridges":
+            line = "bridges = [" + ", ".join(f'"{b}"' for b in bridges) + "]"
+        elif key == "timeout_s":
+            line = f"timeout_s = {timeout_s}"
+        elif key == "skill_dir":
+            line = f'skill_dir = "{tmp_path / "skills"}"'
+        lines.append(line)
+    d = tmp_path / "cfg"
+    d.mkdir(exist_ok=True)
+    p = d / "learn.toml"
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+class Client:
+    """An rclpy client of /cdmp/learn that records /cdmp/learning_progress."""
+
+    def __init__(self, domain_id: int):
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id)
+        self.node = rclpy.create_node("learn_test_client", context=self.ctx)
+        self.exe = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
+        self.exe.add_node(self.node)
+        self.progress: list[LearningProgress] = []
+        self.node.create_subscription(LearningProgress, "/cdmp/learning_progress", self.progress.append, 50)
+        self.cli = self.node.create_client(LearnPI2, "/cdmp/learn")
+
+    def spin_until(self, pred, timeout: float, what: str):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.exe.spin_once(timeout_sec=0.05)
+            v = pred()
+            if v:
+                return v
+        pytest.fail(f"timed out after {timeout} s waiting for {what}")
+
+    def call_async(self, **kw):
+        assert self.cli.wait_for_service(timeout_sec=30.0), "/cdmp/learn not available"
+        return self.cli.call_async(LearnPI2.Request(**kw))
+
+    def close(self):
+        self.exe.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+def test_cli_learns_two_updates_and_resumes(processes, cdmp_bin, tmp_path):
+    b = start_bridge(processes, "le")
+    wait_bridge_up(b)
+    out = tmp_path / "out"
+    argv = [cdmp_bin, "learn", "--task", "ball_drop", "--updates", "2", "--rollouts", "3", "--seed", "4",
+            "--bridges", "le", "--out", out, "--timeout", "20"]
+    p = processes.start("learn", argv)
+    wait_for(lambda: not p.alive(), 50.0, "cdmp learn to finish")
+    log = p.output()
+    assert p.popen.returncode == 0, log
+    assert "2/2" in log  # the progress line
+    last = json.loads(log.strip().splitlines()[-1])
+    skill = json.loads(Path(last["skill_file"]).read_text())
+    assert skill["format"] == "cdmp.skill" and skill["updates_done"] == 2
+    assert len(skill["rollout_costs"]) == 6 and len(skill["eval_costs"]) == 2
+    assert skill["initial_eval"] is not None and not skill["initial_eval"]["success"]  # the wrong estimate misses
+    assert all(r["sent_limit_violations"] == 0 and r["bridge_limit_violations"] == 0 for r in skill["records"])
+    assert len(skill["records"]) == 2 * 4
+    # resume to 3 updates: the history of the first two is kept
+    p = processes.start("learn_resume", argv[:4] + ["3"] + argv[5:] + ["--resume"])
+    wait_for(lambda: not p.alive(), 40.0, "cdmp learn --resume to finish")
+    assert p.popen.returncode == 0, p.output()
+    s2 = json.loads(Path(last["skill_file"]).read_text())
+    assert s2["updates_done"] == 3 and s2["rollout_costs"][:6] == skill["rollout_costs"]
+    assert b.stop(signal.SIGTERM) == 0
+
+
+def test_node_service_learns_and_keeps_serving(processes, cdmp_bin, tmp_path, domain_id):
+    b = start_bridge(processes, "ln")
+    cfg = learn_config(tmp_path, ["ln"])
+    node = processes.start("node", [cdmp_bin, "node", "--config", REPO / "config" / "node.toml",
+                                    "--learn-config", cfg])
+    wait_bridge_up(b)
+    c = Client(domain_id)
+    try:
+        fut = c.call_async(task="ball_drop", updates=2, rollouts_per_update=3, seed=5)
+        # a second request while learning is refused at once: the node keeps serving
+        c.spin_until(lambda: len(c.progress) >= 1 or fut.done(), 40.0, "first progress message")
+        busy = c.call_async(task="ball_drop", updates=1, rollouts_per_update=3, seed=6)
+        c.spin_until(lambda: busy.done(), 10.0, "the refusal of a second request")
+        assert not busy.result().success and "in progress" in busy.result().message
+        c.spin_until(lambda: fut.done(), 60.0, "the LearnPI2 reply")
+        r = fut.result()
+        assert r.success, r.message
+        assert len(r.rollout_costs) == 6 and len(r.eval_costs) == 2
+        assert len(r.trajectory.points) == 201 and len(r.trajectory.joint_names) == 7
+        assert Path(r.skill_file).exists()
+        c.spin_until(lambda: len(c.progress) >= 2, 5.0, "two progress messages")
+        assert [m.update for m in c.progress[:2]] == [1, 2] and c.progress[1].rollouts_done == 6
+        # bad request: named field
+        bad = c.call_async(task="juggle", updates=1, rollouts_per_update=3, seed=1)
+        c.spin_until(lambda: bad.done(), 10.0, "the refusal of a bad task")
+        assert not bad.result().success and "task = 'juggle'" in bad.result().message
+        assert node.alive()
+    finally:
+        c.close()
+    assert node.stop(signal.SIGINT) == 0, node.output()
+
+
+def test_bridge_hang_fails_clearly_then_retry_resumes(processes, cdmp_bin, tmp_path, domain_id):
+    """The only bridge hangs mid-learning: a clear failure within the timeout, the last saved skill
+    intact, the node up; once the bridge is back the same request continues from the saved update."""
+    b = start_bridge(processes, "lf")
+    cfg = learn_config(tmp_path, ["lf"], timeout_s=4.0)
+    node = processes.start("node", [cdmp_bin, "node", "--config", REPO / "config" / "node.toml",
+                                    "--learn-config", cfg])
+    wait_bridge_up(b)
+    c = Client(domain_id)
+    try:
+        fut = c.call_async(task="ball_drop", updates=6, rollouts_per_update=3, seed=8)
+        c.spin_until(lambda: len(c.progress) >= 1 or fut.done(), 40.0, "first progress message")
+        b.popen.send_signal(signal.SIGSTOP)  # the bridge hangs
+        t0 = time.monotonic()
+        c.spin_until(lambda: fut.done(), 4.0 * 3 + 15.0, "the failure reply")
+        r = fut.result()
+        elapsed = time.monotonic() - t0
+        assert not r.success
+        assert "no live sim bridge left" in r.message and "no reply within 4.0 s" in r.message, r.message
+        assert elapsed < 4.0 + 10.0, elapsed
+        skill_file = tmp_path / "skills" / "skill_ball_drop_seed8.json"
+        s = json.loads(skill_file.read_text())  # intact JSON
+        done = s["updates_done"]
+        assert 1 <= done < 6 and len(s["eval_costs"]) == done
+        assert node.alive()
+        b.popen.send_signal(signal.SIGCONT)  # the bridge is back
+        time.sleep(1.0)
+        fut = c.call_async(task="ball_drop", updates=done + 1, rollouts_per_update=3, seed=8)
+        c.spin_until(lambda: fut.done(), 40.0, "the retry's reply")
+        r = fut.result()
+        assert r.success, r.message
+        assert len(r.eval_costs) == done + 1 and len(r.rollout_costs) == 3 * (done + 1)
+        assert r.rollout_costs[: 3 * done].tolist() == s["rollout_costs"]
+    finally:
+        c.close()
+        if b.alive():
+            b.popen.send_signal(signal.SIGCONT)
+    assert node.stop(signal.SIGINT) == 0, node.output()
+
+
+def test_bridge_dies_learning_carries_on(processes, cdmp_bin, tmp_path, domain_id):
+    """Two bridges; one is stopped mid-learning: the rollouts go to the other, learning finishes."""
+    ba, bb = start_bridge(processes, "ka"), start_bridge(processes, "kb")
+    cfg = learn_config(tmp_path, ["ka", "kb"], timeout_s=4.0)
+    node = processes.start("node", [cdmp_bin, "node", "--config", REPO / "config" / "node.toml",
+                                    "--learn-config", cfg])
+    wait_bridge_up(ba)
+    wait_bridge_up(bb)
+    c = Client(domain_id)
+    try:
+        fut = c.call_async(task="ball_drop", updates=4, rollouts_per_update=4, seed=9)
+        c.spin_until(lambda: len(c.progress) >= 1 or fut.done(), 40.0, "first progress message")
+        bb.stop(signal.SIGTERM)
+        c.spin_until(lambda: fut.done(), 60.0, "the LearnPI2 reply")
+        r = fut.result()
+        assert r.success, r.message
+        assert len(r.eval_costs) == 4 and len(r.rollout_costs) == 16
+        assert "retired" in node.output()
+    finally:
+        c.close()
+    assert node.stop(signal.SIGINT) == 0, node.output()
