@@ -20,6 +20,8 @@ pytest.importorskip("cdmp_msgs")
 
 from cdmp_msgs.msg import LearningProgress  # noqa: E402
 from cdmp_msgs.srv import LearnPI2  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 
 def start_bridge(processes, ns: str):
@@ -68,6 +70,10 @@ class Client:
         self.exe.add_node(self.node)
         self.progress: list[LearningProgress] = []
         self.node.create_subscription(LearningProgress, "/cdmp/learning_progress", self.progress.append, 50)
+        self.learned: list[JointTrajectory] = []
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(JointTrajectory, "/cdmp/learned_trajectory", self.learned.append, latched)
         self.cli = self.node.create_client(LearnPI2, "/cdmp/learn")
 
     def spin_until(self, pred, timeout: float, what: str):
@@ -108,7 +114,7 @@ def test_cli_learns_two_updates_and_resumes(processes, cdmp_bin, tmp_path):
     assert all(r["sent_limit_violations"] == 0 and r["bridge_limit_violations"] == 0 for r in skill["records"])
     assert len(skill["records"]) == 2 * 4
     # resume to 3 updates: the history of the first two is kept
-    p = processes.start("learn_resume", argv[:4] + ["3"] + argv[5:] + ["--resume"])
+    p = processes.start("learn_resume", argv[:5] + ["3"] + argv[6:] + ["--resume"])
     wait_for(lambda: not p.alive(), 40.0, "cdmp learn --resume to finish")
     assert p.popen.returncode == 0, p.output()
     s2 = json.loads(Path(last["skill_file"]).read_text())
@@ -134,7 +140,12 @@ def test_node_service_learns_and_keeps_serving(processes, cdmp_bin, tmp_path, do
         r = fut.result()
         assert r.success, r.message
         assert len(r.rollout_costs) == 6 and len(r.eval_costs) == 2
-        assert len(r.trajectory.points) == 201 and len(r.trajectory.joint_names) == 7
+        # the reply fits one datagram (a decimated trajectory, first and last point kept) ...
+        assert 2 <= len(r.trajectory.points) <= 201 and len(r.trajectory.joint_names) == 7
+        # ... and the full learned trajectory is on /cdmp/learned_trajectory (latched)
+        c.spin_until(lambda: c.learned, 10.0, "the full learned trajectory")
+        full = c.learned[-1]
+        assert len(full.points) == 201 and list(full.points[-1].positions) == list(r.trajectory.points[-1].positions)
         assert Path(r.skill_file).exists()
         c.spin_until(lambda: len(c.progress) >= 2, 5.0, "two progress messages")
         assert [m.update for m in c.progress[:2]] == [1, 2] and c.progress[1].rollouts_done == 6

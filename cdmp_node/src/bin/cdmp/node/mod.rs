@@ -271,6 +271,16 @@ pub fn run(args: &NodeArgs) -> Result<()> {
     let progress_pub = node
         .create_publisher::<msgs::LearningProgress>(&t_progress, Some(out_qos.clone()))
         .map_err(dds)?;
+    let latched = reliable(1).durability(ros2_client::qos::Durability::TransientLocal);
+    let t_learned = topic(
+        &mut node,
+        crate::learn::service::LEARNED_TOPIC,
+        type_names::joint_trajectory(),
+        &latched,
+    )?;
+    let learned_pub = node
+        .create_publisher::<msgs::JointTrajectory>(&t_learned, Some(latched.clone()))
+        .map_err(dds)?;
     let outputs = Outputs {
         node_name: cfg.node.name.clone(),
         trajectory: node
@@ -400,9 +410,14 @@ pub fn run(args: &NodeArgs) -> Result<()> {
                                 warn!("publishing {} failed: {e:?}", crate::learn::service::PROGRESS_TOPIC);
                             }
                         }
-                        crate::learn::service::Event::Done(id, resp) => {
+                        crate::learn::service::Event::Done(id, resp, full) => {
                             if resp.success { info!("{}: {}", crate::learn::service::LEARN_SERVICE, resp.message) }
                             else { warn!("{}: {}", crate::learn::service::LEARN_SERVICE, resp.message) }
+                            if let Some(t) = full {
+                                if let Err(e) = learned_pub.publish(*t) {
+                                    warn!("publishing {} failed: {e:?}", crate::learn::service::LEARNED_TOPIC);
+                                }
+                            }
                             if let Err(e) = learn_server.async_send_response(id, *resp).await {
                                 warn!("{}: reply failed: {e:?}", crate::learn::service::LEARN_SERVICE);
                             }
@@ -423,6 +438,7 @@ pub fn run(args: &NodeArgs) -> Result<()> {
     learning.shutdown(Duration::from_secs(5));
     drop(learn_server);
     drop(progress_pub);
+    drop(learned_pub);
     info!(
         "cdmp node stopping ({} trajectories published)",
         state.trajectories
