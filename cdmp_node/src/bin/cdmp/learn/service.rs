@@ -37,7 +37,7 @@ pub const LEARNED_TOPIC: &str = "/cdmp/learned_trajectory";
 /// datagram: the cost histories, and the learned trajectory decimated to as many points as fit
 /// (at least its first and last); the full trajectory goes out on [`LEARNED_TOPIC`] and into the
 /// skill file.
-pub const REPLY_BUDGET: usize = 1200;
+pub const REPLY_BUDGET: usize = 1300;
 
 /// Conservative CDR size of a string.
 fn cdr_str(s: &str) -> usize {
@@ -85,6 +85,9 @@ pub fn fit_reply(r: &mut LearnPI2Response, budget: usize) {
     }
     let full = std::mem::take(&mut r.trajectory.points);
     let n = full.len();
+    r.message.push_str(&format!(
+        " (trajectory decimated from {n} points, positions only; full: {LEARNED_TOPIC})"
+    ));
     let mut shrunk: Vec<_> = full
         .into_iter()
         .map(|mut p| {
@@ -116,20 +119,16 @@ pub fn fit_reply(r: &mut LearnPI2Response, budget: usize) {
         }
         r.trajectory.points = pts;
     }
+    if reply_size(r) > budget && !r.rollout_costs.is_empty() {
+        r.message
+            .push_str(" (rollout_costs: the latest only; all in the skill file)");
+    }
     while reply_size(r) > budget && !r.rollout_costs.is_empty() {
         let drop = (reply_size(r) - budget)
             .div_ceil(8)
             .min(r.rollout_costs.len());
         r.rollout_costs.drain(..drop);
-        if !r.message.contains("rollout_costs: the last") {
-            r.message
-                .push_str(" (rollout_costs: the last ones only; all in the skill file)");
-        }
     }
-    r.message.push_str(&format!(
-        " (trajectory: {} of {n} points, positions only; in full on {LEARNED_TOPIC})",
-        r.trajectory.points.len()
-    ));
 }
 
 /// What the learning thread tells the node.
@@ -442,13 +441,13 @@ mod tests {
         assert_eq!(p[0].positions[0], 0.0);
         assert_eq!(p[p.len() - 1].positions[0], 200.0);
         assert!(p.iter().all(|q| q.velocities.is_empty()));
-        assert!(r.message.contains("of 201 points"));
+        assert!(r.message.contains("from 201 points"));
         // a long history keeps its latest entries
         let mut r = reply(201, 1000);
         fit_reply(&mut r, REPLY_BUDGET);
         assert!(reply_size(&r) <= REPLY_BUDGET);
         assert_eq!(r.rollout_costs.last(), Some(&999.0));
-        assert!(r.message.contains("the last ones only"));
+        assert!(r.message.contains("the latest only"));
         // a small reply is untouched
         let mut r = reply(3, 6);
         let before = r.clone();
