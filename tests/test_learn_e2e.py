@@ -95,7 +95,7 @@ class Client:
         rclpy.shutdown(context=self.ctx)
 
 
-def test_cli_learns_two_updates_and_resumes(processes, cdmp_bin, tmp_path):
+def test_cli_learns_two_updates_and_resumes(processes, cdmp_bin, tmp_path, domain_id):
     b = start_bridge(processes, "le")
     wait_bridge_up(b)
     out = tmp_path / "out"
@@ -120,6 +120,26 @@ def test_cli_learns_two_updates_and_resumes(processes, cdmp_bin, tmp_path):
     s2 = json.loads(Path(last["skill_file"]).read_text())
     assert s2["updates_done"] == 3 and s2["rollout_costs"][:6] == skill["rollout_costs"]
     assert b.stop(signal.SIGTERM) == 0
+    # the node loads the skill at start and publishes its learned trajectory once
+    c = Client(domain_id)
+    got: list[JointTrajectory] = []
+    c.node.create_subscription(JointTrajectory, "/cdmp/trajectory", got.append, 10)
+    try:
+        node = processes.start("node_skill", [cdmp_bin, "node", "--config", REPO / "config" / "node.toml",
+                                              "--skill", last["skill_file"]])
+        c.spin_until(lambda: got, 20.0, "the skill's trajectory on /cdmp/trajectory")
+        assert len(got[0].points) == 201
+        assert list(got[0].points[-1].positions) == s2["learned_positions"][-7:]
+        assert "skill" in node.output() and node.stop(signal.SIGINT) == 0
+    finally:
+        c.close()
+    # a broken skill file stops the node with a message naming it
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "cdmp.skill"')
+    p = processes.start("node_bad_skill", [cdmp_bin, "node", "--config", REPO / "config" / "node.toml",
+                                           "--skill", bad])
+    wait_for(lambda: not p.alive(), 20.0, "the node to refuse the bad skill file")
+    assert p.popen.returncode != 0 and str(bad) in p.output(), p.output()
 
 
 def test_node_service_learns_and_keeps_serving(processes, cdmp_bin, tmp_path, domain_id):
