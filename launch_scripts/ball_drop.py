@@ -107,11 +107,17 @@ def plot_fig6(runs: list[dict], path: Path) -> None:
     per_update = C[:, : u * k].reshape(len(runs), u, k).mean(axis=2)   # mean cost of each update's rollouts
     x = (np.arange(u) + 1) * k
     ev = np.array([s["eval_costs"][:u] for s in runs])
+    init = [s["initial_eval"]["cost"] for s in runs if s.get("initial_eval")]
+    if len(init) == len(runs):  # the initial policy at rollout 0
+        x_e = np.concatenate([[0], x])
+        ev = np.column_stack([init, ev])
+    else:
+        x_e = x
     fig, ax = plt.subplots(figsize=(7, 4.2))
     ax.errorbar(x, per_update.mean(0), yerr=per_update.std(0), capsize=3, marker="o", ms=3,
                 label="exploratory rollouts (mean of each update)")
-    ax.errorbar(x, ev.mean(0), yerr=ev.std(0), capsize=3, marker="s", ms=3, alpha=0.8,
-                label="noise-free policy after the update")
+    ax.errorbar(x_e, ev.mean(0), yerr=ev.std(0), capsize=3, marker="s", ms=3, alpha=0.8,
+                label="noise-free policy (0: the initial policy)")
     ax.set_xlabel("rollouts")
     ax.set_ylabel("cost (Eq. 40-41)")
     ax.set_title(f"Ball drop, PI$^2$: mean and std over {len(runs)} runs ({k} rollouts per update)")
@@ -139,7 +145,7 @@ def plot_fig5(s: dict, bounds: list[float], path: Path) -> None:
     ax.set_ylabel("torso pitch [rad]")
     ax.set_title("Bounded torso pitch after learning (paper Fig. 5: extremes -0.25, 0.29 rad)")
     ax.set_ylim(bounds[0] - 0.08, bounds[1] + 0.08)
-    ax.legend(loc="lower left")
+    ax.legend(loc="center right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -160,7 +166,7 @@ def snapshots(s: dict, out: Path, settle: float, stride: int) -> dict:
         times = np.arange(len(P)) * s["learned_dt"]
         r = execute_rollout(sim, "ball_drop", trajectory_from_arrays(names, times, P), settle_time=settle,
                             sample_stride=stride, release_ball=True)
-        snapshot(sim, out / fname, target=(0.3, 0.12, 0.72), distance=0.75, yaw=120.0, pitch=-30.0)
+        snapshot(sim, out / fname, target=(0.31, 0.10, 0.70), distance=0.55, yaw=100.0, pitch=-40.0)
         res[fname] = {"task_success": bool(r.task_success), "ball_final": [float(v) for v in r.ball_final]}
     sim.close()
     return res
