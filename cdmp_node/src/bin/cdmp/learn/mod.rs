@@ -659,6 +659,138 @@ pub(crate) mod tests {
         build_task(&cfg, &root, "ball_drop").expect("task")
     }
 
+    /// A bridge made of the kinematic model: the ball lands where the model says; it dies
+    /// (transport error) after `die_after` calls.
+    struct ModelBridge {
+        task: Arc<BallDropTask>,
+        die_after: usize,
+        calls: std::cell::Cell<usize>,
+    }
+
+    impl Transport for ModelBridge {
+        fn n_bridges(&self) -> usize {
+            1
+        }
+        fn name(&self, _: usize) -> String {
+            "model".into()
+        }
+        async fn call(
+            &self,
+            _: usize,
+            req: &crate::node::msgs::ExecuteRolloutRequest,
+        ) -> std::result::Result<crate::node::msgs::ExecuteRolloutResponse, transport::CallError>
+        {
+            let k = self.calls.get();
+            self.calls.set(k + 1);
+            if k >= self.die_after {
+                return Err(transport::CallError::Transport("bridge gone".into()));
+            }
+            let q = &req.trajectory.points.last().expect("points").positions;
+            let x = self.task.end_effector(q).expect("fk");
+            let tr = cdmp::Trajectory {
+                n_dofs: q.len(),
+                times: vec![0.0],
+                positions: q.clone(),
+                velocities: vec![0.0; q.len()],
+                accelerations: vec![0.0; q.len()],
+            };
+            let (_, ok) = self.task.model_outcome(&tr).expect("model");
+            Ok(crate::node::msgs::ExecuteRolloutResponse {
+                success: true,
+                dt: 0.01,
+                torque_sq: vec![1.0; 251],
+                qdd_sq: vec![1.0; 251],
+                ee_path: vec![crate::node::msgs::Point {
+                    x: x[0],
+                    y: x[1],
+                    z: x[2],
+                }],
+                task_success: ok,
+                ..Default::default()
+            })
+        }
+    }
+
+    fn model_eval(task: &Arc<BallDropTask>, die_after: usize) -> BridgeEvaluator<ModelBridge> {
+        let bridge = ModelBridge {
+            task: task.clone(),
+            die_after,
+            calls: std::cell::Cell::new(0),
+        };
+        BridgeEvaluator::new(bridge, vec![true], task.clone(), Duration::from_secs(5))
+    }
+
+    #[test]
+    fn a_dead_bridge_fails_the_update_and_the_saved_skill_resumes() {
+        let task = Arc::new(task());
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("skill.json");
+        let req = LearnRequest {
+            task: "ball_drop".into(),
+            updates: 3,
+            rollouts: 3,
+            noise_std: None,
+            noise_decay: None,
+            noise_mode: None,
+            seed: 2,
+        };
+        let stop = AtomicBool::new(false);
+        let mut seen = Vec::new();
+        // the initial policy (1 call) + one update (3 + 1 calls), then the bridge dies
+        let mut eval = model_eval(&task, 5);
+        let e = learn(&task, &mut eval, &req, &path, None, &stop, &mut |p| {
+            seen.push(p.update)
+        })
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains("update 2 of 3 failed"), "{msg}");
+        assert!(msg.contains("holds update 1"), "{msg}");
+        assert!(
+            msg.contains("no live sim bridge left") && msg.contains("bridge gone"),
+            "{msg}"
+        );
+        assert_eq!(seen, [1]);
+        let saved = SkillFile::load(&path).unwrap();
+        assert_eq!(saved.updates_done, 1);
+        assert_eq!(saved.rollout_costs.len(), 3);
+        assert!(saved.initial_eval.is_some());
+        // every exploratory trajectory was inside the limits (checked before sending)
+        assert!(saved.records.iter().all(|r| r.sent_limit_violations == 0));
+        // resumed with a live bridge: the history is kept and the run completes
+        let mut eval = model_eval(&task, usize::MAX);
+        let done = learn(
+            &task,
+            &mut eval,
+            &req,
+            &path,
+            Some(saved.clone()),
+            &stop,
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(done.updates_done, 3);
+        assert_eq!(done.rollout_costs[..3], saved.rollout_costs[..]);
+        assert_eq!(SkillFile::load(&path).unwrap().updates_done, 3);
+        // a stop request ends the run between updates, the skill saved
+        stop.store(true, Ordering::Relaxed);
+        let more = LearnRequest { updates: 4, ..req };
+        let mut eval = model_eval(&task, usize::MAX);
+        let e = learn(
+            &task,
+            &mut eval,
+            &more,
+            &path,
+            Some(done),
+            &stop,
+            &mut |_| {},
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("stopped after 3 of 4 updates"),
+            "{e}"
+        );
+    }
+
     #[test]
     fn config_errors_name_the_key() {
         let c: std::result::Result<LearnConfig, _> = toml::from_str("[learn]\ntimeout = 3\n");

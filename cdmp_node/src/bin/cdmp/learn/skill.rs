@@ -156,3 +156,96 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cdmp::{DmpConfig, Limits};
+
+    fn skill(updates: usize) -> SkillFile {
+        let limits = Limits::new(vec![-1.0, -1.0], vec![1.0, 1.0]).unwrap();
+        let p = Primitive::min_jerk(
+            &DmpConfig::with_basis(5),
+            &[0.0, 0.1],
+            &[0.5, -0.2],
+            1.0,
+            Some(limits),
+        )
+        .unwrap();
+        SkillFile {
+            format: FORMAT.into(),
+            version: 1,
+            task: "ball_drop".into(),
+            seed: 3,
+            updates_done: updates,
+            updates_total: 4,
+            rollouts_per_update: 2,
+            joint_names: vec!["a".into(), "b".into()],
+            start: vec![0.0, 0.1],
+            goal: vec![0.5, -0.2],
+            primitive: p,
+            rollout_costs: vec![1.5; 2 * updates],
+            rollout_success: vec![true; 2 * updates],
+            eval_costs: vec![1.0; updates],
+            eval_success: vec![true; updates],
+            first_success_rollout: Some(1),
+            next_noise_std: [0.3, 0.1],
+            initial_eval: None,
+            records: Vec::new(),
+            learned_positions: vec![0.0, 0.1, 0.5, -0.2],
+            learned_velocities: vec![0.0; 4],
+            learned_accelerations: vec![0.0; 4],
+            initial_positions: vec![0.0, 0.1, 0.5, -0.2],
+            learned_dt: 0.01,
+            wall_time_s: 1.0,
+        }
+    }
+
+    #[test]
+    fn atomic_save_and_reload() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sub").join("skill.json");
+        let s = skill(1);
+        s.save(&path).unwrap();
+        let back = SkillFile::load(&path).unwrap();
+        assert_eq!(back.updates_done, 1);
+        assert_eq!(back.primitive.weights(), s.primitive.weights());
+        assert_eq!(back.goal, s.goal);
+        // overwriting leaves no temporary file behind, and the reader sees the new version
+        skill(2).save(&path).unwrap();
+        assert_eq!(SkillFile::load(&path).unwrap().updates_done, 2);
+        let names: Vec<_> = std::fs::read_dir(path.parent().unwrap())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["skill.json"]);
+    }
+
+    #[test]
+    fn broken_files_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("skill.json");
+        // a crash during a plain write would leave this: the loader says which file
+        std::fs::write(&path, &serde_json::to_string(&skill(1)).unwrap()[..100]).unwrap();
+        let e = format!("{:#}", SkillFile::load(&path).unwrap_err());
+        assert!(
+            e.contains("skill.json") && e.contains("not a valid skill"),
+            "{e}"
+        );
+        let mut s = skill(1);
+        s.format = "other".into();
+        s.save(&path).unwrap();
+        let e = SkillFile::load(&path).unwrap_err().to_string();
+        assert!(e.contains("format = 'other'"), "{e}");
+        let mut s = skill(2);
+        s.eval_costs.pop();
+        s.save(&path).unwrap();
+        let e = SkillFile::load(&path).unwrap_err().to_string();
+        assert!(e.contains("histories disagree"), "{e}");
+        let e = format!(
+            "{:#}",
+            SkillFile::load(&dir.path().join("none.json")).unwrap_err()
+        );
+        assert!(e.contains("none.json"), "{e}");
+    }
+}
