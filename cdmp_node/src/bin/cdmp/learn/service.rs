@@ -149,6 +149,8 @@ pub struct LearnService {
     cfg: LearnConfig,
     root: PathBuf,
     domain: u16,
+    /// Why learning is off (no config found).
+    missing: Option<String>,
     busy: Arc<AtomicBool>,
     stop: Arc<AtomicBool>,
     tx: smol::channel::Sender<Event>,
@@ -218,17 +220,48 @@ pub fn response_of(s: &SkillFile, path: &Path) -> LearnPI2Response {
 }
 
 impl LearnService {
-    /// Loads and validates the learning config at node start.
+    /// Loads and validates the learning config at node start: `explicit` (`--learn-config`)
+    /// must load; without it, `learn.toml` beside the node config, else the repository's
+    /// config/learn.toml; when neither exists the node runs without learning and `/cdmp/learn`
+    /// refuses every request, naming the files it looked for.
     ///
     /// # Errors
-    /// A bad config (named).
-    pub fn new(config: &Path, domain: u16) -> Result<Self> {
-        let cfg = LearnConfig::load(config)?;
+    /// A bad config (named), or an explicit one that cannot be read.
+    pub fn new(explicit: Option<&Path>, node_config: &Path, domain: u16) -> Result<Self> {
+        let (cfg, root, missing) = match explicit {
+            Some(p) => (Some(LearnConfig::load(p)?), super::repo_root_of(p), None),
+            None => {
+                let beside = node_config
+                    .parent()
+                    .unwrap_or(Path::new("."))
+                    .join("learn.toml");
+                let repo = super::default_config();
+                let found = [beside.clone(), repo.clone()]
+                    .into_iter()
+                    .find(|p| p.exists());
+                match found {
+                    Some(p) => (Some(LearnConfig::load(&p)?), super::repo_root_of(&p), None),
+                    None => (
+                        None,
+                        PathBuf::from("."),
+                        Some(format!(
+                            "learning is not configured: neither {} nor {} exists (start the node with --learn-config)",
+                            beside.display(),
+                            repo.display()
+                        )),
+                    ),
+                }
+            }
+        };
+        if let Some(m) = &missing {
+            log::warn!("{m}");
+        }
         let (tx, rx) = smol::channel::unbounded();
         Ok(Self {
-            cfg,
-            root: super::repo_root_of(config),
+            cfg: cfg.unwrap_or_default(),
+            root,
             domain,
+            missing,
             busy: Arc::new(AtomicBool::new(false)),
             stop: Arc::new(AtomicBool::new(false)),
             tx,
@@ -271,6 +304,9 @@ impl LearnService {
         id: RmwRequestId,
         r: &LearnPI2Request,
     ) -> Option<LearnPI2Response> {
+        if let Some(m) = &self.missing {
+            return Some(failure(m.clone()));
+        }
         if self.busy.load(Ordering::SeqCst) {
             return Some(failure(
                 "a learning run is in progress: one at a time (watch /cdmp/learning_progress)"

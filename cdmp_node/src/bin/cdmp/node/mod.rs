@@ -31,7 +31,8 @@ pub struct NodeArgs {
     /// Node config (TOML), e.g. config/node.toml.
     #[arg(long)]
     pub config: PathBuf,
-    /// Learning config of `/cdmp/learn` (default: learn.toml beside `--config`).
+    /// Learning config of `/cdmp/learn` (default: learn.toml beside `--config`, else the
+    /// repository's config/learn.toml; without either, /cdmp/learn refuses requests).
     #[arg(long)]
     pub learn_config: Option<PathBuf>,
     /// A skill file written by `cdmp learn` or `/cdmp/learn`: validated at start, its learned
@@ -134,13 +135,11 @@ pub fn run(args: &NodeArgs) -> Result<()> {
     let cfg = NodeConfig::load(&args.config)?;
     let domain = domain_id()?;
     // learning (issue 6): /cdmp/learn runs in a thread of its own; a skill file to replay
-    let learn_config = args.learn_config.clone().unwrap_or_else(|| {
-        args.config
-            .parent()
-            .unwrap_or(std::path::Path::new("."))
-            .join("learn.toml")
-    });
-    let mut learning = crate::learn::service::LearnService::new(&learn_config, domain)?;
+    let mut learning = crate::learn::service::LearnService::new(
+        args.learn_config.as_deref(),
+        &args.config,
+        domain,
+    )?;
     let skill = match &args.skill {
         Some(p) => {
             let s = crate::learn::skill::SkillFile::load(p)?;
