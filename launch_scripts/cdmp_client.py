@@ -8,7 +8,8 @@ There is no ros2 command line on these machines; this rclpy client does the same
     cdmp_client.py goal --joints l_elbow,l_shoulder_pitch --positions 1.2,-0.8
     cdmp_client.py goal-point 0.350 0.091 0.853
     cdmp_client.py limits --joints l_elbow --lower 0.3 --upper 1.5
-    cdmp_client.py obstacle --ns board --id 1 --type cube --position 0.3,0.2,0.8 --size 0.2,0.01,0.2
+    cdmp_client.py obstacle --ns board --id 1 --type cube --position 0.3,0.2,0.8 --size 0.2,0.01,0.2 \
+        [--orientation 0,0,0,1]
     cdmp_client.py obstacle --delete-all
     cdmp_client.py learn --task ball_drop --updates 10 --rollouts 5 --seed 1
     cdmp_client.py watch            # print /cdmp/status and /cdmp/trajectory summaries
@@ -185,6 +186,17 @@ class CdmpClient:
             time.sleep(0.05)
         return False
 
+    def wait_ready(self, timeout: float = 30.0) -> bool:
+        """Waits until the node answers a probe goal (an unknown joint, always rejected) with
+        something other than 'no valid /joint_states': it then knows the start state."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            st = self.wait_status(self.publish_goal(["__probe__"], [0.0]), timeout=1.0)
+            if st is not None and "no valid /joint_states" not in st.message:
+                return True
+            time.sleep(0.2)
+        return False
+
     def limits_publisher(self):
         if self._pub_limits is None:
             from cdmp_msgs.msg import JointLimits
@@ -270,6 +282,22 @@ def marker(ns="obstacle", mid=0, kind="cube", position=(0.0, 0.0, 0.0), size=(0.
     return m
 
 
+VALUE_OPTIONS = ("--positions", "--lower", "--upper", "--position", "--size", "--orientation")
+
+
+def negative_values(argv: list[str]) -> list[str]:
+    """`--positions -0.9,1.3` -> `--positions=-0.9,1.3` (argparse takes -0.9,... for an option)."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in VALUE_OPTIONS and i + 1 < len(argv) and argv[i + 1].startswith("-"):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 def floats(s: str) -> list[float]:
     return [float(v) for v in s.split(",") if v.strip()]
 
@@ -317,6 +345,7 @@ def main(argv=None) -> int:
     o.add_argument("--type", default="cube", choices=["cube", "sphere", "cylinder"])
     o.add_argument("--position", type=floats, default=[0.3, 0.2, 0.8])
     o.add_argument("--size", type=floats, default=[0.1, 0.1, 0.1])
+    o.add_argument("--orientation", type=floats, default=[0.0, 0.0, 0.0, 1.0], help="quaternion x,y,z,w")
     o.add_argument("--delete", action="store_true")
     o.add_argument("--delete-all", action="store_true")
     js = sub.add_parser("joint-state", help="publish /joint_states (stand-in for the bridge)")
@@ -332,9 +361,10 @@ def main(argv=None) -> int:
     le.add_argument("--noise-decay", type=float, default=0.0)
     le.add_argument("--noise-mode", default="per_rollout")
     le.add_argument("--seed", type=int, default=1)
+    sub.add_parser("ready", help="wait until the node is up and has a measured state (/joint_states)")
     w = sub.add_parser("watch", help="print /cdmp/status and /cdmp/trajectory")
     w.add_argument("--for", dest="duration", type=float, default=0.0, help="seconds (0 = until Ctrl-C)")
-    args = ap.parse_args(argv)
+    args = ap.parse_args(negative_values(sys.argv[1:] if argv is None else argv))
 
     client = CdmpClient(name="cdmp_client_cli")
     try:
@@ -352,6 +382,8 @@ def main(argv=None) -> int:
         if not client.wait_connected(timeout=args.timeout + 5.0):
             print("the cdmp node was not found (check ROS_DOMAIN_ID)")
             return 2
+        if args.cmd == "ready":
+            return 0 if client.wait_ready(timeout=args.timeout) else 2
         if args.cmd == "goal":
             n_traj = len(client.trajectories)
             stamp = client.publish_goal(args.joints, args.positions)
@@ -371,6 +403,8 @@ def main(argv=None) -> int:
             else:
                 mk = marker(args.ns, args.id, args.type, args.position, args.size,
                             Marker.DELETE if args.delete else Marker.ADD)
+                (mk.pose.orientation.x, mk.pose.orientation.y, mk.pose.orientation.z,
+                 mk.pose.orientation.w) = args.orientation
             stamp = client.publish_markers([mk])
             return print_status(client.wait_status(stamp, args.timeout))
     finally:

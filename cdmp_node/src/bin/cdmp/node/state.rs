@@ -801,6 +801,10 @@ impl NodeState {
             return Vec::new();
         }
         self.coupling_on = fresh;
+        if self.cfg.node.mode == Mode::Plan {
+            // plan mode couples to /cdmp/obstacles, not to measured distances: nothing to say
+            return Vec::new();
+        }
         let what = if fresh {
             match (self.cfg.node.mode, self.has_link_coupling) {
                 (Mode::Online, true) => "link distances fresh: link coupling on".to_string(),
@@ -808,10 +812,7 @@ impl NodeState {
                     "link distances fresh, but no [kinematics] in the config: no link coupling"
                         .to_string()
                 }
-                (Mode::Plan, _) => {
-                    "link distances fresh (used by the online mode; plan mode ignores them)"
-                        .to_string()
-                }
+                (Mode::Plan, _) => unreachable!("returned above"),
             }
         } else {
             format!(
@@ -948,7 +949,7 @@ mod tests {
 
     #[test]
     fn stale_link_distances_switch_coupling_off() {
-        let mut n = node("");
+        let mut n = online_node();
         let t0 = Instant::now();
         let out = n.on_link_distances(&LinkDistanceArray::default(), t0);
         assert!(n.coupling_on());
