@@ -893,6 +893,28 @@ mod tests {
     }
 
     #[test]
+    fn goal_on_a_stale_state_is_rejected() {
+        let mut n = node("[inputs]\njoint_state_timeout_s = 0.5\n");
+        let t0 = Instant::now();
+        n.on_joint_state(&js(&["a", "b"], &[0.0, 1.0]), t0);
+        let out = n.on_goal(&js(&["a"], &[0.5]), t0 + Duration::from_millis(800));
+        assert_eq!(trajectories(&out), 0);
+        let s = statuses(&out)[0];
+        assert!(
+            s.message
+                .contains("is 0.800 s old, more than inputs.joint_state_timeout_s = 0.5"),
+            "{}",
+            s.message
+        );
+        n.on_joint_state(
+            &js(&["a", "b"], &[0.0, 1.0]),
+            t0 + Duration::from_millis(900),
+        );
+        let out = n.on_goal(&js(&["a"], &[0.5]), t0 + Duration::from_millis(1000));
+        assert_eq!(trajectories(&out), 1);
+    }
+
+    #[test]
     fn burst_is_coalesced() {
         let mut n = node("");
         let t0 = Instant::now();
