@@ -215,6 +215,8 @@ def test_plan_mode_link_coupling_with_a_board(processes, cdmp_bin, tmp_path, cli
 
     st, free = plan_point()
     assert st.values["link_coupling"] == "off"
+    ee = json.loads(st.values["ee_final"])
+    assert math.dist(ee, [0.350, 0.091, 0.853]) < 2e-3, ee  # the DMP's tail at t = tau
     mk = cdmp_client.marker("board", 1, "cube", board["board_centre_m"], [2 * h for h in board["board_half_extents_m"]])
     q = quaternion_z_to(board["board_normal"])
     mk.pose.orientation.x, mk.pose.orientation.y, mk.pose.orientation.z, mk.pose.orientation.w = q
@@ -222,6 +224,12 @@ def test_plan_mode_link_coupling_with_a_board(processes, cdmp_bin, tmp_path, cli
     assert st is not None and st.accepted and st.level == 0, st
     st, coupled = plan_point()
     assert st.values["link_coupling"] == "on"
+    ee = json.loads(st.values["ee_final"])
+    d_min, d_end = float(st.values["link_distance_min_m"]), float(st.values["link_distance_final_m"])
+    print(f"coupled: ee_final {ee}, link distance min {d_min} m, final {d_end} m")
+    # the uncoupled final posture penetrates the board by 1.37 cm (reach-model); coupled it does not
+    assert d_end > 0.0 and d_min > -0.005, (d_min, d_end)
+    assert math.dist(ee, [0.350, 0.091, 0.853]) < 0.02, ee
     diff = max(abs(a - b) for a, b in zip(free, coupled))
     print(f"final joints: free {free}, coupled {coupled}, max diff {diff}")
     assert diff > 1e-3, (free, coupled)

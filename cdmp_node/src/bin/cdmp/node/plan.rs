@@ -207,6 +207,18 @@ pub trait LinkCouplingSource {
     fn has_link_model(&self) -> bool {
         false
     }
+
+    /// Facts about a planned trajectory for the status (`positions` row-major, `n` DoFs):
+    /// end-effector position at the end, smallest link-obstacle distance of the link model.
+    fn report(
+        &mut self,
+        positions: &[f64],
+        n: usize,
+        obstacles: &Obstacles,
+    ) -> Vec<(String, String)> {
+        let _ = (positions, n, obstacles);
+        Vec::new()
+    }
 }
 
 /// No link coupling (until the kinematics module supplies the link Jacobians).
@@ -356,31 +368,9 @@ impl LinkCouplingSource for Kinematics {
         if self.capsules.is_empty() || obstacles.is_empty() {
             return None;
         }
-        let boxes = obstacles
-            .iter()
-            .filter_map(|(id, o)| {
-                let half = match o.shape {
-                    super::validate::Shape::Box { size } => size.map(|v| 0.5 * v),
-                    super::validate::Shape::Sphere { radius } => [radius; 3],
-                    super::validate::Shape::Cylinder { radius, height } => {
-                        [radius, radius, 0.5 * height]
-                    }
-                };
-                let [x, y, z, w] = o.orientation;
-                let pose = nalgebra::Isometry3::from_parts(
-                    nalgebra::Translation3::new(o.position[0], o.position[1], o.position[2]),
-                    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                        w, x, y, z,
-                    )),
-                );
-                cdmp::kinematics::BoxObstacle::new(pose, nalgebra::Vector3::from(half))
-                    .ok()
-                    .map(|b| (id.clone(), b))
-            })
-            .collect();
         let source = cdmp::coupling::ModelLinkDistances {
             capsules: self.capsules.clone(),
-            obstacles: boxes,
+            obstacles: boxes(obstacles),
         };
         let term = cdmp::coupling::LinkCoupling::new(
             self.chain.clone(),
@@ -391,6 +381,85 @@ impl LinkCouplingSource for Kinematics {
         .ok()?;
         Some(Box::new(term))
     }
+
+    fn report(
+        &mut self,
+        positions: &[f64],
+        n: usize,
+        obstacles: &Obstacles,
+    ) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        if n == 0 || positions.len() < n {
+            return out;
+        }
+        let last = &positions[positions.len() - n..];
+        if let Ok(frames) = self.chain.forward(last) {
+            let p = self
+                .chain
+                .link_pose(&frames, self.end_effector)
+                .translation
+                .vector;
+            out.push((
+                "ee_final".into(),
+                format!("[{:.4}, {:.4}, {:.4}]", p.x, p.y, p.z),
+            ));
+        }
+        if self.capsules.is_empty() || obstacles.is_empty() {
+            return out;
+        }
+        let boxes = boxes(obstacles);
+        let mut d = cdmp::coupling::LinkDistance::default();
+        let (mut min_all, mut at_end) = (f64::INFINITY, f64::INFINITY);
+        let rows = positions.len() / n;
+        for (k, q) in positions.chunks_exact(n).enumerate() {
+            let Ok(frames) = self.chain.forward(q) else {
+                continue;
+            };
+            for c in &self.capsules {
+                for (id, b) in &boxes {
+                    cdmp::coupling::ModelLinkDistances::distance(
+                        &self.chain,
+                        &frames,
+                        c,
+                        id,
+                        b,
+                        &mut d,
+                    );
+                    min_all = min_all.min(d.distance);
+                    if k + 1 == rows {
+                        at_end = at_end.min(d.distance);
+                    }
+                }
+            }
+        }
+        out.push(("link_distance_min_m".into(), format!("{min_all:.4}")));
+        out.push(("link_distance_final_m".into(), format!("{at_end:.4}")));
+        out
+    }
+}
+
+/// The obstacles as boxes for the link model: spheres and cylinders by their bounding boxes.
+fn boxes(obstacles: &Obstacles) -> Vec<(String, cdmp::kinematics::BoxObstacle)> {
+    obstacles
+        .iter()
+        .filter_map(|(id, o)| {
+            let half = match o.shape {
+                super::validate::Shape::Box { size } => size.map(|v| 0.5 * v),
+                super::validate::Shape::Sphere { radius } => [radius; 3],
+                super::validate::Shape::Cylinder { radius, height } => {
+                    [radius, radius, 0.5 * height]
+                }
+            };
+            let [x, y, z, w] = o.orientation;
+            let pose = nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::new(o.position[0], o.position[1], o.position[2]),
+                nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)),
+            );
+            cdmp::kinematics::BoxObstacle::new(pose, nalgebra::Vector3::from(half))
+                .ok()
+                .map(|b| (id.clone(), b))
+        })
+        .collect()
 }
 
 impl GoalSolver for IkSolver {

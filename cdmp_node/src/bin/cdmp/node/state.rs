@@ -669,6 +669,9 @@ impl NodeState {
         } else {
             Level::Warn
         };
+        let facts = self
+            .links
+            .report(&plan.positions, self.names().len(), &self.obstacles);
         let status = Status::accepted(
             goal.input,
             level,
@@ -685,6 +688,8 @@ impl NodeState {
         .with("plan_us", format!("{plan_us:.0}"))
         .with("link_coupling", if coupled { "on" } else { "off" })
         .with("goal", format!("{:?}", goal.positions));
+        let mut status = status;
+        status.values.extend(facts);
         vec![Output::Trajectory(traj), Output::Status(status)]
     }
 
