@@ -40,17 +40,19 @@ def percentile(xs, q):
     return xs[lo] + (xs[hi] - xs[lo]) * (k - lo)
 
 
-def config_text(dt: float, duration: float) -> str:
+def config_text(dt: float, duration: float, planner: str) -> str:
     text = (ROOT / "config" / "node.toml").read_text()
+    text = re.sub(r'(?m)^planner\s*=\s*"[a-z_]+"', f'planner = "{planner}"', text)
     text = re.sub(r"(?m)^dt_s\s*=.*$", f"dt_s = {dt}", text)
     text = re.sub(r"(?m)^duration_s\s*=.*$", f"duration_s = {duration}", text)
     # the copy lives in a temporary directory: point it at the repository's robot config
     return text.replace('robot = "robot.toml"', f'robot = "{ROOT / "config" / "robot.toml"}"')
 
 
-def run_rate(binary: Path, dt: float, duration: float, n_goals: int, gap: float, domain: int, log_dir: Path):
+def run_rate(binary: Path, planner: str, dt: float, duration: float, n_goals: int, gap: float, domain: int,
+             log_dir: Path):
     cfg = log_dir / f"node_dt{dt}.toml"
-    cfg.write_text(config_text(dt, duration))
+    cfg.write_text(config_text(dt, duration, planner))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     log = open(log_dir / f"node_dt{dt}.log", "wb")
@@ -93,7 +95,7 @@ def run_rate(binary: Path, dt: float, duration: float, n_goals: int, gap: float,
         plan_us = [float(s.values["plan_us"]) for s in client.statuses if "plan_us" in s.values][3:]
         size = len(client.trajectories[-1][1]) if client.trajectories else 0
         return {
-            "dt_s": dt, "duration_s": duration, "points": points, "goals": n_goals, "matched": len(lat),
+            "planner": planner, "dt_s": dt, "duration_s": duration, "points": points, "goals": n_goals, "matched": len(lat),
             "unmatched": unmatched, "message_bytes": size,
             "p50_ms": percentile(lat, 0.5), "p99_ms": percentile(lat, 0.99),
             "mean_ms": statistics.fmean(lat), "max_ms": max(lat), "min_ms": min(lat),
@@ -115,6 +117,7 @@ def main() -> int:
     ap.add_argument("--goals", type=int, default=200)
     ap.add_argument("--duration", type=float, default=2.0, help="plan duration [s]")
     ap.add_argument("--rates", default="100,1000", help="trajectory point rates [Hz]")
+    ap.add_argument("--planners", default="cdmp,cdmp_cached", help="plan.planner values to compare")
     ap.add_argument("--gap", type=float, default=0.01, help="pause between goals [s]")
     ap.add_argument("--out", type=Path, default=None, help="JSON output file")
     ap.add_argument("--bin", type=Path, default=ROOT / "target" / "release" / "cdmp")
@@ -122,13 +125,16 @@ def main() -> int:
     domain = 100 + (os.getpid() * 11) % 120
     results = []
     with tempfile.TemporaryDirectory() as tmp:
-        for i, hz in enumerate(float(r) for r in args.rates.split(",")):
-            results.append(run_rate(args.bin, 1.0 / hz, args.duration, args.goals, args.gap,
-                                    (domain - 100 + i) % 120 + 100, Path(tmp)))
-    print(f"{'points':>7} {'rate':>6} {'bytes':>8} {'p50 ms':>8} {'p99 ms':>8} {'mean ms':>8} {'max ms':>8} "
-          f"{'plan us':>8} {'matched':>8}")
+        i = 0
+        for planner in args.planners.split(","):
+            for hz in (float(r) for r in args.rates.split(",")):
+                results.append(run_rate(args.bin, planner, 1.0 / hz, args.duration, args.goals, args.gap,
+                                        (domain - 100 + i) % 120 + 100, Path(tmp)))
+                i += 1
+    print(f"{'planner':>12} {'points':>7} {'rate':>6} {'bytes':>8} {'p50 ms':>8} {'p99 ms':>8} {'mean ms':>8} "
+          f"{'max ms':>8} {'plan us':>8} {'matched':>8}")
     for r in results:
-        print(f"{r['points']:>7} {round(1 / r['dt_s']):>5}Hz {r['message_bytes']:>8} {r['p50_ms']:>8.3f} "
+        print(f"{r['planner']:>12} {r['points']:>7} {round(1 / r['dt_s']):>5}Hz {r['message_bytes']:>8} {r['p50_ms']:>8.3f} "
               f"{r['p99_ms']:>8.3f} {r['mean_ms']:>8.3f} {r['max_ms']:>8.3f} {r['node_plan_p50_us']:>8.0f} "
               f"{r['matched']:>4}/{r['goals']}")
     if args.out:

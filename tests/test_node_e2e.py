@@ -233,3 +233,15 @@ def test_plan_mode_link_coupling_with_a_board(processes, cdmp_bin, tmp_path, cli
     diff = max(abs(a - b) for a, b in zip(free, coupled))
     print(f"final joints: free {free}, coupled {coupled}, max diff {diff}")
     assert diff > 1e-3, (free, coupled)
+
+
+@pytest.mark.parametrize("planner", ["cdmp_cached", "min_jerk"])
+def test_other_planners(processes, cdmp_bin, tmp_path, client, planner):
+    node = start_node(processes, cdmp_bin, tmp_path, planner=f'"{planner}"')
+    ready_client(client, node)
+    n0 = len(client.trajectories)
+    goal = [0.2, 0.1, -0.3, -1.0, 1.0, 0.4, 1.2]
+    st = client.wait_status(client.publish_goal(JOINTS, goal), timeout=5.0)
+    assert st is not None and st.accepted and planner in st.message, st
+    wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
+    assert check_trajectory(client.trajectories[-1][1]) == pytest.approx(goal, abs=3e-3)

@@ -124,6 +124,8 @@ pub enum PlannerKind {
     /// The CDMP of the core (a bounded primitive of the straight min-jerk line).
     #[default]
     Cdmp,
+    /// The CDMP of one cached primitive (min-jerk in exogenous space), no imitation per goal.
+    CdmpCached,
     /// Min-jerk in exogenous space, without a DMP (a reference, and a fallback).
     MinJerk,
 }
@@ -321,8 +323,8 @@ impl NodeConfig {
         if i.max_obstacles == 0 {
             bail!("inputs.max_obstacles = 0 must be >= 1");
         }
-        if self.node.mode == Mode::Online && p.planner != PlannerKind::Cdmp {
-            bail!("node.mode = \"online\" needs plan.planner = \"cdmp\" (an integrator to step)");
+        if self.node.mode == Mode::Online && p.planner == PlannerKind::MinJerk {
+            bail!("node.mode = \"online\" needs plan.planner = \"cdmp\" or \"cdmp_cached\" (an integrator to step)");
         }
         if let Some(k) = &self.kinematics {
             positive("kinematics.ik_tolerance_m", k.ik_tolerance_m)?;

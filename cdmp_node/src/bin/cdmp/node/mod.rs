@@ -235,6 +235,7 @@ pub fn run(args: &NodeArgs) -> Result<()> {
     );
     let planner: Box<dyn plan::Planner> = match cfg.plan.planner {
         config::PlannerKind::Cdmp => Box::new(plan::CdmpPlanner::new(cfg.plan.n_basis)),
+        config::PlannerKind::CdmpCached => Box::new(plan::CdmpCachedPlanner::new(cfg.plan.n_basis)),
         config::PlannerKind::MinJerk => Box::new(plan::MinJerkExogenous),
     };
     let kinematics = match &cfg.kinematics {

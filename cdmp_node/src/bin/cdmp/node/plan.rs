@@ -130,6 +130,100 @@ impl Planner for CdmpPlanner {
     }
 }
 
+/// The CDMP planner with one primitive per (limits, duration): a bounded primitive imitating a
+/// minimum-jerk motion **in exogenous space** (from `xi = -0.5` to `+0.5` in every DoF), imitated
+/// once and then rolled out to any start and goal. The forcing term scales with `g - x0` in
+/// exogenous space, so every plan is the min-jerk profile between `atanh` of start and goal,
+/// mapped back by `tanh`: no imitation per goal (about 5x faster than [`CdmpPlanner`]); the
+/// joint-space path bends near the limits instead of being straight.
+#[derive(Debug, Clone)]
+pub struct CdmpCachedPlanner {
+    /// DMP parameters.
+    pub dmp: DmpConfig,
+    cache: Option<(Limits, f64, Primitive)>,
+}
+
+impl CdmpCachedPlanner {
+    /// A planner with `n_basis` basis functions per DoF.
+    pub fn new(n_basis: usize) -> Self {
+        Self {
+            dmp: DmpConfig {
+                n_basis,
+                ..DmpConfig::default()
+            },
+            cache: None,
+        }
+    }
+
+    fn primitive(&mut self, limits: &Limits, duration: f64) -> Result<&Primitive, String> {
+        let hit = matches!(&self.cache, Some((l, d, _)) if l == limits && *d == duration);
+        if !hit {
+            let n = limits.n_dofs();
+            let ns = (20 * self.dmp.n_basis).clamp(200, 20_000) + 1;
+            let (mut pos, mut vel, mut acc) = (Vec::new(), Vec::new(), Vec::new());
+            let times: Vec<f64> = (0..ns)
+                .map(|k| duration * k as f64 / (ns - 1) as f64)
+                .collect();
+            for &t in &times {
+                let r = t / duration;
+                let s = r * r * r * (10.0 - 15.0 * r + 6.0 * r * r);
+                let ds = 30.0 * r * r * (1.0 - r) * (1.0 - r) / duration;
+                let dds = 60.0 * r * (1.0 - r) * (1.0 - 2.0 * r) / (duration * duration);
+                let ks: Vec<_> = (0..n)
+                    .map(|i| to_joint(limits.centre(i), limits.half_range(i), -0.5 + s, ds, dds))
+                    .collect();
+                pos.push(ks.iter().map(|k| k.y).collect());
+                vel.push(ks.iter().map(|k| k.dy).collect());
+                acc.push(ks.iter().map(|k| k.ddy).collect());
+            }
+            let demo = cdmp::Demonstration {
+                times,
+                positions: pos,
+                velocities: Some(vel),
+                accelerations: Some(acc),
+            };
+            let prim = Primitive::imitate(&self.dmp, &demo, Some(limits.clone()))
+                .map_err(|e| e.to_string())?;
+            self.cache = Some((limits.clone(), duration, prim));
+        }
+        match &self.cache {
+            Some((_, _, p)) => Ok(p),
+            None => Err("no primitive".into()),
+        }
+    }
+}
+
+impl Planner for CdmpCachedPlanner {
+    fn name(&self) -> &'static str {
+        "cdmp_cached"
+    }
+
+    fn integrator(&mut self, req: &PlanRequest<'_>) -> Result<Integrator, String> {
+        self.primitive(req.limits, req.duration_s)?
+            .integrator(req.start, req.goal, Some(req.duration_s))
+            .map_err(|e| e.to_string())
+    }
+
+    fn plan(&mut self, req: &PlanRequest<'_>, coupling: &mut dyn Coupling) -> Result<Plan, String> {
+        let prim = self.primitive(req.limits, req.duration_s)?;
+        let opts = RolloutOptions {
+            dt: req.dt_s,
+            duration: Some(req.duration_s),
+            tau: Some(req.duration_s),
+        };
+        let tr = prim
+            .rollout(req.start, req.goal, &opts, coupling)
+            .map_err(|e| e.to_string())?;
+        Ok(Plan {
+            times: tr.times,
+            positions: tr.positions,
+            velocities: tr.velocities,
+            accelerations: tr.accelerations,
+            n_dofs: tr.n_dofs,
+        })
+    }
+}
+
 /// Minimum-jerk motion in the exogenous space of the CDMP transform (Eq. 19-20, 27-29):
 /// `xi(t) = xi_0 + (xi_g - xi_0) (10 r^3 - 15 r^4 + 6 r^5)`, `r = t / T`, mapped back through
 /// `y = d tanh(xi) + o`. Bounded by construction, zero velocity and acceleration at both ends.
@@ -549,6 +643,37 @@ mod tests {
         assert!(p.velocities[last].abs() < 1e-2, "{}", p.velocities[last]);
         for (k, q) in p.positions.iter().enumerate() {
             assert!(lim.contains(k % 2, *q), "sample {k}: {q}");
+        }
+    }
+
+    #[test]
+    fn cached_planner_matches_the_exogenous_min_jerk() {
+        let lim = Limits::new(vec![-1.0, 0.0], vec![1.0, 2.0]).expect("valid");
+        let obstacles = Obstacles::new();
+        let mut cached = CdmpCachedPlanner::new(20);
+        for (start, goal) in [([0.0, 0.1], [0.99, 1.99]), ([0.5, 1.5], [-0.9, 0.2])] {
+            let req = PlanRequest {
+                start: &start,
+                goal: &goal,
+                limits: &lim,
+                duration_s: 2.0,
+                dt_s: 0.01,
+                obstacles: &obstacles,
+            };
+            let a = cached.plan(&req, &mut NoCoupling).expect("plans");
+            let b = MinJerkExogenous.plan(&req, &mut NoCoupling).expect("plans");
+            let err = a
+                .positions
+                .iter()
+                .zip(&b.positions)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+            assert!(err < 1e-2, "{err}"); // the DMP reproduces the demonstration to ~1e-3 of its amplitude
+            assert!(a
+                .positions
+                .iter()
+                .enumerate()
+                .all(|(k, q)| lim.contains(k % 2, *q)));
         }
     }
 
