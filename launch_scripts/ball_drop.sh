@@ -27,7 +27,7 @@ while [ $# -gt 0 ]; do
     --timeout) timeout="$2"; shift 2 ;;
     --speedup) speedup=1; shift ;;
     --no-snapshots) snapshots=0; shift ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
     *) echo "ball_drop.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
