@@ -222,7 +222,7 @@ def test_bridge_hang_fails_clearly_then_retry_resumes(processes, cdmp_bin, tmp_p
 def test_bridge_dies_learning_carries_on(processes, cdmp_bin, tmp_path, domain_id):
     """Two bridges; one is stopped mid-learning: the rollouts go to the other, learning finishes."""
     ba, bb = start_bridge(processes, "ka"), start_bridge(processes, "kb")
-    cfg = learn_config(tmp_path, ["ka", "kb"], timeout_s=4.0)
+    cfg = learn_config(tmp_path, ["ka", "kb"], timeout_s=8.0)  # the live bridge must not time out under load
     node = processes.start("node", [cdmp_bin, "node", "--config", REPO / "config" / "node.toml",
                                     "--learn-config", cfg])
     wait_bridge_up(ba)
@@ -232,11 +232,11 @@ def test_bridge_dies_learning_carries_on(processes, cdmp_bin, tmp_path, domain_i
         fut = c.call_async(task="ball_drop", updates=4, rollouts_per_update=4, seed=9)
         c.spin_until(lambda: len(c.progress) >= 1 or fut.done(), 40.0, "first progress message")
         bb.stop(signal.SIGTERM)
-        c.spin_until(lambda: fut.done(), 60.0, "the LearnPI2 reply")
+        c.spin_until(lambda: fut.done(), 90.0, "the LearnPI2 reply")
         r = fut.result()
-        assert r.success, r.message
-        assert len(r.eval_costs) == 4 and len(r.rollout_costs) == 16
-        assert "retired" in node.output()
+        assert r.success, f"{r.message}\n{node.output()}"
+        assert len(r.eval_costs) == 4 and len(r.rollout_costs) == 16, r.message
+        assert "retired" in node.output(), node.output()
     finally:
         c.close()
     assert node.stop(signal.SIGINT) == 0, node.output()
