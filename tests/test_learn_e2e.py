@@ -183,7 +183,8 @@ def test_bridge_hang_fails_clearly_then_retry_resumes(processes, cdmp_bin, tmp_p
     """The only bridge hangs mid-learning: a clear failure within the timeout, the last saved skill
     intact, the node up; once the bridge is back the same request continues from the saved update."""
     b = start_bridge(processes, "lf")
-    cfg = learn_config(tmp_path, ["lf"], timeout_s=4.0)
+    timeout_s = 6.0
+    cfg = learn_config(tmp_path, ["lf"], timeout_s=timeout_s)
     node = processes.start("node", [cdmp_bin, "node", "--config", REPO / "config" / "node.toml",
                                     "--learn-config", cfg])
     wait_bridge_up(b)
@@ -193,12 +194,13 @@ def test_bridge_hang_fails_clearly_then_retry_resumes(processes, cdmp_bin, tmp_p
         c.spin_until(lambda: len(c.progress) >= 1 or fut.done(), 40.0, "first progress message")
         b.popen.send_signal(signal.SIGSTOP)  # the bridge hangs
         t0 = time.monotonic()
-        c.spin_until(lambda: fut.done(), 4.0 * 3 + 15.0, "the failure reply")
+        assert not fut.done(), fut.result().message  # still learning when the bridge hangs
+        c.spin_until(lambda: fut.done(), timeout_s * 3 + 15.0, "the failure reply")
         r = fut.result()
         elapsed = time.monotonic() - t0
         assert not r.success
-        assert "no live sim bridge left" in r.message and "no reply within 4.0 s" in r.message, r.message
-        assert elapsed < 4.0 + 10.0, elapsed
+        assert "no live sim bridge left" in r.message and f"no reply within {timeout_s:.1f} s" in r.message, r.message
+        assert elapsed < timeout_s + 10.0, elapsed
         skill_file = tmp_path / "skills" / "skill_ball_drop_seed8.json"
         s = json.loads(skill_file.read_text())  # intact JSON
         done = s["updates_done"]
