@@ -669,6 +669,9 @@ impl NodeState {
         } else {
             Level::Warn
         };
+        let facts = self
+            .links
+            .report(&plan.positions, self.names().len(), &self.obstacles);
         let status = Status::accepted(
             goal.input,
             level,
@@ -685,6 +688,8 @@ impl NodeState {
         .with("plan_us", format!("{plan_us:.0}"))
         .with("link_coupling", if coupled { "on" } else { "off" })
         .with("goal", format!("{:?}", goal.positions));
+        let mut status = status;
+        status.values.extend(facts);
         vec![Output::Trajectory(traj), Output::Status(status)]
     }
 
@@ -801,6 +806,10 @@ impl NodeState {
             return Vec::new();
         }
         self.coupling_on = fresh;
+        if self.cfg.node.mode == Mode::Plan {
+            // plan mode couples to /cdmp/obstacles, not to measured distances: nothing to say
+            return Vec::new();
+        }
         let what = if fresh {
             match (self.cfg.node.mode, self.has_link_coupling) {
                 (Mode::Online, true) => "link distances fresh: link coupling on".to_string(),
@@ -808,10 +817,7 @@ impl NodeState {
                     "link distances fresh, but no [kinematics] in the config: no link coupling"
                         .to_string()
                 }
-                (Mode::Plan, _) => {
-                    "link distances fresh (used by the online mode; plan mode ignores them)"
-                        .to_string()
-                }
+                (Mode::Plan, _) => unreachable!("returned above"),
             }
         } else {
             format!(
@@ -892,6 +898,28 @@ mod tests {
     }
 
     #[test]
+    fn goal_on_a_stale_state_is_rejected() {
+        let mut n = node("[inputs]\njoint_state_timeout_s = 0.5\n");
+        let t0 = Instant::now();
+        n.on_joint_state(&js(&["a", "b"], &[0.0, 1.0]), t0);
+        let out = n.on_goal(&js(&["a"], &[0.5]), t0 + Duration::from_millis(800));
+        assert_eq!(trajectories(&out), 0);
+        let s = statuses(&out)[0];
+        assert!(
+            s.message
+                .contains("is 0.800 s old, more than inputs.joint_state_timeout_s = 0.5"),
+            "{}",
+            s.message
+        );
+        n.on_joint_state(
+            &js(&["a", "b"], &[0.0, 1.0]),
+            t0 + Duration::from_millis(900),
+        );
+        let out = n.on_goal(&js(&["a"], &[0.5]), t0 + Duration::from_millis(1000));
+        assert_eq!(trajectories(&out), 1);
+    }
+
+    #[test]
     fn burst_is_coalesced() {
         let mut n = node("");
         let t0 = Instant::now();
@@ -948,7 +976,7 @@ mod tests {
 
     #[test]
     fn stale_link_distances_switch_coupling_off() {
-        let mut n = node("");
+        let mut n = online_node();
         let t0 = Instant::now();
         let out = n.on_link_distances(&LinkDistanceArray::default(), t0);
         assert!(n.coupling_on());
