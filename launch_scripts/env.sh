@@ -22,3 +22,5 @@ if [ -d "$CDMP_BUILD/msgs_install" ]; then
 fi
 export PYTHONPATH="$CDMP_ROOT/sim_bridge${PYTHONPATH:+:$PYTHONPATH}"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+# Fast DDS (rclpy side): 4 MB socket buffers so that 1 kHz trajectories (~400 KB) are not dropped
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$CDMP_ROOT/launch_scripts/fastdds_profile.xml}"
