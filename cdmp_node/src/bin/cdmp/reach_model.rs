@@ -20,7 +20,9 @@ use anyhow::{bail, Context, Result};
 use cdmp::coupling::{DistancePotential, LinkCapsule, LinkCoupling, ModelLinkDistances};
 use cdmp::kinematics::{solve_position, BoxObstacle, Chain, Damping, IkOptions};
 use cdmp::{DmpConfig, Limits, NoCoupling, Primitive, RobotConfig, RolloutOptions, Trajectory};
-use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3, Point3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3,
+};
 use serde::Serialize;
 
 use crate::plot::{self, Series};
@@ -61,6 +63,16 @@ pub struct ReachArgs {
     /// Integration step [s].
     #[arg(long, default_value_t = 1e-3)]
     pub dt: f64,
+    /// Use this board instead of placing one: centre (3) [m], orientation quaternion x y z w (4)
+    /// and full extents (3) [m] (as visualization_msgs/Marker.scale; its thinnest axis is the
+    /// normal), e.g. the `[[reaching.obstacles]]` board of config/scenes.toml.
+    #[arg(long, num_args = 10, allow_negative_numbers = true,
+          value_names = ["CX", "CY", "CZ", "QX", "QY", "QZ", "QW", "SX", "SY", "SZ"])]
+    pub board: Option<Vec<f64>>,
+    /// Also write `trajectories.json`: the four rollouts (no coupling, coupling, strong-field
+    /// CDMP and plain DMP) at 100 Hz, for executing them in the simulator.
+    #[arg(long)]
+    pub dump_trajectories: bool,
 }
 
 #[derive(Serialize)]
@@ -239,13 +251,42 @@ pub fn run(args: &ReachArgs) -> Result<()> {
     let z_axis = normal;
     let y_axis = z_axis.cross(&x_axis);
     let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x_axis, y_axis, z_axis]));
-    let board = BoxObstacle::new(
-        Isometry3::from_parts(
-            Translation3::from(centre.coords),
-            UnitQuaternion::from_rotation_matrix(&rot),
+    let (board, centre, half, normal) = match &args.board {
+        None => (
+            BoxObstacle::new(
+                Isometry3::from_parts(
+                    Translation3::from(centre.coords),
+                    UnitQuaternion::from_rotation_matrix(&rot),
+                ),
+                half,
+            )?,
+            centre,
+            half,
+            normal,
         ),
-        half,
-    )?;
+        Some(b) => {
+            if b.len() != 10 || b.iter().any(|v| !v.is_finite()) {
+                bail!("--board takes 10 finite numbers (centre, quaternion x y z w, size)");
+            }
+            let q = UnitQuaternion::from_quaternion(Quaternion::new(b[6], b[3], b[4], b[5]));
+            let half = Vector3::new(b[7], b[8], b[9]) * 0.5;
+            let thin = half.imin(); // index of the thinnest axis
+            let axis_n = q * Vector3::ith(thin, 1.0);
+            // the normal's sign: towards the arm
+            let c = Point3::new(b[0], b[1], b[2]);
+            let n = if (mid - c).dot(&axis_n) >= 0.0 {
+                axis_n
+            } else {
+                -axis_n
+            };
+            (
+                BoxObstacle::new(Isometry3::from_parts(Translation3::from(c.coords), q), half)?,
+                c,
+                half,
+                n,
+            )
+        }
+    };
     let src = ModelLinkDistances {
         capsules: vec![capsule],
         obstacles: vec![("board/0".into(), board)],
@@ -395,9 +436,7 @@ pub fn run(args: &ReachArgs) -> Result<()> {
          | end-effector error, link coupling | 1.02 cm (from the two points) | {:.2} cm |\n\
          | samples outside the limits, field x{}: CDMP | 0 (bounded) | {} |\n\
          | samples outside the limits, field x{}: DMP | > 0 (unbounded) | {} of {} |\n\n\
-         The board is placed so that the capsule model of the upper arm (radius {} m) \
-         penetrates it by {} m at the uncoupled final pose (the paper's figure); the paper \
-         measured distances in pybullet on the link meshes.\n",
+         {}\n",
         100.0 * summary.distance_without_m,
         100.0 * summary.distance_with_m,
         summary.ee_final_with_m[0],
@@ -409,10 +448,52 @@ pub fn run(args: &ReachArgs) -> Result<()> {
         summary.strong_factor,
         summary.strong_field_dmp_violations,
         summary.n_samples,
-        args.radius,
-        args.penetration,
+        match &args.board {
+            None => format!(
+                "The board is placed so that the capsule model of the upper arm (radius {} m) \
+                 penetrates it by {} m at the uncoupled final pose (the paper's figure); the \
+                 paper measured distances in pybullet on the link meshes.",
+                args.radius, args.penetration
+            ),
+            Some(b) => format!(
+                "The board was given (--board {b:?}); the upper arm is a capsule of radius {} m.",
+                args.radius
+            ),
+        },
     );
     plot::write_atomic(&args.out.join("table.md"), &table)?;
+    if args.dump_trajectories {
+        let stride = ((0.01 / args.dt).round() as usize).max(1);
+        let dump = |tr: &Trajectory| {
+            let n = tr.n_dofs;
+            let rows = |v: &[f64]| -> Vec<Vec<f64>> {
+                (0..tr.len())
+                    .step_by(stride)
+                    .map(|k| v[k * n..(k + 1) * n].to_vec())
+                    .collect()
+            };
+            serde_json::json!({
+                "times": (0..tr.len()).step_by(stride).map(|k| tr.times[k]).collect::<Vec<_>>(),
+                "positions": rows(&tr.positions),
+                "velocities": rows(&tr.velocities),
+                "accelerations": rows(&tr.accelerations),
+            })
+        };
+        let all = serde_json::json!({
+            "joints": summary.joints,
+            "lower": limits.lower(),
+            "upper": limits.upper(),
+            "strong_factor": cfg.coupling.strong_factor,
+            "without": dump(&without),
+            "with": dump(&with),
+            "strong_cdmp": dump(&strong_cdmp),
+            "strong_dmp": dump(&strong_dmp),
+        });
+        plot::write_atomic(
+            &args.out.join("trajectories.json"),
+            &serde_json::to_string(&all)?,
+        )?;
+    }
     let json = serde_json::to_string_pretty(&summary)?;
     plot::write_atomic(&args.out.join("summary.json"), &json)?;
     println!("{json}");
