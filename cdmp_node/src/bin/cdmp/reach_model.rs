@@ -60,6 +60,9 @@ pub struct ReachArgs {
     /// Influence distance of the link field [m] (default: `[coupling] link_influence_m`).
     #[arg(long)]
     pub influence: Option<f64>,
+    /// Factor of the "very strong" field (default: `[coupling] strong_factor`).
+    #[arg(long)]
+    pub strong_factor: Option<f64>,
     /// Integration step [s].
     #[arg(long, default_value_t = 1e-3)]
     pub dt: f64,
@@ -70,9 +73,12 @@ pub struct ReachArgs {
           value_names = ["CX", "CY", "CZ", "QX", "QY", "QZ", "QW", "SX", "SY", "SZ"])]
     pub board: Option<Vec<f64>>,
     /// Also write `trajectories.json`: the four rollouts (no coupling, coupling, strong-field
-    /// CDMP and plain DMP) at 100 Hz, for executing them in the simulator.
+    /// CDMP and plain DMP) every `--dump-dt`, for executing them in the simulator.
     #[arg(long)]
     pub dump_trajectories: bool,
+    /// Period of the samples in `trajectories.json` [s] (a multiple of `--dt`).
+    #[arg(long, default_value_t = 0.01)]
+    pub dump_dt: f64,
 }
 
 #[derive(Serialize)]
@@ -308,7 +314,11 @@ pub fn run(args: &ReachArgs) -> Result<()> {
     )?;
     link.damping = Damping::default();
     let with = cdmp_prim.rollout(&home, &q_goal, &opts, &mut link)?;
-    let strong = potential.scaled(cfg.coupling.strong_factor);
+    let strong_factor = args.strong_factor.unwrap_or(cfg.coupling.strong_factor);
+    if !(strong_factor.is_finite() && strong_factor >= 0.0) {
+        bail!("--strong-factor = {strong_factor} must be finite and >= 0");
+    }
+    let strong = potential.scaled(strong_factor);
     let mut link_strong =
         LinkCoupling::new(chain.clone(), &cfg.robot.end_effector, src.clone(), strong)?;
     let strong_cdmp = cdmp_prim.rollout(&home, &q_goal, &opts, &mut link_strong)?;
@@ -341,7 +351,7 @@ pub fn run(args: &ReachArgs) -> Result<()> {
         capsule_radius_m: args.radius,
         link_strength_m_s2: strength,
         link_influence_m: influence,
-        strong_factor: cfg.coupling.strong_factor,
+        strong_factor: strong_factor,
         duration_s: args.duration + args.settle,
         distance_without_m: last(&d_without),
         distance_with_m: last(&d_with),
@@ -404,7 +414,7 @@ pub fn run(args: &ReachArgs) -> Result<()> {
         &args.out.join("reach_model_strong_field.png"),
         &format!(
             "Field x{}: {name} of a plain DMP and of a CDMP",
-            cfg.coupling.strong_factor
+            strong_factor
         ),
         "time [s]",
         &format!("{name} [rad]"),
@@ -463,7 +473,7 @@ pub fn run(args: &ReachArgs) -> Result<()> {
     );
     plot::write_atomic(&args.out.join("table.md"), &table)?;
     if args.dump_trajectories {
-        let stride = ((0.01 / args.dt).round() as usize).max(1);
+        let stride = ((args.dump_dt / args.dt).round() as usize).max(1);
         let dump = |tr: &Trajectory| {
             let n = tr.n_dofs;
             let rows = |v: &[f64]| -> Vec<Vec<f64>> {
@@ -483,7 +493,7 @@ pub fn run(args: &ReachArgs) -> Result<()> {
             "joints": summary.joints,
             "lower": limits.lower(),
             "upper": limits.upper(),
-            "strong_factor": cfg.coupling.strong_factor,
+            "strong_factor": strong_factor,
             "without": dump(&without),
             "with": dump(&with),
             "strong_cdmp": dump(&strong_cdmp),
