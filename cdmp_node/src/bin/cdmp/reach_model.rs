@@ -351,7 +351,7 @@ pub fn run(args: &ReachArgs) -> Result<()> {
         capsule_radius_m: args.radius,
         link_strength_m_s2: strength,
         link_influence_m: influence,
-        strong_factor: strong_factor,
+        strong_factor,
         duration_s: args.duration + args.settle,
         distance_without_m: last(&d_without),
         distance_with_m: last(&d_with),
