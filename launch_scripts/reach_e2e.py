@@ -1,0 +1,672 @@
+#!/usr/bin/env python3
+"""Reaching with link obstacle avoidance (paper IV-B, Fig. 4a-b) end to end, measured in the simulator.
+
+    python launch_scripts/reach_e2e.py --out DIR [--domain-id N] [--board sim|scene]
+
+(after `source launch_scripts/env.sh`; `launch_scripts/reach.sh --out DIR` does both). Starts the sim
+bridge (`python -m sim_bridge.node`, live scene "empty") and the cdmp node (`cdmp node`, plan mode) on
+one private ROS_DOMAIN_ID, then:
+
+1. Sends the Cartesian goal (0.350, 0.091, 0.853) m on /cdmp/goal_point with no obstacle: the node's
+   uncoupled plan T0 (IK inside the limits, CDMP).
+2. Places ONE board for node and bridge: by default (`--board sim`) a 12 x 12 x 1 cm board at the
+   final pose of the upper arm of T0, perpendicular to the arm's final motion and penetrated by
+   1.37 cm by the arm's convex hull *in pybullet* (sim_bridge.scenegen.reaching_board, the procedure
+   of config/scenes.toml's reaching board, applied to the node's IK posture; the scene's own board is
+   calibrated for the bridge's IK posture, which differs). `--board scene` uses the scene's board as
+   it is. The board goes to both on /cdmp/obstacles (one marker).
+3. Replays T0 in the live simulation and records /cdmp/link_distances (l_upper_arm): the distance
+   without coupling; snapshot (Fig. 4a).
+4. Sends the goal again: the node couples its upper-arm capsule model to the board (Eq. 8-12);
+   the bridge tracks T1 live; distance with coupling; snapshot (Fig. 4b).
+5. T0 and T1 through /sim/execute_rollout (fresh pybullet world, board mirrored): measured joint
+   positions, end-effector path, smallest distance over all monitored links, limit violations.
+6. A very strong field (`--strong-factor`, default 500 x the link strength): the node restarted with
+   `link_field_factor` = that factor plans T2 (CDMP); `cdmp reach-model --board <the same board>
+   --strong-factor F --dump-trajectories` gives the plain DMP under the same field (the node never
+   publishes an unbounded trajectory). Both run through /sim/execute_rollout, whose hard stops are the
+   CDMP limits widened by 0.5 rad: the measured limit violations (physics steps at 1 kHz with a joint
+   outside the CDMP limits). At config/robot.toml's `strong_factor` (1000) the CDMP reference is still
+   inside the limits but moves at ~110 rad/s and ~7e4 rad/s^2, which computed torque cannot track: the
+   measured joints then leave the limits too; that pair (reach-model CDMP and DMP) is executed and
+   reported under `strong_field_at_config_factor`.
+
+Writes DIR/summary.json (keys `paper_<name>` next to `<name>` for launch_scripts/report.py),
+DIR/reach_sim_link_distance.png, DIR/reach_sim_strong_field.png, DIR/snapshot_*.png, DIR/logs/.
+Exit code 0 when everything ran (the numbers are judged by tests/test_reach_e2e.py), 1 otherwise.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+GOAL = (0.350, 0.091, 0.853)
+PAPER = {
+    "link_distance_without_m": -0.0137,
+    "link_distance_with_m": 0.0103,
+    "ee_final": [0.354, 0.083, 0.848],
+    "strong_field_cdmp_violations": 0,
+    "strong_field_dmp_violations": "> 0",
+}
+LINK = "l_upper_arm"
+BOARD_NS, BOARD_ID = "reach_board", 0
+BOARD_OID = f"{BOARD_NS}/{BOARD_ID}"
+# plan period of the strong-field node: the node integrates its plan at the trajectory period, and
+# at 10 ms a x500 field makes the CDMP chatter between its limits faster than the plant can follow
+STRONG_DT = 0.001
+
+
+class Failure(RuntimeError):
+    """A step of the experiment failed (message says which and why)."""
+
+
+def log(msg: str) -> None:
+    print(f"[reach {time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+def wait(pred: Callable[[], Any], timeout: float, what: str, interval: float = 0.02) -> Any:
+    """Polls ``pred`` until truthy (returned) or raises Failure after ``timeout`` seconds."""
+    end = time.monotonic() + timeout
+    while True:
+        v = pred()
+        if v:
+            return v
+        if time.monotonic() >= end:
+            raise Failure(f"timed out after {timeout:.0f} s waiting for {what}")
+        time.sleep(interval)
+
+
+# -- processes -------------------------------------------------------------------------------------
+class Procs:
+    """Child processes with log files; ``stop_all`` (SIGINT, SIGTERM, SIGKILL with deadlines)."""
+
+    def __init__(self, logdir: Path, env: dict[str, str]) -> None:
+        self.logdir, self.env = logdir, env
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+
+    def start(self, name: str, argv: list[str]) -> subprocess.Popen[bytes]:
+        with open(self.logdir / f"{name}.log", "wb") as f:
+            p = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT, env=self.env, cwd=str(ROOT),
+                                 stdin=subprocess.DEVNULL)
+        self.procs[name] = p
+        return p
+
+    def check(self) -> None:
+        for name, p in self.procs.items():
+            if p.poll() is not None:
+                tail = (self.logdir / f"{name}.log").read_text(errors="replace")[-2000:]
+                raise Failure(f"{name} exited with code {p.returncode}:\n{tail}")
+
+    def stop(self, name: str) -> None:
+        p = self.procs.pop(name, None)
+        if p is None or p.poll() is not None:
+            return
+        for sig, t in ((signal.SIGINT, 8.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+            try:
+                p.send_signal(sig)
+                p.wait(timeout=t)
+                return
+            except subprocess.TimeoutExpired:
+                continue
+            except ProcessLookupError:
+                return
+
+    def stop_all(self) -> None:
+        for name in list(self.procs)[::-1]:
+            try:
+                self.stop(name)
+            except Exception as e:  # noqa: BLE001 - keep stopping the others
+                log(f"stopping {name}: {e}")
+
+
+def node_config(path: Path, field_factor: float | None = None, dt_s: float | None = None) -> Path:
+    """config/node.toml with an absolute robot path (and a link field factor, a plan period)."""
+    text = (ROOT / "config" / "node.toml").read_text()
+    out = []
+    for line in text.splitlines():
+        if line.startswith("robot = "):
+            line = f'robot = "{ROOT / "config" / "robot.toml"}"'
+        elif field_factor is not None and line.startswith("link_field_factor"):
+            line = f"link_field_factor = {field_factor!r}"
+        elif dt_s is not None and line.startswith("dt_s"):
+            line = f"dt_s = {dt_s!r}"
+        out.append(line)
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+def strong_factor() -> float:
+    import tomllib
+
+    cfg = tomllib.loads((ROOT / "config" / "robot.toml").read_text())
+    return float(cfg.get("coupling", {}).get("strong_factor", 1000.0))
+
+
+# -- board -------------------------------------------------------------------------------------------
+def board_in_sim(q_goal: list[float], penetration: float) -> dict[str, Any]:
+    """The board at the final upper-arm pose of ``q_goal`` (active joints), penetrated by
+    ``penetration`` by the arm's convex hull in pybullet, and the link distances there."""
+    from sim_bridge.config import load_robot
+    from sim_bridge.plant import Plant
+    from sim_bridge.scene import Scene
+    from sim_bridge.scenegen import reaching_board
+
+    cfg = load_robot(str(ROOT / "config" / "robot.toml"))
+    plant = Plant(cfg)
+    try:
+        scene = Scene(plant)
+        q = plant.home.copy()
+        q[plant.active_dofs] = q_goal
+        spec = reaching_board(plant, scene, q, link=LINK, penetration=penetration)
+        scene.add_obstacle(spec)
+        plant.reset(q)
+        d = {x.link_name: x.distance for x in scene.link_distances(list(cfg.monitored_links), 0.5)}
+        return {"source": f"sim: calibrated in pybullet at the node's uncoupled final pose "
+                          f"(-{penetration * 100:.2f} cm, {LINK} convex hull)",
+                "position": list(spec.position), "orientation": list(spec.orientation), "size": list(spec.size),
+                "link_distances_at_goal_m": d}
+    finally:
+        plant.close()
+
+
+def board_of_scene() -> dict[str, Any]:
+    from sim_bridge.config import load_scenes
+
+    o = load_scenes(str(ROOT / "config" / "scenes.toml"))["reaching"].obstacles[0]
+    return {"source": "scene: config/scenes.toml [[reaching.obstacles]] (calibrated for the bridge's IK posture)",
+            "position": list(o.position), "orientation": list(o.orientation), "size": list(o.size)}
+
+
+def board_marker(board: dict[str, Any]) -> Any:
+    from visualization_msgs.msg import Marker
+
+    m = Marker()
+    m.header.frame_id = "world"
+    m.ns, m.id, m.action, m.type = BOARD_NS, BOARD_ID, Marker.ADD, Marker.CUBE
+    p, o, s = board["position"], board["orientation"], board["size"]
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in p)
+    m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = (float(v) for v in o)
+    m.scale.x, m.scale.y, m.scale.z = (float(v) for v in s)
+    m.color.r, m.color.g, m.color.b, m.color.a = 0.2, 0.6, 0.9, 0.6
+    return m
+
+
+# -- ROS side ----------------------------------------------------------------------------------------
+class Rig:
+    """The cdmp_client plus what the experiment needs from the bridge."""
+
+    def __init__(self, domain_id: int) -> None:
+        from cdmp_client import CdmpClient
+        from cdmp_msgs.msg import LinkDistanceArray
+        from cdmp_msgs.srv import ExecuteRollout
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from std_srvs.srv import Trigger
+        from trajectory_msgs.msg import JointTrajectory
+
+        self.c = CdmpClient(domain_id=domain_id, name="reach_e2e")
+        n = self.c.node
+        self.distances: list[tuple[float, dict[str, float]]] = []
+        self.q: dict[str, float] = {}
+        self.q_time = 0.0
+        n.create_subscription(LinkDistanceArray, "/cdmp/link_distances", self._on_ld, 50)
+        n.create_subscription(JointState, "/joint_states", self._on_js, 10)
+        self.pub_traj = n.create_publisher(JointTrajectory, "/cdmp/trajectory",
+                                           QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.srv_reset = n.create_client(Trigger, "/sim/reset")
+        self.srv_snapshot = n.create_client(Trigger, "/sim/snapshot")
+        self.srv_rollout = n.create_client(ExecuteRollout, "/sim/execute_rollout")
+        self.Trigger, self.ExecuteRollout = Trigger, ExecuteRollout
+
+    def _on_ld(self, msg: Any) -> None:
+        d = {x.link_name: float(x.distance) for x in msg.distances if x.obstacle_id == BOARD_OID}
+        self.distances.append((time.monotonic(), d))
+
+    def _on_js(self, msg: Any) -> None:
+        self.q = dict(zip(msg.name, msg.position))
+        self.q_time = time.monotonic()
+
+    def close(self) -> None:
+        self.c.close()
+
+    def call(self, client: Any, req: Any, timeout: float) -> Any:
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise Failure(f"service {client.srv_name} not available within {timeout} s")
+        fut = client.call_async(req)
+        wait(fut.done, timeout, f"reply of {client.srv_name}")
+        return fut.result()
+
+    def active_q(self, names: list[str]) -> np.ndarray | None:
+        if not self.q or time.monotonic() - self.q_time > 0.5:
+            return None
+        return np.array([self.q.get(j, math.nan) for j in names])
+
+    def reset_home(self, names: list[str], home: list[float]) -> None:
+        r = self.call(self.srv_reset, self.Trigger.Request(), 20.0)
+        if not r.success:
+            raise Failure(f"/sim/reset: {r.message}")
+        h = np.array(home)
+
+        def at_home() -> bool:
+            q = self.active_q(names)
+            return q is not None and bool(np.all(np.abs(q - h) < 1e-3))
+
+        wait(at_home, 10.0, "/joint_states at home after /sim/reset")
+        time.sleep(0.3)  # the node's start state: fresh joint states at home
+
+    def snapshot(self, dest: Path) -> Path:
+        r = self.call(self.srv_snapshot, self.Trigger.Request(), 30.0)
+        if not r.success:
+            raise Failure(f"/sim/snapshot: {r.message}")
+        shutil.copyfile(r.message, dest)
+        return dest
+
+    def publish_board(self, board: dict[str, Any], timeout: float = 15.0) -> dict[str, str]:
+        st = self.c.wait_status(self.c.publish_markers([board_marker(board)]), timeout=timeout)
+        if st is None or not st.accepted:
+            raise Failure(f"node did not accept the board marker: {st}")
+        n0 = len(self.distances)
+        wait(lambda: any(LINK in d for _, d in self.distances[n0:]), timeout,
+             f"the bridge's /cdmp/link_distances for {BOARD_OID}")
+        return st.values
+
+    def plan(self, timeout: float = 20.0) -> tuple[Any, dict[str, str], float]:
+        """Goal point -> (trajectory, status values, receive time)."""
+        n0 = len(self.c.trajectories)
+        st = self.c.wait_status(self.c.publish_goal_point(*GOAL), timeout=timeout)
+        if st is None or not st.accepted:
+            raise Failure(f"goal point {GOAL} not accepted: {st}")
+        if not self.c.wait_until(lambda: len(self.c.trajectories) > n0, timeout):
+            raise Failure("no /cdmp/trajectory after the accepted goal point")
+        t_rx, msg = self.c.trajectories[n0]
+        return msg, st.values, t_rx
+
+    def record_live(self, t0: float, duration: float) -> tuple[np.ndarray, np.ndarray]:
+        """(times since t0, l_upper_arm distances) of /cdmp/link_distances between t0 and t0 + duration."""
+        end = t0 + duration
+        wait(lambda: time.monotonic() >= end, duration + 5.0, "the end of the live motion")
+        rows = [(t - t0, d[LINK]) for t, d in list(self.distances) if t0 <= t <= end and LINK in d]
+        if len(rows) < 10:
+            raise Failure(f"only {len(rows)} /cdmp/link_distances samples of {LINK} during the live motion")
+        a = np.array(rows)
+        return a[:, 0], a[:, 1]
+
+    def rollout(self, traj: Any, settle: float, stride: int = 10) -> dict[str, Any]:
+        req = self.ExecuteRollout.Request()
+        req.scene, req.trajectory, req.settle_time = "empty", traj, float(settle)
+        req.sample_stride, req.release_ball = stride, False
+        r = self.call(self.srv_rollout, req, 120.0)
+        if not r.success:
+            raise Failure(f"/sim/execute_rollout: {r.message}")
+        n = len(r.joint_names)
+        return {"dt": r.dt, "joints": list(r.joint_names),
+                "positions": np.array(r.positions).reshape(-1, n),
+                "ee_path": np.array([[p.x, p.y, p.z] for p in r.ee_path]),
+                "min_link_distance": r.min_link_distance, "limit_violations": int(r.limit_violations),
+                "max_limit_violation": r.max_limit_violation, "tracking_rmse": r.tracking_rmse,
+                "wall_time": r.wall_time, "sim_time": r.sim_time}
+
+
+def trajectory_msg(names: list[str], d: dict[str, Any]) -> Any:
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    m = JointTrajectory()
+    m.joint_names = list(names)
+    for t, p, v, a in zip(d["times"], d["positions"], d["velocities"], d["accelerations"]):
+        ns = int(round(t * 1e9))
+        m.points.append(JointTrajectoryPoint(positions=[float(x) for x in p], velocities=[float(x) for x in v],
+                                             accelerations=[float(x) for x in a],
+                                             time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9)))
+    return m
+
+
+def traj_arrays(msg: Any) -> tuple[np.ndarray, np.ndarray]:
+    t = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points])
+    return t, np.array([list(p.positions) for p in msg.points])
+
+
+def floats(s: str) -> list[float]:
+    return [float(x) for x in s.strip("[]() ").split(",")]
+
+
+# -- replay of measured postures in pybullet: per-link distance along a rollout ------------------------
+def hull_distances(board: dict[str, Any], names: list[str], positions: np.ndarray) -> np.ndarray:
+    """l_upper_arm convex-hull distance to the board at each measured posture (rollout samples)."""
+    from sim_bridge.config import ObstacleSpec, load_robot
+    from sim_bridge.plant import Plant
+    from sim_bridge.scene import Scene
+
+    cfg = load_robot(str(ROOT / "config" / "robot.toml"))
+    plant = Plant(cfg)
+    try:
+        scene = Scene(plant)
+        scene.add_obstacle(ObstacleSpec(BOARD_OID, "box", tuple(board["size"]), tuple(board["position"]),  # type: ignore[arg-type]
+                                        tuple(board["orientation"]), (0.2, 0.6, 0.9, 0.6)))  # type: ignore[arg-type]
+        idx = [list(cfg.active_joints).index(j) for j in names]
+        out = np.empty(len(positions))
+        for k, qa in enumerate(positions):
+            q = plant.home.copy()
+            q[plant.active_dofs[idx]] = qa
+            plant.reset(q)
+            out[k] = scene.link_distances([LINK], 0.5)[0].distance
+        return out
+    finally:
+        plant.close()
+
+
+# -- plots ---------------------------------------------------------------------------------------------
+def plot_distances(path: Path, live: dict[str, tuple[np.ndarray, np.ndarray]],
+                   replay: dict[str, tuple[np.ndarray, np.ndarray]], factor: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+    colors = {"without coupling": "tab:blue", "with link coupling (Eq. 12)": "tab:red",
+              f"field x{factor:g} (CDMP)": "tab:orange"}
+    for k, (t, d) in live.items():
+        ax.plot(t, d * 100, color=colors.get(k, "k"), lw=2, label=f"{k}: live /cdmp/link_distances")
+    for k, (t, d) in replay.items():
+        ax.plot(t, d * 100, color=colors.get(k, "k"), lw=1, ls="--", label=f"{k}: execute_rollout, replayed")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.axhline(-1.37, color="tab:blue", lw=0.6, ls=":", label="paper, without: -1.37 cm")
+    ax.axhline(1.03, color="tab:red", lw=0.6, ls=":", label="paper, with: +1.03 cm")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"{LINK} to board, signed [cm]")
+    ax.set_title("Reaching with link avoidance in pybullet: upper arm (convex hull) to board")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_strong(path: Path, joint: str, dt: float, cdmp: np.ndarray, dmp: np.ndarray,
+                lo: float, hi: float, stop: float, t_ref: tuple[np.ndarray, np.ndarray] | None,
+                factor: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+    ax.plot(np.arange(len(dmp)) * dt, dmp, color="tab:blue", lw=2, label="plain DMP, measured in pybullet")
+    ax.plot(np.arange(len(cdmp)) * dt, cdmp, color="tab:red", lw=2, label="CDMP (node), measured in pybullet")
+    if t_ref is not None:
+        ax.plot(t_ref[0], t_ref[1], color="tab:red", lw=0.8, ls="--", label="CDMP (node), reference")
+    for v, lab in ((lo, "CDMP limits"), (hi, None)):
+        ax.axhline(v, color="k", ls="--", lw=1, label=lab)
+    for v, lab in ((lo - stop, f"hard stops (limits +- {stop:g} rad)"), (hi + stop, None)):
+        ax.axhline(v, color="grey", ls=":", lw=1, label=lab)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"{joint} [rad]")
+    ax.set_title(f"Field x{factor:g}: {joint}, CDMP vs plain DMP (simulator)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+# -- the experiment ------------------------------------------------------------------------------------
+def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float) -> dict[str, Any]:
+    t_start = time.monotonic()
+    logs = out / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    snaps = out / "logs" / "snapshots"
+    snaps.mkdir(exist_ok=True)
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    cdmp_bin = os.environ.get("CDMP_BIN", str(ROOT / "target" / "release" / "cdmp"))
+    if not Path(cdmp_bin).exists():
+        raise Failure(f"{cdmp_bin} missing: run launch_scripts/setup.sh (cargo build --release)")
+    from cdmp_client import ARM_JOINTS, HOME
+
+    procs = Procs(logs, env)
+    rig: Rig | None = None
+    s: dict[str, Any] = {"experiment": "reaching with link obstacle avoidance (paper IV-B, Fig. 4a-b), "
+                                       "node + pybullet bridge over DDS",
+                         "goal_m": list(GOAL), "ros_domain_id": domain_id}
+    try:
+        log(f"starting the bridge and the node on ROS_DOMAIN_ID={domain_id} (logs in {logs})")
+        procs.start("bridge", [sys.executable, "-m", "sim_bridge.node", "--config", str(ROOT / "config/robot.toml"),
+                               "--scenes", str(ROOT / "config/scenes.toml"), "--scene", "empty",
+                               "--ros-args", "-p", f"snapshot_dir:={snaps}"])
+        procs.start("node", [cdmp_bin, "node", "--config", str(node_config(logs / "node.toml"))])
+        rig = Rig(domain_id)
+        c = rig.c
+        if not c.wait_connected(60.0):
+            procs.check()
+            raise Failure("the node's topics did not match within 60 s")
+        if not c.wait_ready(90.0):
+            procs.check()
+            raise Failure("the node did not get the bridge's /joint_states within 90 s")
+        procs.check()
+        log("node ready; bridge publishing /joint_states")
+
+        # 1. uncoupled plan
+        rig.reset_home(ARM_JOINTS, HOME)
+        t0_msg, st0, _ = rig.plan()
+        names = list(t0_msg.joint_names)
+        tt0, P0 = traj_arrays(t0_msg)
+        duration = float(tt0[-1])
+        s["node_status_without"] = st0
+        s["node_ee_final_without"] = floats(st0["ee_final"]) if "ee_final" in st0 else None
+        s["q_goal_rad"] = P0[-1].tolist()
+        s["joints"] = names
+        log(f"uncoupled plan: {len(t0_msg.points)} points over {duration:.2f} s, status {st0.get('link_coupling')}")
+        time.sleep(duration + 0.5)  # the live bridge tracks it (no board yet)
+
+        # 2. one board for node and bridge
+        board = board_in_sim(P0[-1].tolist(), 0.0137) if board_kind == "sim" else board_of_scene()
+        s["board"] = board
+        log(f"board: {board['source']}: position {np.round(board['position'], 4).tolist()}")
+        rig.reset_home(ARM_JOINTS, HOME)
+        st_obs = rig.publish_board(board)
+        s["node_status_obstacles"] = st_obs
+        rig.snapshot(out / "snapshot_start.png")
+
+        # 3. live replay of T0 with the board (distance without coupling)
+        t0_msg.header.stamp.sec, t0_msg.header.stamp.nanosec = 0, 0
+        t_send = time.monotonic()
+        rig.pub_traj.publish(t0_msg)
+        live: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        live["without coupling"] = rig.record_live(t_send, duration + settle)
+        rig.snapshot(out / "snapshot_without_coupling.png")
+
+        # 4. coupled plan, tracked live
+        rig.reset_home(ARM_JOINTS, HOME)
+        t1_msg, st1, t_rx = rig.plan()
+        tt1, P1 = traj_arrays(t1_msg)
+        s["node_status_with"] = st1
+        log(f"coupled plan: link_coupling={st1.get('link_coupling')}, model distance final "
+            f"{st1.get('link_distance_final_m')} m, ee_final {st1.get('ee_final')}")
+        live["with link coupling (Eq. 12)"] = rig.record_live(t_rx, float(tt1[-1]) + settle)
+        rig.snapshot(out / "snapshot_with_coupling.png")
+
+        def final(tr: tuple[np.ndarray, np.ndarray]) -> float:
+            return float(np.median(tr[1][-10:]))
+
+        # 5. rollouts of T0 and T1 in a fresh world
+        r0 = rig.rollout(t0_msg, settle)
+        r1 = rig.rollout(t1_msg, settle)
+        log(f"rollouts: min link distance without {r0['min_link_distance']:+.4f}, with {r1['min_link_distance']:+.4f} m")
+
+        # 6. strong field: node (CDMP) and reach-model (plain DMP), same board
+        sf_config = strong_factor()
+        procs.stop("node")
+        procs.start("node_strong", [cdmp_bin, "node", "--config", str(node_config(logs / "node_strong.toml", sf, STRONG_DT))])
+        if not c.wait_connected(60.0) or not c.wait_ready(60.0):
+            procs.check()
+            raise Failure("the strong-field node did not come up")
+        rig.reset_home(ARM_JOINTS, HOME)
+        rig.publish_board(board)
+        t2_msg, st2, t2_rx = rig.plan()
+        tt2, P2 = traj_arrays(t2_msg)
+        s["node_status_strong"] = st2
+        live[f"field x{sf:g} (CDMP)"] = rig.record_live(t2_rx, float(tt2[-1]) + settle)
+        r2 = rig.rollout(t2_msg, settle)
+        b = board
+        def reach_model(factor: float, d: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+            subprocess.run([cdmp_bin, "reach-model", "--out", str(d), "--config", str(ROOT / "config/robot.toml"),
+                            "--board", *[f"{v:.9g}" for v in (*b["position"], *b["orientation"], *b["size"])],
+                            "--strong-factor", f"{factor:g}", "--dump-trajectories",
+                            "--duration", f"{duration:g}", "--settle", "1"],
+                           check=True, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, timeout=120, cwd=str(ROOT))
+            return json.loads((d / "summary.json").read_text()), json.loads((d / "trajectories.json").read_text())
+
+        rm, dumps = reach_model(sf, logs / "reach_model")
+        r_dmp = rig.rollout(trajectory_msg(dumps["joints"], dumps["strong_dmp"]), settle)
+        r_cdmp_model = rig.rollout(trajectory_msg(dumps["joints"], dumps["strong_cdmp"]), settle)
+        extreme: dict[str, Any] = {}
+        if sf_config != sf:
+            # the config's factor (x1000): the CDMP reference is bounded, the plant cannot follow it
+            rmx, dx = reach_model(sf_config, logs / f"reach_model_x{sf_config:g}")
+            rx_c = rig.rollout(trajectory_msg(dx["joints"], dx["strong_cdmp"]), settle)
+            rx_d = rig.rollout(trajectory_msg(dx["joints"], dx["strong_dmp"]), settle)
+            Pc_ref = np.array(dx["strong_cdmp"]["positions"])
+            lo_, hi_ = np.array(dx["lower"]), np.array(dx["upper"])
+            extreme = {
+                "factor": sf_config,
+                "cdmp_reference_samples_outside_limits": int(np.sum(np.any((Pc_ref < lo_) | (Pc_ref > hi_), axis=1))),
+                "dmp_reference_samples_outside_limits": rmx["strong_field_dmp_violations"],
+                "cdmp_reference_max_speed_rad_s": float(np.abs(np.array(dx["strong_cdmp"]["velocities"])).max()),
+                "cdmp_reference_max_acceleration_rad_s2": float(np.abs(np.array(dx["strong_cdmp"]["accelerations"])).max()),
+                "cdmp_measured_violations": rx_c["limit_violations"],
+                "cdmp_measured_max_violation_rad": rx_c["max_limit_violation"],
+                "cdmp_tracking_rmse_rad": rx_c["tracking_rmse"],
+                "dmp_measured_violations": rx_d["limit_violations"],
+                "dmp_measured_max_violation_rad": rx_d["max_limit_violation"],
+            }
+        log(f"strong field: violations CDMP (node) {r2['limit_violations']}, CDMP (reach-model) "
+            f"{r_cdmp_model['limit_violations']}, plain DMP {r_dmp['limit_violations']}")
+
+        # replayed per-link distances along the measured rollouts
+        replay = {}
+        for k, r in (("without coupling", r0), ("with link coupling (Eq. 12)", r1)):
+            replay[k] = (np.arange(len(r["positions"])) * r["dt"], hull_distances(board, r["joints"], r["positions"]))
+
+        # -- summary
+        lo, hi = np.array(dumps["lower"]), np.array(dumps["upper"])
+        ee1, ee0 = r1["ee_path"][-1], r0["ee_path"][-1]
+        goal = np.array(GOAL)
+        s.update({
+            "link": LINK,
+            "link_distance_without_m": final(live["without coupling"]),
+            "link_distance_with_m": final(live["with link coupling (Eq. 12)"]),
+            "ee_final": ee1.round(5).tolist(),
+            "strong_field_cdmp_violations": r2["limit_violations"],
+            "strong_field_dmp_violations": r_dmp["limit_violations"],
+        })
+        s.update({f"paper_{k}": v for k, v in PAPER.items()})
+        s.update({
+            "measured_in": "pybullet (sim bridge): distances = live /cdmp/link_distances of l_upper_arm "
+                           "(convex hull) at the end of the motion (median of the last 10 samples, 50 Hz); "
+                           "ee_final and violations from /sim/execute_rollout",
+            "link_distance_min_with_m_live": float(live["with link coupling (Eq. 12)"][1].min()),
+            "link_distance_without_m_replayed": float(replay["without coupling"][1][-1]),
+            "link_distance_with_m_replayed": float(replay["with link coupling (Eq. 12)"][1][-1]),
+            "rollout_min_link_distance_all_links_without_m": r0["min_link_distance"],
+            "rollout_min_link_distance_all_links_with_m": r1["min_link_distance"],
+            "ee_final_without": ee0.round(5).tolist(),
+            "ee_error_m": float(np.linalg.norm(ee1 - goal)),
+            "ee_error_without_m": float(np.linalg.norm(ee0 - goal)),
+            "paper_ee_error_m": float(np.linalg.norm(np.array(PAPER["ee_final"]) - goal)),
+            "tracking_rmse_rad": {"without": r0["tracking_rmse"], "with": r1["tracking_rmse"],
+                                  "strong_cdmp": r2["tracking_rmse"], "strong_dmp": r_dmp["tracking_rmse"]},
+            "model_link_distance_with_m": float(st1["link_distance_final_m"]) if "link_distance_final_m" in st1 else None,
+            "model_link_distance_min_with_m": float(st1["link_distance_min_m"]) if "link_distance_min_m" in st1 else None,
+            "model_link_distance_without_m": rm["distance_without_m"],
+            "model_ee_final_with": floats(st1["ee_final"]) if "ee_final" in st1 else None,
+            "model_note": "node/reach-model kinematic model: the upper arm as a capsule of radius 3 cm between "
+                          "l_shoulder_3 and l_elbow_1; the simulator measures the link's convex hull",
+            "strong_factor": sf,
+            "strong_factor_config": sf_config,
+            "strong_field_at_config_factor": extreme or None,
+            "strong_field_unit": "physics steps (1 kHz) with a measured joint outside the CDMP limits",
+            "strong_field_cdmp_max_violation_rad": r2["max_limit_violation"],
+            "strong_field_dmp_max_violation_rad": r_dmp["max_limit_violation"],
+            "strong_field_cdmp_reach_model_violations": r_cdmp_model["limit_violations"],
+            "strong_field_cdmp_reference_min_margin_rad": float(np.min(np.minimum(P2 - lo, hi - P2))),
+            "strong_field_dmp_model_violations_samples": rm["strong_field_dmp_violations"],
+            "strong_field_cdmp_model_violations_samples": rm["strong_field_cdmp_violations"],
+            "strong_field_model_link_distance_m": float(st2["link_distance_final_m"]) if "link_distance_final_m" in st2 else None,
+            "strong_field_link_distance_live_m": final(live[f"field x{sf:g} (CDMP)"]),
+            "ik_q_node_minus_reach_model_rad": float(np.max(np.abs(P0[-1] - np.array(rm["ik_q_rad"])))),
+        })
+        # plots
+        plot_distances(out / "reach_sim_link_distance.png", live, replay, sf)
+        Pd, Pc = r_dmp["positions"], r2["positions"]
+        ex = [max(float(np.max(lo[i] - Pd[:, i])), float(np.max(Pd[:, i] - hi[i]))) for i in range(len(lo))]
+        w = int(np.argmax(ex))
+        s["strong_field_plot_joint"] = names[w]
+        plot_strong(out / "reach_sim_strong_field.png", names[w], r_dmp["dt"], Pc[:, w], Pd[:, w],
+                    float(lo[w]), float(hi[w]), 0.5, (tt2, P2[:, w]), sf)
+        s["files"] = sorted(p.name for p in out.glob("*.png"))
+        s["wall_time_s"] = round(time.monotonic() - t_start, 1)
+        return s
+    finally:
+        if rig is not None:
+            try:
+                rig.close()
+            except Exception as e:  # noqa: BLE001
+                log(f"closing the client: {e}")
+        procs.stop_all()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: env, else 100 + pid %% 100)")
+    ap.add_argument("--board", choices=("sim", "scene"), default="sim")
+    ap.add_argument("--settle", type=float, default=1.0, help="time after the motion before measuring [s]")
+    ap.add_argument("--strong-factor", type=float, default=500.0,
+                    help="factor of the very strong field in the simulator (default 500: at robot.toml's 1000 the "
+                         "CDMP reference stays inside but is too fast for the plant; that case is reported too)")
+    a = ap.parse_args(argv)
+    domain = a.domain_id if a.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID") or 100 + os.getpid() % 100)
+    out = a.out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+
+    def on_term(signum: int, _frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, on_term)
+    try:
+        s = run(out, domain, a.board, a.settle, a.strong_factor)
+    except Failure as e:
+        log(f"FAILED: {e}")
+        return 1
+    (out / "summary.json").write_text(json.dumps(s, indent=2) + "\n")
+    keys = ("link_distance_without_m", "link_distance_with_m", "ee_final", "strong_field_cdmp_violations",
+            "strong_field_dmp_violations")
+    for k in keys:
+        log(f"{k}: ours {s[k]}, paper {s['paper_' + k]}")
+    log(f"wrote {out / 'summary.json'} ({s['wall_time_s']} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
