@@ -30,6 +30,8 @@ one private ROS_DOMAIN_ID, then:
    inside the limits but moves at ~110 rad/s and ~7e4 rad/s^2, which computed torque cannot track: the
    measured joints then leave the limits too; that pair (reach-model CDMP and DMP) is executed and
    reported under `strong_field_at_config_factor`.
+7. With `--online`: the node restarted in online mode (link coupling from the bridge's live
+   /cdmp/link_distances instead of the capsule model), same goal: keys `*_online`.
 
 Writes DIR/summary.json (keys `paper_<name>` next to `<name>` for launch_scripts/report.py),
 DIR/reach_sim_link_distance.png, DIR/reach_sim_strong_field.png, DIR/snapshot_*.png, DIR/logs/.
@@ -70,6 +72,23 @@ BOARD_OID = f"{BOARD_NS}/{BOARD_ID}"
 # plan period of the strong-field node: the node integrates its plan at the trajectory period, and
 # at 10 ms a x500 field makes the CDMP chatter between its limits faster than the plant can follow
 STRONG_DT = 0.001
+
+
+def _node_limits() -> tuple[list[str], list[float], list[float]]:
+    import tomllib
+
+    j = tomllib.loads((ROOT / "config" / "node.toml").read_text())["joints"]
+    return list(j["names"]), [float(v) for v in j["lower"]], [float(v) for v in j["upper"]]
+
+
+def LOWER_OF(names: list[str]) -> list[float]:  # noqa: N802 - reads like a constant
+    n, lo, _ = _node_limits()
+    return [lo[n.index(x)] for x in names]
+
+
+def UPPER_OF(names: list[str]) -> list[float]:  # noqa: N802
+    n, _, hi = _node_limits()
+    return [hi[n.index(x)] for x in names]
 
 
 class Failure(RuntimeError):
@@ -135,8 +154,9 @@ class Procs:
                 log(f"stopping {name}: {e}")
 
 
-def node_config(path: Path, field_factor: float | None = None, dt_s: float | None = None) -> Path:
-    """config/node.toml with an absolute robot path (and a link field factor, a plan period)."""
+def node_config(path: Path, field_factor: float | None = None, dt_s: float | None = None,
+                mode: str | None = None) -> Path:
+    """config/node.toml with an absolute robot path (and a link field factor, a plan period, a mode)."""
     text = (ROOT / "config" / "node.toml").read_text()
     out = []
     for line in text.splitlines():
@@ -144,6 +164,8 @@ def node_config(path: Path, field_factor: float | None = None, dt_s: float | Non
             line = f'robot = "{ROOT / "config" / "robot.toml"}"'
         elif field_factor is not None and line.startswith("link_field_factor"):
             line = f"link_field_factor = {field_factor!r}"
+        elif mode is not None and line.startswith("mode = "):
+            line = f'mode = "{mode}"'
         elif dt_s is not None and line.startswith("dt_s"):
             line = f"dt_s = {dt_s!r}"
         out.append(line)
@@ -371,6 +393,22 @@ def hull_distances(board: dict[str, Any], names: list[str], positions: np.ndarra
         plant.close()
 
 
+def ee_of(names: list[str], q_active: np.ndarray) -> list[float]:
+    """End-effector position (pybullet FK) at the active-joint posture ``q_active``."""
+    from sim_bridge.config import load_robot
+    from sim_bridge.plant import Plant
+
+    cfg = load_robot(str(ROOT / "config" / "robot.toml"))
+    plant = Plant(cfg)
+    try:
+        q = plant.home.copy()
+        q[plant.active_dofs[[list(cfg.active_joints).index(j) for j in names]]] = q_active
+        plant.reset(q)
+        return [float(v) for v in plant.ee_position()]
+    finally:
+        plant.close()
+
+
 # -- plots ---------------------------------------------------------------------------------------------
 def plot_distances(path: Path, live: dict[str, tuple[np.ndarray, np.ndarray]],
                    replay: dict[str, tuple[np.ndarray, np.ndarray]], factor: float) -> None:
@@ -381,7 +419,7 @@ def plot_distances(path: Path, live: dict[str, tuple[np.ndarray, np.ndarray]],
 
     fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
     colors = {"without coupling": "tab:blue", "with link coupling (Eq. 12)": "tab:red",
-              f"field x{factor:g} (CDMP)": "tab:orange"}
+              f"field x{factor:g} (CDMP)": "tab:orange", "online mode (bridge distances)": "tab:green"}
     for k, (t, d) in live.items():
         ax.plot(t, d * 100, color=colors.get(k, "k"), lw=2, label=f"{k}: live /cdmp/link_distances")
     for k, (t, d) in replay.items():
@@ -427,7 +465,8 @@ def plot_strong(path: Path, joint: str, dt: float, cdmp: np.ndarray, dmp: np.nda
 
 
 # -- the experiment ------------------------------------------------------------------------------------
-def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float) -> dict[str, Any]:
+def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float,
+        with_online: bool = False) -> dict[str, Any]:
     t_start = time.monotonic()
     logs = out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
@@ -529,6 +568,48 @@ def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float) ->
         live[f"field x{sf:g} (CDMP)"] = rig.record_live(t2_rx, float(tt2[-1]) + settle)
         r2 = rig.rollout(t2_msg, settle)
         b = board
+        # 7. online mode: the node couples to the bridge's live link distances (convex hulls)
+        online: dict[str, Any] = {}
+        if with_online:
+            procs.stop("node_strong")
+            procs.start("node_online", [cdmp_bin, "node", "--config",
+                                        str(node_config(logs / "node_online.toml", mode="online"))])
+            if not c.wait_connected(60.0) or not c.wait_ready(60.0):
+                procs.check()
+                raise Failure("the online-mode node did not come up")
+            rig.reset_home(ARM_JOINTS, HOME)
+            rig.publish_board(board)
+            n_st = len(c.statuses)
+            def coupling_on() -> bool:
+                last = [x.values["coupling"] for x in list(c.statuses) if "coupling" in x.values]
+                return bool(last) and last[-1] == "on"
+
+            wait(coupling_on, 20.0, "the online link coupling to switch on (fresh bridge distances)")
+            n_tr = len(c.trajectories)
+            t_go = time.monotonic()
+            st_on = c.wait_status(c.publish_goal_point(*GOAL), timeout=10.0, final=False)
+            if st_on is None or not st_on.accepted:
+                raise Failure(f"online goal point not accepted: {st_on}")
+            wait(lambda: any(x.values.get("online") == "finished" for x in c.statuses[n_st:]), duration + 15.0,
+                 "the online motion to finish")
+            t_on, d_on = rig.record_live(t_go, max(time.monotonic() - t_go, duration) + settle)
+            live["online mode (bridge distances)"] = (t_on, d_on)
+            wait(lambda: rig.active_q(names) is not None, 5.0, "final /joint_states")
+            qf = rig.active_q(names)
+            assert qf is not None
+            segs = [m for _, m in c.trajectories[n_tr:]]
+            pts = np.array([list(p.positions) for m in segs for p in m.points])
+            lo_c, hi_c = np.array(LOWER_OF(names)), np.array(UPPER_OF(names))
+            online = {
+                "link_distance_with_m_online": float(np.median(d_on[-10:])),
+                "link_distance_min_with_m_online": float(d_on[np.searchsorted(t_on, 0.5):].min()),
+                "ee_final_online": [round(v, 5) for v in ee_of(names, qf)],
+                "online_segments": len(segs),
+                "online_points_outside_limits": int(np.sum(np.any((pts < lo_c) | (pts > hi_c), axis=1))) if len(pts) else 0,
+            }
+            online["ee_error_online_m"] = float(np.linalg.norm(np.array(online["ee_final_online"]) - np.array(GOAL)))
+            log(f"online mode: distance {online['link_distance_with_m_online']:+.4f} m, ee {online['ee_final_online']}")
+
         def reach_model(factor: float, d: Path) -> tuple[dict[str, Any], dict[str, Any]]:
             subprocess.run([cdmp_bin, "reach-model", "--out", str(d), "--config", str(ROOT / "config/robot.toml"),
                             "--board", *[f"{v:.9g}" for v in (*b["position"], *b["orientation"], *b["size"])],
@@ -614,6 +695,7 @@ def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float) ->
             "strong_field_cdmp_model_violations_samples": rm["strong_field_cdmp_violations"],
             "strong_field_model_link_distance_m": float(st2["link_distance_final_m"]) if "link_distance_final_m" in st2 else None,
             "strong_field_link_distance_live_m": final(live[f"field x{sf:g} (CDMP)"]),
+            **online,
             "ik_q_node_minus_reach_model_rad": float(np.max(np.abs(P0[-1] - np.array(rm["ik_q_rad"])))),
         })
         # plots
@@ -642,6 +724,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: env, else 100 + pid %% 100)")
     ap.add_argument("--board", choices=("sim", "scene"), default="sim")
     ap.add_argument("--settle", type=float, default=1.0, help="time after the motion before measuring [s]")
+    ap.add_argument("--online", action="store_true",
+                    help="also run the node in online mode (coupled to the bridge's live distances); "
+                         "keys *_online in the summary")
     ap.add_argument("--strong-factor", type=float, default=500.0,
                     help="factor of the very strong field in the simulator (default 500: at robot.toml's 1000 the "
                          "CDMP reference stays inside but is too fast for the plant; that case is reported too)")
@@ -655,7 +740,7 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, on_term)
     try:
-        s = run(out, domain, a.board, a.settle, a.strong_factor)
+        s = run(out, domain, a.board, a.settle, a.strong_factor, a.online)
     except Failure as e:
         log(f"FAILED: {e}")
         return 1
