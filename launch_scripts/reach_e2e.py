@@ -34,7 +34,10 @@ one private ROS_DOMAIN_ID, then:
    /cdmp/link_distances instead of the capsule model), same goal: keys `*_online`.
 
 Writes DIR/summary.json (keys `paper_<name>` next to `<name>` for launch_scripts/report.py),
-DIR/reach_sim_link_distance.png, DIR/reach_sim_strong_field.png, DIR/snapshot_*.png, DIR/logs/.
+DIR/reach_sim_link_distance.png, DIR/reach_sim_strong_field.png, DIR/snapshot_*.png (start, end
+without coupling = Fig. 4a, end with coupling = Fig. 4b), DIR/reach_model_distance_same_board.png
+(the capsule model's distances to the same board) and DIR/logs/ (process logs, node configs,
+reach-model output).
 Exit code 0 when everything ran (the numbers are judged by tests/test_reach_e2e.py), 1 otherwise.
 """
 from __future__ import annotations
@@ -706,6 +709,8 @@ def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float,
         s["strong_field_plot_joint"] = names[w]
         plot_strong(out / "reach_sim_strong_field.png", names[w], r_dmp["dt"], Pc[:, w], Pd[:, w],
                     float(lo[w]), float(hi[w]), 0.5, (tt2, P2[:, w]), sf)
+        # the kinematic model's view of the same board (capsule model; cdmp reach-model --board)
+        shutil.copyfile(logs / "reach_model" / "reach_model_distance.png", out / "reach_model_distance_same_board.png")
         s["files"] = sorted(p.name for p in out.glob("*.png"))
         s["wall_time_s"] = round(time.monotonic() - t_start, 1)
         return s
