@@ -334,3 +334,56 @@ fn dmp_and_cdmp_with_same_weights_agree_far_from_limits() {
     }
     let _ = Space::Joint;
 }
+
+#[test]
+fn substeps_sample_the_fine_integration() {
+    let p = Primitive::imitate(&DmpConfig::with_basis(30), &demo_1d(), None).unwrap();
+    let fine = p
+        .rollout(
+            &[0.0],
+            &[1.0],
+            &RolloutOptions {
+                dt: 1e-3,
+                duration: Some(1.5),
+                tau: None,
+            },
+            &mut NoCoupling,
+        )
+        .unwrap();
+    let coarse = p
+        .rollout_substeps(
+            &[0.0],
+            &[1.0],
+            &RolloutOptions {
+                dt: 1e-2,
+                duration: Some(1.5),
+                tau: None,
+            },
+            10,
+            &mut NoCoupling,
+        )
+        .unwrap();
+    assert_eq!(coarse.len(), 151);
+    for k in 0..coarse.len() {
+        assert!((coarse.times[k] - fine.times[10 * k]).abs() < 1e-12);
+        assert!(
+            (coarse.positions[k] - fine.positions[10 * k]).abs() < 1e-9,
+            "k={k}"
+        );
+        assert!(
+            (coarse.accelerations[k] - fine.accelerations[10 * k]).abs() < 1e-6,
+            "k={k}"
+        );
+    }
+    assert!(p
+        .rollout_substeps(
+            &[0.0],
+            &[1.0],
+            &RolloutOptions::default(),
+            0,
+            &mut NoCoupling
+        )
+        .unwrap_err()
+        .to_string()
+        .starts_with("substeps = 0 is invalid"));
+}

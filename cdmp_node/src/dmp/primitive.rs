@@ -620,14 +620,48 @@ impl Primitive {
         Self::run(it, opts, self.tau, coupling)
     }
 
+    /// As [`Primitive::rollout`], integrating with `substeps` steps of `opts.dt / substeps` per
+    /// output sample (samples still every `opts.dt`). Stiff coupling fields need a small
+    /// integration step whatever the sample period of the plan.
+    pub fn rollout_substeps<C: Coupling + ?Sized>(
+        &self,
+        start: &[f64],
+        goal: &[f64],
+        opts: &RolloutOptions,
+        substeps: usize,
+        coupling: &mut C,
+    ) -> Result<Trajectory> {
+        let it = self.integrator(start, goal, opts.tau)?;
+        Self::run_substeps(it, opts, self.tau, substeps, coupling)
+    }
+
     /// Runs an integrator for a whole plan (see [`Primitive::rollout`]).
     pub fn run<C: Coupling + ?Sized>(
-        mut it: Integrator,
+        it: Integrator,
         opts: &RolloutOptions,
         default_tau: f64,
         coupling: &mut C,
     ) -> Result<Trajectory> {
+        Self::run_substeps(it, opts, default_tau, 1, coupling)
+    }
+
+    /// Runs an integrator for a whole plan with `substeps >= 1` integration steps per sample.
+    pub fn run_substeps<C: Coupling + ?Sized>(
+        mut it: Integrator,
+        opts: &RolloutOptions,
+        default_tau: f64,
+        substeps: usize,
+        coupling: &mut C,
+    ) -> Result<Trajectory> {
         Integrator::check_dt(opts.dt)?;
+        if substeps == 0 || substeps > 100_000 {
+            return Err(CdmpError::InvalidParameter {
+                field: "substeps".into(),
+                value: substeps as f64,
+                reason: "must be in 1..=100000".into(),
+            });
+        }
+        let h = opts.dt / substeps as f64;
         let duration = opts.duration.unwrap_or(opts.tau.unwrap_or(default_tau));
         if !(duration.is_finite() && duration >= 0.0) {
             return Err(CdmpError::InvalidParameter {
@@ -653,15 +687,23 @@ impl Primitive {
             accelerations: Vec::with_capacity((steps + 1) * n),
         };
         for k in 0..=steps {
-            let out = if k < steps {
-                it.step(opts.dt, coupling)
-            } else {
-                it.current(coupling)
-            };
-            tr.times.push(k as f64 * opts.dt);
-            tr.positions.extend_from_slice(out.y);
-            tr.velocities.extend_from_slice(out.dy);
-            tr.accelerations.extend_from_slice(out.ddy);
+            {
+                // the sample at k dt; step returns the state before advancing by h
+                let out = if k < steps {
+                    it.step(h, coupling)
+                } else {
+                    it.current(coupling)
+                };
+                tr.times.push(k as f64 * opts.dt);
+                tr.positions.extend_from_slice(out.y);
+                tr.velocities.extend_from_slice(out.dy);
+                tr.accelerations.extend_from_slice(out.ddy);
+            }
+            if k < steps {
+                for _ in 1..substeps {
+                    it.step(h, coupling);
+                }
+            }
         }
         Ok(tr)
     }

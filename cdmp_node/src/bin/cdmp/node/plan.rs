@@ -29,6 +29,16 @@ pub struct PlanRequest<'a> {
     pub obstacles: &'a Obstacles,
 }
 
+/// Largest integration step of a plan [s], whatever its sample period: stiff coupling fields
+/// (a strong obstacle field near a limit) integrated at a 10 ms sample period make the CDMP chatter
+/// between its limits, which a controller cannot track (seen in the simulated reaching task).
+pub const MAX_INTEGRATION_DT_S: f64 = 1e-3;
+
+/// Integration substeps per sample for a sample period `dt_s` (at least 1).
+pub fn substeps(dt_s: f64) -> usize {
+    ((dt_s / MAX_INTEGRATION_DT_S) - 1e-9).ceil().max(1.0) as usize
+}
+
 /// A planned trajectory: row-major samples (`times.len()` rows of `n_dofs`).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Plan {
@@ -118,7 +128,7 @@ impl Planner for CdmpPlanner {
             tau: Some(req.duration_s),
         };
         let tr = prim
-            .rollout(req.start, req.goal, &opts, coupling)
+            .rollout_substeps(req.start, req.goal, &opts, substeps(req.dt_s), coupling)
             .map_err(|e| e.to_string())?;
         Ok(Plan {
             times: tr.times,
@@ -212,7 +222,7 @@ impl Planner for CdmpCachedPlanner {
             tau: Some(req.duration_s),
         };
         let tr = prim
-            .rollout(req.start, req.goal, &opts, coupling)
+            .rollout_substeps(req.start, req.goal, &opts, substeps(req.dt_s), coupling)
             .map_err(|e| e.to_string())?;
         Ok(Plan {
             times: tr.times,
@@ -592,6 +602,14 @@ impl GoalSolver for NoKinematics {
 mod tests {
     use super::*;
     use cdmp::NoCoupling;
+
+    #[test]
+    fn plans_integrate_at_most_at_1ms() {
+        assert_eq!(substeps(0.01), 10);
+        assert_eq!(substeps(0.001), 1);
+        assert_eq!(substeps(0.0005), 1);
+        assert_eq!(substeps(0.0025), 3);
+    }
 
     #[test]
     fn min_jerk_is_bounded_and_ends_at_rest() {
