@@ -25,8 +25,20 @@ pub struct PlanRequest<'a> {
     /// Period of the samples [s].
     pub dt_s: f64,
     /// Obstacles currently held by the node (for coupling terms).
-    #[allow(dead_code)] // read by the link coupling once the kinematics module is integrated
     pub obstacles: &'a Obstacles,
+}
+
+impl PlanRequest<'_> {
+    /// Integration substeps per sample: with obstacles (a coupling field may be active) plans
+    /// integrate at [`MAX_INTEGRATION_DT_S`]; without, the uncoupled DMP is integrated at the
+    /// sample period (non-stiff: `a_z dt / tau` is small), which keeps goal-to-trajectory latency low.
+    pub fn substeps(&self) -> usize {
+        if self.obstacles.is_empty() {
+            1
+        } else {
+            substeps(self.dt_s)
+        }
+    }
 }
 
 /// Largest integration step of a plan [s], whatever its sample period: stiff coupling fields
@@ -128,7 +140,7 @@ impl Planner for CdmpPlanner {
             tau: Some(req.duration_s),
         };
         let tr = prim
-            .rollout_substeps(req.start, req.goal, &opts, substeps(req.dt_s), coupling)
+            .rollout_substeps(req.start, req.goal, &opts, req.substeps(), coupling)
             .map_err(|e| e.to_string())?;
         Ok(Plan {
             times: tr.times,
@@ -222,7 +234,7 @@ impl Planner for CdmpCachedPlanner {
             tau: Some(req.duration_s),
         };
         let tr = prim
-            .rollout_substeps(req.start, req.goal, &opts, substeps(req.dt_s), coupling)
+            .rollout_substeps(req.start, req.goal, &opts, req.substeps(), coupling)
             .map_err(|e| e.to_string())?;
         Ok(Plan {
             times: tr.times,
