@@ -25,8 +25,30 @@ pub struct PlanRequest<'a> {
     /// Period of the samples [s].
     pub dt_s: f64,
     /// Obstacles currently held by the node (for coupling terms).
-    #[allow(dead_code)] // read by the link coupling once the kinematics module is integrated
     pub obstacles: &'a Obstacles,
+}
+
+impl PlanRequest<'_> {
+    /// Integration substeps per sample: with obstacles (a coupling field may be active) plans
+    /// integrate at [`MAX_INTEGRATION_DT_S`]; without, the uncoupled DMP is integrated at the
+    /// sample period (non-stiff: `a_z dt / tau` is small), which keeps goal-to-trajectory latency low.
+    pub fn substeps(&self) -> usize {
+        if self.obstacles.is_empty() {
+            1
+        } else {
+            substeps(self.dt_s)
+        }
+    }
+}
+
+/// Largest integration step of a plan [s], whatever its sample period: stiff coupling fields
+/// (a strong obstacle field near a limit) integrated at a 10 ms sample period make the CDMP chatter
+/// between its limits, which a controller cannot track (seen in the simulated reaching task).
+pub const MAX_INTEGRATION_DT_S: f64 = 1e-3;
+
+/// Integration substeps per sample for a sample period `dt_s` (at least 1).
+pub fn substeps(dt_s: f64) -> usize {
+    ((dt_s / MAX_INTEGRATION_DT_S) - 1e-9).ceil().max(1.0) as usize
 }
 
 /// A planned trajectory: row-major samples (`times.len()` rows of `n_dofs`).
@@ -118,7 +140,7 @@ impl Planner for CdmpPlanner {
             tau: Some(req.duration_s),
         };
         let tr = prim
-            .rollout(req.start, req.goal, &opts, coupling)
+            .rollout_substeps(req.start, req.goal, &opts, req.substeps(), coupling)
             .map_err(|e| e.to_string())?;
         Ok(Plan {
             times: tr.times,
@@ -212,7 +234,7 @@ impl Planner for CdmpCachedPlanner {
             tau: Some(req.duration_s),
         };
         let tr = prim
-            .rollout(req.start, req.goal, &opts, coupling)
+            .rollout_substeps(req.start, req.goal, &opts, req.substeps(), coupling)
             .map_err(|e| e.to_string())?;
         Ok(Plan {
             times: tr.times,
@@ -592,6 +614,14 @@ impl GoalSolver for NoKinematics {
 mod tests {
     use super::*;
     use cdmp::NoCoupling;
+
+    #[test]
+    fn plans_integrate_at_most_at_1ms() {
+        assert_eq!(substeps(0.01), 10);
+        assert_eq!(substeps(0.001), 1);
+        assert_eq!(substeps(0.0005), 1);
+        assert_eq!(substeps(0.0025), 3);
+    }
 
     #[test]
     fn min_jerk_is_bounded_and_ends_at_rest() {
