@@ -37,6 +37,16 @@ impl Default for BallDropWeights {
     }
 }
 
+/// Eq. 41: `g_D exp(|x_N - x_0|^2) + g_I 1_miss`.
+pub fn terminal_cost(w: &BallDropWeights, x_final: [f64; 3], success: bool) -> f64 {
+    let d2: f64 = x_final
+        .iter()
+        .zip(&w.x0)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum();
+    w.gamma_d * d2.exp() + if success { 0.0 } else { w.gamma_i }
+}
+
 /// Eq. 40-41: per-sample cost `(g_E tau^T tau + g_J qdd^T qdd + g_N Theta^T Theta) dt` from the
 /// per-sample squared norms reported by the simulator, and terminal cost
 /// `g_D exp(|x_N - x_0|^2) + g_I 1_miss`.
@@ -54,15 +64,9 @@ pub fn ball_drop_cost(
         .zip(qdd_sq)
         .map(|(t, a)| (w.gamma_e * t + w.gamma_j * a + w.gamma_n * theta_norm_sq) * dt)
         .collect();
-    let d2: f64 = x_final
-        .iter()
-        .zip(&w.x0)
-        .map(|(a, b)| (a - b) * (a - b))
-        .sum();
-    let terminal = w.gamma_d * d2.exp() + if success { 0.0 } else { w.gamma_i };
     RolloutCost {
         per_step,
-        terminal,
+        terminal: terminal_cost(w, x_final, success),
         success,
     }
 }
@@ -101,15 +105,9 @@ pub fn ball_drop_cost_resampled(
             *p += w.gamma_n * theta_norm_sq * traj_dt;
         }
     }
-    let d2: f64 = x_final
-        .iter()
-        .zip(&w.x0)
-        .map(|(a, b)| (a - b) * (a - b))
-        .sum();
-    let terminal = w.gamma_d * d2.exp() + if success { 0.0 } else { w.gamma_i };
     RolloutCost {
         per_step,
-        terminal,
+        terminal: terminal_cost(w, x_final, success),
         success,
     }
 }
