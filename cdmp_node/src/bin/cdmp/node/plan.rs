@@ -51,6 +51,30 @@ pub fn substeps(dt_s: f64) -> usize {
     ((dt_s / MAX_INTEGRATION_DT_S) - 1e-9).ceil().max(1.0) as usize
 }
 
+/// Rolls `prim` out from the request's start to its goal over its duration, sampled at its
+/// period and integrated in [`PlanRequest::substeps`] substeps per sample.
+fn roll_out(
+    prim: &Primitive,
+    req: &PlanRequest<'_>,
+    coupling: &mut dyn Coupling,
+) -> Result<Plan, String> {
+    let opts = RolloutOptions {
+        dt: req.dt_s,
+        duration: Some(req.duration_s),
+        tau: Some(req.duration_s),
+    };
+    let tr = prim
+        .rollout_substeps(req.start, req.goal, &opts, req.substeps(), coupling)
+        .map_err(|e| e.to_string())?;
+    Ok(Plan {
+        times: tr.times,
+        positions: tr.positions,
+        velocities: tr.velocities,
+        accelerations: tr.accelerations,
+        n_dofs: tr.n_dofs,
+    })
+}
+
 /// A planned trajectory: row-major samples (`times.len()` rows of `n_dofs`).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Plan {
@@ -134,21 +158,7 @@ impl Planner for CdmpPlanner {
 
     fn plan(&mut self, req: &PlanRequest<'_>, coupling: &mut dyn Coupling) -> Result<Plan, String> {
         let prim = self.primitive(req)?;
-        let opts = RolloutOptions {
-            dt: req.dt_s,
-            duration: Some(req.duration_s),
-            tau: Some(req.duration_s),
-        };
-        let tr = prim
-            .rollout_substeps(req.start, req.goal, &opts, req.substeps(), coupling)
-            .map_err(|e| e.to_string())?;
-        Ok(Plan {
-            times: tr.times,
-            positions: tr.positions,
-            velocities: tr.velocities,
-            accelerations: tr.accelerations,
-            n_dofs: tr.n_dofs,
-        })
+        roll_out(&prim, req, coupling)
     }
 }
 
@@ -228,21 +238,7 @@ impl Planner for CdmpCachedPlanner {
 
     fn plan(&mut self, req: &PlanRequest<'_>, coupling: &mut dyn Coupling) -> Result<Plan, String> {
         let prim = self.primitive(req.limits, req.duration_s)?;
-        let opts = RolloutOptions {
-            dt: req.dt_s,
-            duration: Some(req.duration_s),
-            tau: Some(req.duration_s),
-        };
-        let tr = prim
-            .rollout_substeps(req.start, req.goal, &opts, req.substeps(), coupling)
-            .map_err(|e| e.to_string())?;
-        Ok(Plan {
-            times: tr.times,
-            positions: tr.positions,
-            velocities: tr.velocities,
-            accelerations: tr.accelerations,
-            n_dofs: tr.n_dofs,
-        })
+        roll_out(prim, req, coupling)
     }
 }
 
