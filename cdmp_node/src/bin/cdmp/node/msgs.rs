@@ -65,7 +65,6 @@ pub struct LinkDistanceArray {
 impl ros2_client::Message for LinkDistanceArray {}
 
 /// `cdmp_msgs/msg/LearningProgress`: per-update cost statistics of PI².
-#[allow(dead_code)] // for /cdmp/learn and /cdmp/learning_progress (issue 6); parity-tested now
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct LearningProgress {
     /// Stamp of the update.
@@ -96,7 +95,6 @@ pub struct LearningProgress {
 impl ros2_client::Message for LearningProgress {}
 
 /// Request of `cdmp_msgs/srv/LearnPI2`.
-#[allow(dead_code)] // for /cdmp/learn and /cdmp/learning_progress (issue 6); parity-tested now
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct LearnPI2Request {
     /// Task name from the node's config.
@@ -117,7 +115,6 @@ pub struct LearnPI2Request {
 impl ros2_client::Message for LearnPI2Request {}
 
 /// Response of `cdmp_msgs/srv/LearnPI2`.
-#[allow(dead_code)] // for /cdmp/learn and /cdmp/learning_progress (issue 6); parity-tested now
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct LearnPI2Response {
     /// False when the request was rejected or learning failed.
@@ -138,7 +135,6 @@ pub struct LearnPI2Response {
 impl ros2_client::Message for LearnPI2Response {}
 
 /// Request of `cdmp_msgs/srv/ExecuteRollout` (served by the bridge).
-#[allow(dead_code)] // for /cdmp/learn and /cdmp/learning_progress (issue 6); parity-tested now
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ExecuteRolloutRequest {
     /// Scene name from the bridge's config.
@@ -155,7 +151,6 @@ pub struct ExecuteRolloutRequest {
 impl ros2_client::Message for ExecuteRolloutRequest {}
 
 /// Response of `cdmp_msgs/srv/ExecuteRollout`.
-#[allow(dead_code)] // for /cdmp/learn and /cdmp/learning_progress (issue 6); parity-tested now
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ExecuteRolloutResponse {
     /// False: the request was rejected (see `message`).
