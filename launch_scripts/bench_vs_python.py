@@ -23,7 +23,7 @@ N_DOFS, N_BASIS, DT, STEPS = 7, 50, 1e-3, 2000
 
 
 def demonstration() -> tuple[np.ndarray, np.ndarray]:
-    """The same 7-DoF demonstration as cdmp_node/benches/dmp.rs: times (n,), positions (n, 7)."""
+    """The same 7-DoF demonstration as cdmp/benches/dmp.rs: times (n,), positions (n, 7)."""
     t = np.linspace(0.0, STEPS * DT, STEPS + 1)
     u = t / t[-1]
     mj = 10 * u**3 - 15 * u**4 + 6 * u**5

@@ -1,0 +1,42 @@
+//! # cdmp — Constrained Dynamic Movement Primitives
+//!
+//! The core library of cdmp: discrete DMPs in the Ijspeert et al. (2013) form, their bounded
+//! variant (CDMPs, Duan et al.), coupling terms, kinematics and PI² learning. No ROS, no I/O, no
+//! clock: the ROS 2 node and the command-line tool in `src/bin/cdmp` are thin shells around it.
+//!
+//! Equation numbers refer to the paper "Constrained DMPs for Feasible Skill Learning on Humanoid
+//! Robots".
+//!
+//! ```
+//! use cdmp::{DmpConfig, Limits, NoCoupling, Primitive, RolloutOptions, Space};
+//! // a CDMP and the plain DMP with the same weights, pushed by a strong constant field
+//! let lim = Limits::new(vec![0.0], vec![1.0]).unwrap();
+//! let cdmp = Primitive::min_jerk(&DmpConfig::default(), &[0.2], &[0.8], 1.0, Some(lim.clone())).unwrap();
+//! let dmp = cdmp.with_space(Space::Joint).unwrap();
+//! let mut push = cdmp::coupling::ConstantCoupling::new(vec![1e4]);
+//! let opts = RolloutOptions::default();
+//! let a = cdmp.rollout(&[0.2], &[0.8], &opts, &mut push).unwrap();
+//! assert_eq!(a.limit_violations(&lim), 0);
+//! ```
+
+#![warn(missing_docs)]
+
+pub mod bounded;
+pub mod config;
+pub mod coupling;
+pub mod dmp;
+mod error;
+pub mod kinematics;
+pub mod pi2;
+pub mod planning;
+pub mod tasks;
+
+pub use bounded::{BoundaryPolicy, Limits};
+pub use config::{CouplingConfig, RobotConfig};
+pub use coupling::{Coupling, CouplingInput, NoCoupling};
+pub use dmp::{
+    Demonstration, DmpConfig, ForcingScaling, Integrator, Primitive, Regression, RolloutOptions,
+    Space, StepOutput, Trajectory,
+};
+pub use error::{check_finite, check_len, CdmpError, Result};
+pub use kinematics::{Chain, ChainSpec, LinkId, RobotModel};

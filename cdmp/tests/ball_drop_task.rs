@@ -1,0 +1,200 @@
+//! The ball-drop task construction (pure) and PI² on its kinematic stand-in.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use cdmp::pi2::{ball_drop_cost, Rollout, RolloutCost};
+use cdmp::tasks::ball_drop::{BallDropScene, BallDropSettings, BallDropTask};
+use cdmp::RobotConfig;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn task(settings: &BallDropSettings) -> cdmp::Result<BallDropTask> {
+    let cfg = RobotConfig::from_file(root().join("config/robot.toml"))?;
+    let (_, chain) = cfg.load_chain(&root())?;
+    let scene = BallDropScene::from_file(root().join("config/scenes.toml"))?;
+    BallDropTask::build(&cfg, Arc::new(chain), &scene, settings)
+}
+
+#[test]
+fn limits_wrong_estimate_and_policy_inside_limits() {
+    let s = BallDropSettings::default();
+    let t = task(&s).expect("task builds");
+    let tp = t
+        .joint_names
+        .iter()
+        .position(|n| n == "torso_pitch")
+        .unwrap();
+    assert_eq!((t.limits.lower()[tp], t.limits.upper()[tp]), (-0.27, 0.32));
+    // the other joints keep the robot.toml / URDF limits
+    let el = t.joint_names.iter().position(|n| n == "l_elbow").unwrap();
+    assert_eq!((t.limits.lower()[el], t.limits.upper()[el]), (0.2618, 1.85));
+    // the estimate is 10 cm off the real cup, and the initial policy misses the real cup
+    let off: f64 = t
+        .cup_estimate
+        .iter()
+        .zip(&t.cup.position)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum::<f64>()
+        .sqrt();
+    assert!((off - 0.10).abs() < 1e-12, "{off}");
+    assert!((t.goal_ee[2] - (t.cup_estimate[2] + s.release_height)).abs() < 2e-3);
+    for i in 0..t.start.len() {
+        assert!(
+            t.limits.contains(i, t.start[i]),
+            "start of {}",
+            t.joint_names[i]
+        );
+        assert!(
+            t.limits.contains(i, t.goal[i]),
+            "goal of {}",
+            t.joint_names[i]
+        );
+    }
+    let mut c = t.coupling().unwrap();
+    let tr = t
+        .primitive
+        .rollout(&t.start, &t.goal, &t.rollout_options(), &mut c)
+        .unwrap();
+    assert_eq!(tr.len(), t.n_samples());
+    assert_eq!(t.limit_violations(&tr), 0);
+    let (_, hit) = t.model_outcome(&tr).unwrap();
+    assert!(!hit, "the initial policy must miss the real cup");
+    assert!(t.board.is_some());
+}
+
+#[test]
+fn bad_settings_name_the_field() {
+    let s = BallDropSettings {
+        torso_pitch_bounds: [0.3, -0.3],
+        ..Default::default()
+    };
+    let e = task(&s).unwrap_err().to_string();
+    assert!(e.contains("torso_pitch_bounds"), "{e}");
+    let s = BallDropSettings {
+        dt: -1.0,
+        ..Default::default()
+    };
+    let e = task(&s).unwrap_err().to_string();
+    assert!(e.contains("ball_drop.dt") && e.contains("-1"), "{e}");
+    let bad = "[ball_drop]\nstart_ee = [0, 0, 0]\n";
+    let e = BallDropScene::from_toml_str(bad, "x.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("x.toml") && e.contains("start"), "{e}");
+}
+
+#[test]
+fn reply_to_cost_uses_the_paper_weights() {
+    let t = task(&BallDropSettings::default()).unwrap();
+    let n = 251; // 2.5 s at 10 ms
+    let c = t.cost_from_reply(
+        0.01,
+        &vec![100.0; n],
+        &vec![1.0; n],
+        0.0,
+        [0.312, 0.19, 0.79],
+        true,
+    );
+    assert_eq!(c.per_step.len(), t.n_samples());
+    let expected = (1e-3 * 100.0 + 1e-2 * 1.0) * 0.01 * n as f64 + 1.0;
+    assert!(
+        (c.total() - expected).abs() < 1e-9,
+        "{} vs {expected}",
+        c.total()
+    );
+    let miss = t.cost_from_reply(
+        0.01,
+        &vec![0.0; n],
+        &vec![0.0; n],
+        0.0,
+        [0.312, 0.19, 0.79],
+        false,
+    );
+    assert!((miss.total() - 101.0).abs() < 1e-9);
+}
+
+/// PI² with the kinematic stand-in: first success and final success over seeds (also the
+/// tuning tool of the noise settings: `cargo test --release --test ball_drop_task -- --nocapture`).
+#[test]
+fn pi2_finds_the_cup_on_the_model() {
+    let mut s = BallDropSettings::default();
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    if let Some(v) = env("BD_GOAL_STD") {
+        s.pi2.goal_noise_std = v;
+    }
+    if let Some(v) = env("BD_SHAPE_STD") {
+        s.pi2.shape_noise_std = v;
+    }
+    if let Some(v) = env("BD_DECAY") {
+        s.pi2.noise_decay = v;
+    }
+    if let Some(v) = env("BD_OFFSET") {
+        s.cup_estimate_offset[1] = -v;
+    }
+    let t = task(&s).unwrap();
+    let mut firsts = Vec::new();
+    let mut finals = 0;
+    let seeds = env("BD_SEEDS").unwrap_or(6.0) as u64;
+    let updates = env("BD_UPDATES").unwrap_or(15.0) as usize;
+    for seed in 1..=seeds {
+        let mut cfg = s.pi2.clone();
+        cfg.seed = seed;
+        let mut l = t.learner(cfg).unwrap();
+        let mut coupling = t.coupling().unwrap();
+        let mut n_roll = 0usize;
+        let mut first = None;
+        let mut eval = |rs: &[Rollout]| -> cdmp::Result<Vec<RolloutCost>> {
+            rs.iter()
+                .map(|r| {
+                    assert_eq!(t.limit_violations(&r.trajectory), 0);
+                    let (x, ok) = t.model_outcome(&r.trajectory)?;
+                    let tr = &r.trajectory;
+                    let nd = tr.n_dofs;
+                    let qdd: Vec<f64> = (0..tr.len())
+                        .map(|k| {
+                            tr.accelerations[k * nd..(k + 1) * nd]
+                                .iter()
+                                .map(|a| a * a)
+                                .sum()
+                        })
+                        .collect();
+                    let zeros = vec![0.0; tr.len()];
+                    Ok(ball_drop_cost(
+                        &s.weights,
+                        &zeros,
+                        &qdd,
+                        r.theta_norm_sq,
+                        s.dt,
+                        x,
+                        ok,
+                    ))
+                })
+                .collect()
+        };
+        let mut last = false;
+        for _ in 0..updates {
+            let rep = l.next_iter_coupled(&mut eval, &mut coupling).unwrap();
+            for ok in &rep.rollout_success {
+                n_roll += 1;
+                if *ok && first.is_none() {
+                    first = Some(n_roll);
+                }
+            }
+            last = rep.eval_success;
+        }
+        let tr = l.current_trajectory(&mut coupling).unwrap();
+        println!(
+            "seed {seed}: first success {first:?}, final eval success {last}, miss {:.3} m",
+            t.miss_distance(tr.position(tr.len() - 1)).unwrap()
+        );
+        firsts.push(first);
+        finals += last as usize;
+    }
+    println!("final success {finals}/{seeds}");
+    // defaults: every seed succeeds within 15 updates (first successes 2-25 rollouts)
+    assert!(firsts.iter().filter(|f| f.is_some()).count() >= seeds as usize - 1);
+    assert!(finals >= seeds as usize - 1);
+}

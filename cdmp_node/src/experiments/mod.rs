@@ -1,4 +1,0 @@
-//! The paper's experiments as pure functions: inputs in, data out (the CLI plots and writes).
-
-pub mod ball_drop;
-pub mod toy;

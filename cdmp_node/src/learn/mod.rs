@@ -1,0 +1,831 @@
+//! `cdmp learn` and the learning job behind `/cdmp/learn`: PI² (shape and goal, exogenous space)
+//! on the ball-drop task, with the K rollouts of every update executed concurrently on N sim
+//! bridges (`<ns>/sim/execute_rollout`).
+//!
+//! * [`LearnConfig`]: `config/learn.toml` (paths, bridges, timeouts, the task's settings).
+//! * [`learn`]: the loop, generic over the transport: one PI² update, then the skill file written
+//!   atomically, then a progress report; stops between updates when asked.
+//! * [`RosBridges`]: a DDS participant, a node and one service client per bridge namespace, with
+//!   the spinner on smol's executor.
+
+pub mod evaluator;
+pub mod service;
+pub mod skill;
+pub mod transport;
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, bail, Context as _, Result};
+use cdmp::pi2::{NoiseMode, Pi2Config};
+use cdmp::tasks::ball_drop::{BallDropScene, BallDropSettings, BallDropTask};
+use cdmp::RobotConfig;
+use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions};
+use serde::{Deserialize, Serialize};
+
+use evaluator::{BridgeEvaluator, RolloutRecord};
+use skill::SkillFile;
+use transport::{RosTransport, Transport};
+
+/// `[learn]` of config/learn.toml.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearnSection {
+    /// Robot config, relative to the repository root.
+    pub robot: PathBuf,
+    /// Scenes config, relative to the repository root.
+    pub scenes: PathBuf,
+    /// Bridge namespaces (`""` = none).
+    pub bridges: Vec<String>,
+    /// Per-request timeout [s]: a bridge that does not answer within it is retired.
+    pub timeout_s: f64,
+    /// How long to wait for the bridges' services at the start [s].
+    pub connect_timeout_s: f64,
+    /// Directory of the skill files of the node's `/cdmp/learn` (relative to the repository).
+    pub skill_dir: PathBuf,
+}
+
+impl Default for LearnSection {
+    fn default() -> Self {
+        Self {
+            robot: "config/robot.toml".into(),
+            scenes: "config/scenes.toml".into(),
+            bridges: vec![String::new()],
+            timeout_s: 30.0,
+            connect_timeout_s: 20.0,
+            skill_dir: "build/skills".into(),
+        }
+    }
+}
+
+/// The whole of config/learn.toml.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearnConfig {
+    /// Paths, bridges, timeouts.
+    pub learn: LearnSection,
+    /// The ball-drop task.
+    pub ball_drop: BallDropSettings,
+}
+
+impl LearnConfig {
+    /// Reads and validates `path` (missing file: an error naming it).
+    ///
+    /// # Errors
+    /// Unreadable file, unknown keys, bad values (named).
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read the learning config {}", path.display()))?;
+        let c: LearnConfig =
+            toml::from_str(&text).with_context(|| format!("learning config {}", path.display()))?;
+        c.validate()
+            .with_context(|| format!("learning config {}", path.display()))?;
+        Ok(c)
+    }
+
+    /// Checks the values.
+    ///
+    /// # Errors
+    /// The first bad value, named.
+    pub fn validate(&self) -> Result<()> {
+        for (k, v) in [
+            ("learn.timeout_s", self.learn.timeout_s),
+            ("learn.connect_timeout_s", self.learn.connect_timeout_s),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 3600.0) {
+                bail!("{k} = {v} must be in (0, 3600] s");
+            }
+        }
+        self.ball_drop.validate()?;
+        Ok(())
+    }
+}
+
+/// Builds the task named `task` (only `ball_drop`); the config's relative paths are resolved
+/// against `root`.
+///
+/// # Errors
+/// Unknown task name, config and IK errors.
+pub fn build_task(cfg: &LearnConfig, root: &Path, task: &str) -> Result<BallDropTask> {
+    if task != "ball_drop" {
+        bail!("task = '{task}' is unknown; known tasks: ball_drop");
+    }
+    let robot_path = root.join(&cfg.learn.robot);
+    let robot = RobotConfig::from_file(&robot_path)?;
+    // the URDF path of robot.toml is relative to the repository holding robot.toml
+    let (_, chain) = robot.load_chain(&crate::paths::repo_root_of(&robot_path))?;
+    let scene = BallDropScene::from_file(root.join(&cfg.learn.scenes))?;
+    Ok(BallDropTask::build(
+        &robot,
+        Arc::new(chain),
+        &scene,
+        &cfg.ball_drop,
+    )?)
+}
+
+/// What a learning run is asked to do (the LearnPI2 request or the CLI's arguments).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearnRequest {
+    /// Task name.
+    pub task: String,
+    /// Updates in total (including those of a resumed skill).
+    pub updates: usize,
+    /// Rollouts per update (K).
+    pub rollouts: usize,
+    /// Initial goal-noise std in exogenous space (the shape noise is scaled alike); `None` =
+    /// config.
+    pub noise_std: Option<f64>,
+    /// Decay per update; `None` = config.
+    pub noise_decay: Option<f64>,
+    /// Noise mode; `None` = config.
+    pub noise_mode: Option<NoiseMode>,
+    /// Seed.
+    pub seed: u64,
+}
+
+/// Parses the `noise_mode` of LearnPI2 (`""` = the config's).
+///
+/// # Errors
+/// Another string, named.
+pub fn parse_noise_mode(s: &str) -> Result<Option<NoiseMode>> {
+    match s.trim() {
+        "" => Ok(None),
+        "per_rollout" => Ok(Some(NoiseMode::PerRollout)),
+        "per_step" => Ok(Some(NoiseMode::PerStep)),
+        other => bail!("noise_mode = '{other}' is unknown: use 'per_rollout' or 'per_step'"),
+    }
+}
+
+impl LearnRequest {
+    /// The PI² settings of this request over the config's, for a run that has done
+    /// `updates_done` updates already (the noise decayed as many times; a seed of its own).
+    ///
+    /// # Errors
+    /// Bad values (named).
+    pub fn pi2_config(&self, base: &Pi2Config, updates_done: usize) -> Result<Pi2Config> {
+        if self.updates == 0 || self.updates > 100_000 {
+            bail!("updates = {} must be in 1..=100000", self.updates);
+        }
+        if !(2..=1000).contains(&self.rollouts) {
+            bail!(
+                "rollouts_per_update = {} must be in 2..=1000",
+                self.rollouts
+            );
+        }
+        let mut c = base.clone();
+        c.rollouts_per_update = self.rollouts;
+        if let Some(s) = self.noise_std {
+            if !(s.is_finite() && s > 0.0 && s < 10.0) {
+                bail!("noise_std = {s} must be in (0, 10)");
+            }
+            let ratio = s / base.goal_noise_std.max(1e-12);
+            c.goal_noise_std = s;
+            c.shape_noise_std = base.shape_noise_std * ratio;
+        }
+        if let Some(d) = self.noise_decay {
+            if !(d > 0.0 && d <= 1.0) {
+                bail!("noise_decay = {d} must be in (0, 1]");
+            }
+            c.noise_decay = d;
+        }
+        if let Some(m) = self.noise_mode {
+            c.noise_mode = m;
+        }
+        let decay = c.noise_decay.powi(updates_done as i32);
+        c.shape_noise_std *= decay;
+        c.goal_noise_std *= decay;
+        // a resumed run draws fresh noise: another stream of the same seed
+        c.seed = self
+            .seed
+            .wrapping_add((updates_done as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        c.validate()?;
+        Ok(c)
+    }
+}
+
+/// Progress after one update (published on `/cdmp/learning_progress`, printed by the CLI).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Progress {
+    /// 1-based update index.
+    pub update: usize,
+    /// Updates in total.
+    pub updates_total: usize,
+    /// Exploratory rollouts so far.
+    pub rollouts_done: usize,
+    /// Mean cost of this update's rollouts.
+    pub cost_mean: f64,
+    /// Their std.
+    pub cost_std: f64,
+    /// Their minimum.
+    pub cost_min: f64,
+    /// Noise-free cost after the update.
+    pub eval_cost: f64,
+    /// Its outcome.
+    pub eval_success: bool,
+    /// Goal noise std of the update.
+    pub noise_std: f64,
+    /// Successes among this update's rollouts.
+    pub successes: usize,
+    /// First successful rollout so far.
+    pub first_success: Option<usize>,
+    /// Wall time of the update [s].
+    pub wall_time_s: f64,
+}
+
+/// Mean and standard deviation.
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64;
+    (m, var.sqrt())
+}
+
+/// Runs (or resumes from `resume`) a learning run, writing `skill_path` after every update and
+/// calling `on_update` after each; stops between updates when `stop` is set.
+///
+/// # Errors
+/// Bad request values, a failed update (the skill file then holds the last finished update), a
+/// failed write.
+pub fn learn<T: Transport>(
+    task: &BallDropTask,
+    eval: &mut BridgeEvaluator<T>,
+    req: &LearnRequest,
+    skill_path: &Path,
+    resume: Option<SkillFile>,
+    stop: &AtomicBool,
+    on_update: &mut dyn FnMut(&Progress),
+) -> Result<SkillFile> {
+    let t0 = Instant::now();
+    let mut coupling = task.coupling()?;
+    let initial = task.primitive.rollout(
+        &task.start,
+        &task.goal,
+        &task.rollout_options(),
+        &mut coupling,
+    )?;
+    let (mut skill, mut learner) = match resume {
+        Some(s) => {
+            if s.task != req.task || s.seed != req.seed {
+                bail!(
+                    "--resume: the skill file is of task '{}' seed {}, the request of task '{}' seed {}",
+                    s.task,
+                    s.seed,
+                    req.task,
+                    req.seed
+                );
+            }
+            if s.joint_names != task.joint_names {
+                bail!(
+                    "--resume: the skill's joints {:?} differ from the task's {:?}",
+                    s.joint_names,
+                    task.joint_names
+                );
+            }
+            let cfg = req.pi2_config(&task.settings.pi2, s.updates_done)?;
+            let l = task.learner_from(cfg, s.primitive.clone())?;
+            eval.records = s.records.clone();
+            (s, l)
+        }
+        None => {
+            let cfg = req.pi2_config(&task.settings.pi2, 0)?;
+            let l = task.learner(cfg.clone())?;
+            // the initial policy once, noise-free (Fig. 4c; it must miss)
+            let r0 = cdmp::pi2::Rollout {
+                trajectory: initial.clone(),
+                theta_norm_sq: task.primitive.weights().iter().map(|w| w * w).sum(),
+            };
+            if let Err(e) = cdmp::pi2::RolloutEvaluator::evaluate(eval, std::slice::from_ref(&r0)) {
+                let why = eval.error.take().unwrap_or_else(|| anyhow!("{e}"));
+                return Err(why.context("executing the initial policy failed"));
+            }
+            let initial_eval = eval.records.pop();
+            let s = SkillFile {
+                format: skill::FORMAT.into(),
+                version: 1,
+                task: req.task.clone(),
+                seed: req.seed,
+                updates_done: 0,
+                updates_total: req.updates,
+                rollouts_per_update: req.rollouts,
+                joint_names: task.joint_names.clone(),
+                start: task.start.clone(),
+                goal: task.goal.clone(),
+                primitive: l.learned_primitive()?,
+                rollout_costs: Vec::new(),
+                rollout_success: Vec::new(),
+                eval_costs: Vec::new(),
+                eval_success: Vec::new(),
+                first_success_rollout: None,
+                next_noise_std: [cfg.shape_noise_std, cfg.goal_noise_std],
+                initial_eval,
+                records: Vec::new(),
+                learned_positions: initial.positions.clone(),
+                learned_velocities: initial.velocities.clone(),
+                learned_accelerations: initial.accelerations.clone(),
+                initial_positions: initial.positions.clone(),
+                learned_dt: task.settings.dt,
+                wall_time_s: 0.0,
+            };
+            (s, l)
+        }
+    };
+    skill.updates_total = req.updates;
+    let wall0 = skill.wall_time_s;
+    while skill.updates_done < req.updates {
+        if stop.load(Ordering::Relaxed) {
+            bail!(
+                "learning stopped after {} of {} updates (skill saved in {})",
+                skill.updates_done,
+                req.updates,
+                skill_path.display()
+            );
+        }
+        let tu = Instant::now();
+        let rep = match learner.next_iter_coupled(eval, &mut coupling) {
+            Ok(r) => r,
+            Err(e) => {
+                let why = eval.error.take().unwrap_or_else(|| anyhow!("{e}"));
+                return Err(why.context(format!(
+                    "update {} of {} failed; the skill file {} holds update {}",
+                    skill.updates_done + 1,
+                    req.updates,
+                    skill_path.display(),
+                    skill.updates_done
+                )));
+            }
+        };
+        for ok in &rep.rollout_success {
+            if *ok && skill.first_success_rollout.is_none() {
+                skill.first_success_rollout = Some(skill.rollout_costs.len() + 1);
+            }
+            skill.rollout_costs.push(0.0);
+        }
+        let n0 = skill.rollout_costs.len() - rep.rollout_costs.len();
+        skill.rollout_costs[n0..].copy_from_slice(&rep.rollout_costs);
+        skill.rollout_success.extend(&rep.rollout_success);
+        skill.eval_costs.push(rep.eval_cost);
+        skill.eval_success.push(rep.eval_success);
+        skill.updates_done += 1;
+        let tr = learner.current_trajectory(&mut coupling)?;
+        skill.primitive = learner.learned_primitive()?;
+        skill.goal = learner.goal();
+        skill.learned_positions = tr.positions.clone();
+        skill.learned_velocities = tr.velocities.clone();
+        skill.learned_accelerations = tr.accelerations.clone();
+        skill.records = eval.records.clone();
+        skill.next_noise_std = [
+            rep.shape_noise_std * learner_decay(req, task),
+            rep.goal_noise_std * learner_decay(req, task),
+        ];
+        skill.wall_time_s = wall0 + t0.elapsed().as_secs_f64();
+        skill.save(skill_path)?;
+        let (m, s) = mean_std(&rep.rollout_costs);
+        on_update(&Progress {
+            update: skill.updates_done,
+            updates_total: req.updates,
+            rollouts_done: skill.rollout_costs.len(),
+            cost_mean: m,
+            cost_std: s,
+            cost_min: rep
+                .rollout_costs
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min),
+            eval_cost: rep.eval_cost,
+            eval_success: rep.eval_success,
+            noise_std: rep.goal_noise_std,
+            successes: rep.rollout_success.iter().filter(|&&b| b).count(),
+            first_success: skill.first_success_rollout,
+            wall_time_s: tu.elapsed().as_secs_f64(),
+        });
+    }
+    Ok(skill)
+}
+
+fn learner_decay(req: &LearnRequest, task: &BallDropTask) -> f64 {
+    req.noise_decay.unwrap_or(task.settings.pi2.noise_decay)
+}
+
+/// A DDS participant and node with one `ExecuteRollout` client per bridge namespace; the
+/// spinner runs on smol's global executor until this is dropped.
+pub struct RosBridges {
+    /// The clients.
+    pub transport: RosTransport,
+    node: Node,
+    _spin: smol::Task<()>,
+    _context: Context,
+}
+
+impl RosBridges {
+    /// Connects to the bridges `namespaces` on the domain `domain` as node `name`.
+    ///
+    /// # Errors
+    /// DDS errors, bad names.
+    pub fn new(domain: u16, name: &str, namespaces: &[String]) -> Result<Self> {
+        let context = Context::with_options(ContextOptions::new().domain_id(domain))
+            .map_err(|e| anyhow!("cannot create the DDS participant on domain {domain}: {e:?}"))?;
+        let mut node = context
+            .new_node(
+                NodeName::new("/", name).map_err(|e| anyhow!("node name '{name}': {e:?}"))?,
+                NodeOptions::new().enable_rosout(false),
+            )
+            .map_err(|e| anyhow!("cannot create the ROS node: {e:?}"))?;
+        let transport = RosTransport::new(&mut node, namespaces)?;
+        let spinner = node.spinner().map_err(|e| anyhow!("DDS: {e:?}"))?;
+        let spin = smol::spawn(async move {
+            if let Err(e) = spinner.spin().await {
+                log::warn!("ros2 spinner of the learner stopped: {e:?}");
+            }
+        });
+        Ok(Self {
+            transport,
+            node,
+            _spin: spin,
+            _context: context,
+        })
+    }
+
+    /// Waits for the bridges' services (at most `deadline`); returns which answered.
+    pub fn wait(&self, deadline: Duration) -> Vec<bool> {
+        smol::block_on(self.transport.wait_for_bridges(
+            &self.node,
+            deadline,
+            Duration::from_millis(500),
+        ))
+    }
+}
+
+/// Arguments of `cdmp learn`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LearnArgs {
+    /// Task name.
+    #[arg(long, default_value = "ball_drop")]
+    pub task: String,
+    /// Number of PI² updates.
+    #[arg(long, default_value_t = 10)]
+    pub updates: usize,
+    /// Rollouts per update (K).
+    #[arg(long, default_value_t = 5)]
+    pub rollouts: usize,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Bridge namespaces, comma separated (default: `[learn] bridges` of the config).
+    #[arg(long, value_delimiter = ',')]
+    pub bridges: Option<Vec<String>>,
+    /// Output directory (the skill file is `DIR/skill_<task>_seed<S>.json`).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Continue from the skill file in `--out` (same task and seed).
+    #[arg(long)]
+    pub resume: bool,
+    /// Learning config (config/learn.toml of the repository by default).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Per-request timeout [s] (default: `[learn] timeout_s`).
+    #[arg(long)]
+    pub timeout: Option<f64>,
+    /// Initial goal-noise std in exogenous space (default: the config's).
+    #[arg(long)]
+    pub noise_std: Option<f64>,
+    /// Noise decay per update (default: the config's).
+    #[arg(long)]
+    pub noise_decay: Option<f64>,
+    /// Error of the cup estimate [m] (default: `[ball_drop] cup_estimate_offset`).
+    #[arg(long, num_args = 3, value_names = ["DX", "DY", "DZ"], allow_negative_numbers = true)]
+    pub cup_offset: Option<Vec<f64>>,
+}
+
+/// The skill file of `task` and `seed` in `dir`.
+pub fn skill_path(dir: &Path, task: &str, seed: u64) -> PathBuf {
+    dir.join(format!("skill_{task}_seed{seed}.json"))
+}
+
+/// Records of one run as the summary needs them (printed as the last line of `cdmp learn`).
+#[derive(Debug, Serialize)]
+struct RunLine<'a> {
+    skill_file: String,
+    first_success_rollout: Option<usize>,
+    final_eval_success: bool,
+    final_eval_cost: f64,
+    wall_time_s: f64,
+    records: &'a [RolloutRecord],
+}
+
+/// `cdmp learn`.
+pub fn run(args: &LearnArgs) -> Result<()> {
+    let config_path = args
+        .config
+        .clone()
+        .unwrap_or_else(|| crate::paths::default_config("learn.toml"));
+    let mut cfg = LearnConfig::load(&config_path)?;
+    if let Some(o) = &args.cup_offset {
+        if o.len() != 3 {
+            bail!("--cup-offset takes 3 numbers, got {}", o.len());
+        }
+        cfg.ball_drop.cup_estimate_offset = [o[0], o[1], o[2]];
+    }
+    let root = crate::paths::repo_root_of(&config_path);
+    let task = Arc::new(build_task(&cfg, &root, &args.task)?);
+    let bridges = args
+        .bridges
+        .clone()
+        .unwrap_or_else(|| cfg.learn.bridges.clone());
+    if bridges.is_empty() {
+        bail!("--bridges: no bridge namespace given");
+    }
+    let timeout = args.timeout.unwrap_or(cfg.learn.timeout_s);
+    if !(timeout.is_finite() && timeout > 0.0) {
+        bail!("--timeout = {timeout} must be finite and > 0");
+    }
+    let req = LearnRequest {
+        task: args.task.clone(),
+        updates: args.updates,
+        rollouts: args.rollouts,
+        noise_std: args.noise_std,
+        noise_decay: args.noise_decay,
+        noise_mode: None,
+        seed: args.seed,
+    };
+    req.pi2_config(&task.settings.pi2, 0)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let path = skill_path(&args.out, &args.task, args.seed);
+    let resume = if args.resume && path.exists() {
+        Some(SkillFile::load(&path)?)
+    } else {
+        None
+    };
+    let domain = crate::ros::domain_id()?;
+    let ros = RosBridges::new(
+        domain,
+        &format!("cdmp_learn_{}", std::process::id()),
+        &bridges,
+    )?;
+    let alive = ros.wait(Duration::from_secs_f64(cfg.learn.connect_timeout_s));
+    for (ns, ok) in bridges.iter().zip(&alive) {
+        if !ok {
+            log::warn!(
+                "bridge '{ns}' ({}) did not appear within {} s: not used",
+                transport::service_name(ns),
+                cfg.learn.connect_timeout_s
+            );
+        }
+    }
+    if !alive.iter().any(|&a| a) {
+        bail!(
+            "none of the bridges {bridges:?} answered within {} s on ROS_DOMAIN_ID {domain}",
+            cfg.learn.connect_timeout_s
+        );
+    }
+    eprintln!(
+        "cdmp learn: task {} seed {} | {} updates x {} rollouts | bridges {:?} ({} live) | skill {}",
+        req.task,
+        req.seed,
+        req.updates,
+        req.rollouts,
+        bridges,
+        alive.iter().filter(|&&a| a).count(),
+        path.display()
+    );
+    let mut eval = BridgeEvaluator::new(
+        ros.transport,
+        alive,
+        task.clone(),
+        Duration::from_secs_f64(timeout),
+    );
+    let stop = AtomicBool::new(false);
+    let width = 30usize;
+    let mut on_update = |p: &Progress| {
+        let done = width * p.update / p.updates_total.max(1);
+        eprintln!(
+            "[{}{}] {:>3}/{} | rollouts {:>4} | cost {:8.2} +- {:7.2} (min {:8.2}) | eval {:8.2} {} | hits {}/{} | first {} | {:.1} s",
+            "#".repeat(done),
+            "-".repeat(width - done),
+            p.update,
+            p.updates_total,
+            p.rollouts_done,
+            p.cost_mean,
+            p.cost_std,
+            p.cost_min,
+            p.eval_cost,
+            if p.eval_success { "in cup" } else { "missed" },
+            p.successes,
+            req.rollouts,
+            p.first_success.map_or("-".to_string(), |f| f.to_string()),
+            p.wall_time_s
+        );
+    };
+    let skill = learn(&task, &mut eval, &req, &path, resume, &stop, &mut on_update)?;
+    let line = RunLine {
+        skill_file: path.display().to_string(),
+        first_success_rollout: skill.first_success_rollout,
+        final_eval_success: skill.eval_success.last().copied().unwrap_or(false),
+        final_eval_cost: skill.eval_costs.last().copied().unwrap_or(f64::NAN),
+        wall_time_s: skill.wall_time_s,
+        records: &[],
+    };
+    println!("{}", serde_json::to_string(&line)?);
+    Ok(())
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// The ball-drop task of the repository's config.
+    pub fn task() -> BallDropTask {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let cfg = LearnConfig::load(&root.join("config/learn.toml")).expect("config/learn.toml");
+        build_task(&cfg, &root, "ball_drop").expect("task")
+    }
+
+    /// A bridge made of the kinematic model: the ball lands where the model says; it dies
+    /// (transport error) after `die_after` calls.
+    struct ModelBridge {
+        task: Arc<BallDropTask>,
+        die_after: usize,
+        calls: std::cell::Cell<usize>,
+    }
+
+    impl Transport for ModelBridge {
+        fn n_bridges(&self) -> usize {
+            1
+        }
+        fn name(&self, _: usize) -> String {
+            "model".into()
+        }
+        async fn call(
+            &self,
+            _: usize,
+            req: &crate::ros::msgs::ExecuteRolloutRequest,
+        ) -> std::result::Result<crate::ros::msgs::ExecuteRolloutResponse, transport::CallError>
+        {
+            let k = self.calls.get();
+            self.calls.set(k + 1);
+            if k >= self.die_after {
+                return Err(transport::CallError::Transport("bridge gone".into()));
+            }
+            let q = &req.trajectory.points.last().expect("points").positions;
+            let x = self.task.end_effector(q).expect("fk");
+            let tr = cdmp::Trajectory {
+                n_dofs: q.len(),
+                times: vec![0.0],
+                positions: q.clone(),
+                velocities: vec![0.0; q.len()],
+                accelerations: vec![0.0; q.len()],
+            };
+            let (_, ok) = self.task.model_outcome(&tr).expect("model");
+            Ok(crate::ros::msgs::ExecuteRolloutResponse {
+                success: true,
+                dt: 0.01,
+                torque_sq: vec![1.0; 251],
+                qdd_sq: vec![1.0; 251],
+                ee_path: vec![crate::ros::msgs::Point {
+                    x: x[0],
+                    y: x[1],
+                    z: x[2],
+                }],
+                task_success: ok,
+                ..Default::default()
+            })
+        }
+    }
+
+    fn model_eval(task: &Arc<BallDropTask>, die_after: usize) -> BridgeEvaluator<ModelBridge> {
+        let bridge = ModelBridge {
+            task: task.clone(),
+            die_after,
+            calls: std::cell::Cell::new(0),
+        };
+        BridgeEvaluator::new(bridge, vec![true], task.clone(), Duration::from_secs(5))
+    }
+
+    #[test]
+    fn a_dead_bridge_fails_the_update_and_the_saved_skill_resumes() {
+        let task = Arc::new(task());
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("skill.json");
+        let req = LearnRequest {
+            task: "ball_drop".into(),
+            updates: 3,
+            rollouts: 3,
+            noise_std: None,
+            noise_decay: None,
+            noise_mode: None,
+            seed: 2,
+        };
+        let stop = AtomicBool::new(false);
+        let mut seen = Vec::new();
+        // the initial policy (1 call) + one update (3 + 1 calls), then the bridge dies
+        let mut eval = model_eval(&task, 5);
+        let e = learn(&task, &mut eval, &req, &path, None, &stop, &mut |p| {
+            seen.push(p.update)
+        })
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains("update 2 of 3 failed"), "{msg}");
+        assert!(msg.contains("holds update 1"), "{msg}");
+        assert!(
+            msg.contains("no live sim bridge left") && msg.contains("bridge gone"),
+            "{msg}"
+        );
+        assert_eq!(seen, [1]);
+        let saved = SkillFile::load(&path).unwrap();
+        assert_eq!(saved.updates_done, 1);
+        assert_eq!(saved.rollout_costs.len(), 3);
+        assert!(saved.initial_eval.is_some());
+        // every exploratory trajectory was inside the limits (checked before sending)
+        assert!(saved.records.iter().all(|r| r.sent_limit_violations == 0));
+        // resumed with a live bridge: the history is kept and the run completes
+        let mut eval = model_eval(&task, usize::MAX);
+        let done = learn(
+            &task,
+            &mut eval,
+            &req,
+            &path,
+            Some(saved.clone()),
+            &stop,
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(done.updates_done, 3);
+        assert_eq!(done.rollout_costs[..3], saved.rollout_costs[..]);
+        assert_eq!(SkillFile::load(&path).unwrap().updates_done, 3);
+        // a stop request ends the run between updates, the skill saved
+        stop.store(true, Ordering::Relaxed);
+        let more = LearnRequest { updates: 4, ..req };
+        let mut eval = model_eval(&task, usize::MAX);
+        let e = learn(
+            &task,
+            &mut eval,
+            &more,
+            &path,
+            Some(done),
+            &stop,
+            &mut |_| {},
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("stopped after 3 of 4 updates"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn config_errors_name_the_key() {
+        let c: std::result::Result<LearnConfig, _> = toml::from_str("[learn]\ntimeout = 3\n");
+        assert!(c.unwrap_err().to_string().contains("timeout"));
+        let mut c = LearnConfig::default();
+        c.learn.timeout_s = -1.0;
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("learn.timeout_s = -1"));
+        assert!(parse_noise_mode("loud")
+            .unwrap_err()
+            .to_string()
+            .contains("noise_mode = 'loud'"));
+        assert_eq!(parse_noise_mode("").unwrap(), None);
+        let e = build_task(&LearnConfig::default(), Path::new("."), "juggle").unwrap_err();
+        assert!(e.to_string().contains("task = 'juggle'"));
+    }
+
+    #[test]
+    fn request_overrides_and_resume_decay() {
+        let base = Pi2Config::default();
+        let req = LearnRequest {
+            task: "ball_drop".into(),
+            updates: 4,
+            rollouts: 3,
+            noise_std: Some(base.goal_noise_std * 2.0),
+            noise_decay: Some(0.5),
+            noise_mode: Some(NoiseMode::PerStep),
+            seed: 7,
+        };
+        let c = req.pi2_config(&base, 0).unwrap();
+        assert_eq!(c.rollouts_per_update, 3);
+        assert!((c.shape_noise_std - 2.0 * base.shape_noise_std).abs() < 1e-12);
+        assert_eq!(c.noise_mode, NoiseMode::PerStep);
+        assert_eq!(c.seed, 7);
+        let r = req.pi2_config(&base, 2).unwrap();
+        assert!((r.goal_noise_std - c.goal_noise_std * 0.25).abs() < 1e-12);
+        assert_ne!(r.seed, 7);
+        let bad = LearnRequest {
+            rollouts: 1,
+            ..req.clone()
+        };
+        assert!(bad
+            .pi2_config(&base, 0)
+            .unwrap_err()
+            .to_string()
+            .contains("rollouts_per_update = 1"));
+        let bad = LearnRequest { updates: 0, ..req };
+        assert!(bad.pi2_config(&base, 0).is_err());
+    }
+}

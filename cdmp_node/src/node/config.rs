@@ -1,0 +1,402 @@
+//! Configuration of the node (`config/node.toml`), validated once at start.
+//!
+//! Every check names the key and the value it refuses, e.g.
+//! `joints.lower[2] (torso_yaw) = 1 must be < joints.upper[2] = 0.5`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context as _, Result};
+use cdmp::{BoundaryPolicy, Limits};
+use serde::Deserialize;
+
+/// Execution mode of the node (DESIGN.md section 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Integrate the whole CDMP and publish one trajectory per goal.
+    #[default]
+    Plan,
+    /// Integrate in real time and stream short trajectories (coupling from the latest link
+    /// distances).
+    Online,
+}
+
+/// The whole node configuration.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeConfig {
+    /// Node name, namespace and mode.
+    pub node: NodeSection,
+    /// The active joints and their limits.
+    pub joints: JointsSection,
+    /// Planning parameters.
+    pub plan: PlanSection,
+    /// Input checks.
+    #[serde(default)]
+    pub inputs: InputsSection,
+    /// Online mode parameters.
+    #[serde(default)]
+    pub online: OnlineSection,
+    /// The kinematic model (IK of Cartesian goals); absent = Cartesian goals are refused.
+    #[serde(default)]
+    pub kinematics: Option<KinematicsSection>,
+}
+
+/// `[kinematics]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KinematicsSection {
+    /// The robot config (config/robot.toml: URDF, placement, active joints, end effector);
+    /// relative to the directory of the node config.
+    pub robot: PathBuf,
+    /// Accepted IK residual [m].
+    #[serde(default = "default_ik_tolerance")]
+    pub ik_tolerance_m: f64,
+    /// Factor on the link field strength of `[coupling]` in the robot config (plan mode).
+    #[serde(default = "default_factor")]
+    pub link_field_factor: f64,
+    /// Capsule models of links, for link-obstacle distances in plan mode (from the obstacles of
+    /// `/cdmp/obstacles`); none = plan mode without link coupling.
+    #[serde(default)]
+    pub capsules: Vec<CapsuleSpec>,
+}
+
+/// `[[kinematics.capsules]]`: a link modelled as a capsule between the origins of two frames.
+pub use cdmp::planning::CapsuleSpec;
+
+fn default_factor() -> f64 {
+    1.0
+}
+
+fn default_ik_tolerance() -> f64 {
+    1e-4
+}
+
+/// `[node]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeSection {
+    /// ROS node name.
+    #[serde(default = "default_name")]
+    pub name: String,
+    /// ROS namespace of the node (topics are absolute, `/cdmp/...`).
+    #[serde(default = "default_namespace")]
+    pub namespace: String,
+    /// Plan or online.
+    #[serde(default)]
+    pub mode: Mode,
+}
+
+fn default_name() -> String {
+    "cdmp".into()
+}
+fn default_namespace() -> String {
+    "/".into()
+}
+
+/// `[joints]`: the DoFs the node plans for, in trajectory order.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointsSection {
+    /// Joint names, length `n_dofs`.
+    pub names: Vec<String>,
+    /// Hardware (URDF) lower limits [rad]; every `/cdmp/limits` must lie inside them.
+    pub lower: Vec<f64>,
+    /// Hardware (URDF) upper limits [rad].
+    pub upper: Vec<f64>,
+}
+
+pub use cdmp::planning::PlannerKind;
+
+/// `[plan]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanSection {
+    /// The planner.
+    #[serde(default)]
+    pub planner: PlannerKind,
+    /// Duration of a planned motion [s].
+    pub duration_s: f64,
+    /// Period of the published trajectory points [s].
+    pub dt_s: f64,
+    /// Number of basis functions of the primitive.
+    #[serde(default = "default_n_basis")]
+    pub n_basis: usize,
+    /// Goals on or beyond a limit: rejected, or pulled inside by a margin.
+    #[serde(default)]
+    pub goal_policy: BoundaryPolicy,
+    /// Measured start states on or beyond a limit (tracking error): rejected or pulled inside.
+    #[serde(default = "default_start_policy")]
+    pub start_policy: BoundaryPolicy,
+    /// Most plans per second; goals arriving faster are coalesced (latest wins). 0 = no limit.
+    #[serde(default = "default_rate")]
+    pub max_plan_rate_hz: f64,
+    /// Largest number of points of one trajectory.
+    #[serde(default = "default_max_points")]
+    pub max_points: usize,
+}
+
+fn default_n_basis() -> usize {
+    20
+}
+fn default_start_policy() -> BoundaryPolicy {
+    BoundaryPolicy::PullInside { margin: 1e-3 }
+}
+fn default_rate() -> f64 {
+    200.0
+}
+fn default_max_points() -> usize {
+    20_000
+}
+
+/// `[inputs]`: bounds on what the node accepts.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InputsSection {
+    /// Frames accepted for points and markers (empty frame_id is taken as the first).
+    pub frames: Vec<String>,
+    /// A `/joint_states` older than this makes goals wait for a fresh one (rejected) [s]; 0 = any age.
+    pub joint_state_timeout_s: f64,
+    /// Link distances older than this switch the link coupling off [s].
+    pub link_distance_timeout_s: f64,
+    /// Largest `|coordinate|` of a point, marker or distance [m].
+    pub max_coordinate_m: f64,
+    /// Largest marker size along any axis [m].
+    pub max_obstacle_size_m: f64,
+    /// Largest number of obstacles held at once.
+    pub max_obstacles: usize,
+}
+
+impl Default for InputsSection {
+    fn default() -> Self {
+        Self {
+            frames: vec!["world".into()],
+            joint_state_timeout_s: 0.0,
+            link_distance_timeout_s: 0.2,
+            max_coordinate_m: 100.0,
+            max_obstacle_size_m: 10.0,
+            max_obstacles: 64,
+        }
+    }
+}
+
+/// `[online]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OnlineSection {
+    /// Period of the online loop [s].
+    pub period_s: f64,
+    /// Length of each streamed trajectory [s].
+    pub horizon_s: f64,
+}
+
+impl Default for OnlineSection {
+    fn default() -> Self {
+        Self {
+            period_s: 0.02,
+            horizon_s: 0.1,
+        }
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<()> {
+    if !(v.is_finite() && v > 0.0) {
+        bail!("{key} = {v} must be finite and > 0");
+    }
+    Ok(())
+}
+
+fn non_negative(key: &str, v: f64) -> Result<()> {
+    if !(v.is_finite() && v >= 0.0) {
+        bail!("{key} = {v} must be finite and >= 0");
+    }
+    Ok(())
+}
+
+impl NodeConfig {
+    /// Reads and validates a node config file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read node config {}", path.display()))?;
+        let mut cfg = Self::parse(&text)
+            .with_context(|| format!("invalid node config {}", path.display()))?;
+        if let Some(k) = &mut cfg.kinematics {
+            if k.robot.is_relative() {
+                k.robot = path.parent().unwrap_or(Path::new(".")).join(&k.robot);
+            }
+        }
+        Ok(cfg)
+    }
+
+    /// Parses and validates a node config from TOML text.
+    pub fn parse(text: &str) -> Result<Self> {
+        let cfg: NodeConfig = toml::from_str(text)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks every value; the error names the key and the value.
+    pub fn validate(&self) -> Result<()> {
+        if self.node.name.is_empty() {
+            bail!("node.name must not be empty");
+        }
+        let j = &self.joints;
+        let n = j.names.len();
+        if n == 0 {
+            bail!("joints.names must name at least one joint");
+        }
+        for (key, len) in [
+            ("joints.lower", j.lower.len()),
+            ("joints.upper", j.upper.len()),
+        ] {
+            if len != n {
+                bail!("{key} has length {len}, expected {n} (the length of joints.names)");
+            }
+        }
+        for (i, name) in j.names.iter().enumerate() {
+            if name.is_empty() {
+                bail!("joints.names[{i}] is empty");
+            }
+            if j.names[..i].contains(name) {
+                bail!("joints.names[{i}] = '{name}' appears twice");
+            }
+        }
+        Limits::new(j.lower.clone(), j.upper.clone())
+            .map_err(|e| anyhow::anyhow!("joints: {e} (joint order: {})", j.names.join(", ")))?;
+        let p = &self.plan;
+        positive("plan.duration_s", p.duration_s)?;
+        positive("plan.dt_s", p.dt_s)?;
+        if p.dt_s > p.duration_s {
+            bail!(
+                "plan.dt_s = {} must not exceed plan.duration_s = {}",
+                p.dt_s,
+                p.duration_s
+            );
+        }
+        if p.n_basis == 0 {
+            bail!("plan.n_basis = 0 must be >= 1");
+        }
+        p.goal_policy
+            .validate()
+            .map_err(|e| anyhow::anyhow!("plan.goal_policy: {e}"))?;
+        p.start_policy
+            .validate()
+            .map_err(|e| anyhow::anyhow!("plan.start_policy: {e}"))?;
+        non_negative("plan.max_plan_rate_hz", p.max_plan_rate_hz)?;
+        let points = (p.duration_s / p.dt_s).ceil() + 1.0;
+        if points > p.max_points as f64 {
+            bail!(
+                "plan.duration_s / plan.dt_s gives {points} points, more than plan.max_points = {}",
+                p.max_points
+            );
+        }
+        let i = &self.inputs;
+        if i.frames.is_empty() {
+            bail!("inputs.frames must list at least one frame");
+        }
+        non_negative("inputs.joint_state_timeout_s", i.joint_state_timeout_s)?;
+        positive("inputs.link_distance_timeout_s", i.link_distance_timeout_s)?;
+        positive("inputs.max_coordinate_m", i.max_coordinate_m)?;
+        positive("inputs.max_obstacle_size_m", i.max_obstacle_size_m)?;
+        if i.max_obstacles == 0 {
+            bail!("inputs.max_obstacles = 0 must be >= 1");
+        }
+        if self.node.mode == Mode::Online && p.planner == PlannerKind::MinJerk {
+            bail!("node.mode = \"online\" needs plan.planner = \"cdmp\" or \"cdmp_cached\" (an integrator to step)");
+        }
+        if let Some(k) = &self.kinematics {
+            positive("kinematics.ik_tolerance_m", k.ik_tolerance_m)?;
+            non_negative("kinematics.link_field_factor", k.link_field_factor)?;
+            for (i, c) in k.capsules.iter().enumerate() {
+                positive(&format!("kinematics.capsules[{i}].radius_m"), c.radius_m)?;
+            }
+        }
+        let o = &self.online;
+        positive("online.period_s", o.period_s)?;
+        positive("online.horizon_s", o.horizon_s)?;
+        if o.period_s < p.dt_s {
+            bail!(
+                "online.period_s = {} must be >= plan.dt_s = {}",
+                o.period_s,
+                p.dt_s
+            );
+        }
+        if o.horizon_s < o.period_s {
+            bail!(
+                "online.horizon_s = {} must be >= online.period_s = {}",
+                o.horizon_s,
+                o.period_s
+            );
+        }
+        Ok(())
+    }
+
+    /// Hardware limits of the active joints.
+    pub fn hard_limits(&self) -> Limits {
+        // validated in `validate`
+        Limits::new(self.joints.lower.clone(), self.joints.upper.clone())
+            .unwrap_or_else(|_| unreachable!("joints validated at load"))
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A valid 2-DoF config for tests.
+    pub(crate) const SMALL: &str = r#"
+[node]
+name = "cdmp_test"
+[joints]
+names = ["a", "b"]
+lower = [-1.0, 0.0]
+upper = [1.0, 2.0]
+[plan]
+duration_s = 1.0
+dt_s = 0.01
+"#;
+
+    #[test]
+    fn shipped_config_is_valid() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/node.toml");
+        let cfg = NodeConfig::load(&path).expect("config/node.toml loads");
+        assert_eq!(cfg.joints.names.len(), 7);
+    }
+
+    #[test]
+    fn small_config_is_valid() {
+        let cfg = NodeConfig::parse(SMALL).expect("valid");
+        assert_eq!(cfg.node.mode, Mode::Plan);
+        assert_eq!(cfg.plan.goal_policy, BoundaryPolicy::Reject);
+    }
+
+    fn err(text: &str) -> String {
+        format!("{:#}", NodeConfig::parse(text).expect_err("invalid"))
+    }
+
+    #[test]
+    fn errors_name_key_and_value() {
+        let e = err(&SMALL.replace("upper = [1.0, 2.0]", "upper = [1.0, 0.0]"));
+        assert!(
+            e.contains("DoF 1") && e.contains("lower 0 must be < upper 0"),
+            "{e}"
+        );
+        let e = err(&SMALL.replace("dt_s = 0.01", "dt_s = -0.01"));
+        assert!(e.contains("plan.dt_s = -0.01"), "{e}");
+        let e = err(&SMALL.replace("lower = [-1.0, 0.0]", "lower = [-1.0]"));
+        assert!(e.contains("joints.lower has length 1, expected 2"), "{e}");
+        let e = err(&SMALL.replace("names = [\"a\", \"b\"]", "names = [\"a\", \"a\"]"));
+        assert!(e.contains("joints.names[1] = 'a' appears twice"), "{e}");
+        let e = err(&SMALL.replace("dt_s = 0.01", "dt_s = 0.01\nbogus = 1"));
+        assert!(e.contains("bogus"), "{e}");
+        let e = err(&SMALL.replace("dt_s = 0.01", "dt_s = 0.000001"));
+        assert!(e.contains("plan.max_points"), "{e}");
+        let e = err(&format!(
+            "{SMALL}goal_policy = {{ kind = \"pull_inside\", margin = 2.0 }}\n"
+        ));
+        assert!(
+            e.contains("plan.goal_policy") && e.contains("margin = 2"),
+            "{e}"
+        );
+    }
+}

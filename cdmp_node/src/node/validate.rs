@@ -1,0 +1,1010 @@
+//! Pure conversion and validation of incoming messages into plain inputs of the core, and the
+//! last guard on outgoing trajectories. No DDS, no clock: everything here is unit-tested.
+//!
+//! Every refusal is a [`Rejected`] that names the field, the value and the reason, e.g.
+//! `position[2] (torso_yaw) = NaN is not finite`.
+
+use std::fmt;
+
+use crate::ros::convert::seconds;
+use cdmp::coupling::LinkDistance as MeasuredDistance;
+use cdmp::planning::{Obstacle, Obstacles, Shape};
+use cdmp::{BoundaryPolicy, CdmpError, Limits};
+
+use crate::ros::msgs::{
+    JointLimits, JointState, JointTrajectory, LinkDistanceArray, Marker, MarkerArray, PointStamped,
+};
+
+/// Why an input was refused: the field, its value and a sentence that names both.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rejected {
+    /// The offending field, e.g. `position[2]`, `markers[0].scale.x`, `name`.
+    pub field: String,
+    /// The offending value as text (`NaN`, `-0.1`, `'elbow'`, `0 entries`).
+    pub value: String,
+    /// The whole reason, naming field and value.
+    pub reason: String,
+}
+
+impl Rejected {
+    fn new(field: impl Into<String>, value: impl fmt::Display, reason: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl fmt::Display for Rejected {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.reason)
+    }
+}
+
+/// A float printed readably: plain for ordinary magnitudes, scientific for huge or tiny ones.
+#[derive(Debug, Clone, Copy)]
+pub struct F(pub f64);
+
+impl fmt::Display for F {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let a = self.0.abs();
+        if self.0.is_finite() && (a >= 1e9 || (a != 0.0 && a < 1e-6)) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
+}
+
+/// `(dof, received, used)` of positions pulled inside the limits by a boundary policy.
+pub type Adjusted = Vec<(usize, f64, f64)>;
+
+/// Result of a validation.
+pub type Checked<T> = Result<T, Rejected>;
+
+fn label(field: &str, i: usize, name: &str) -> String {
+    format!("{field}[{i}] ({name})")
+}
+
+fn finite(field: &str, i: usize, name: &str, v: f64) -> Checked<()> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        let f = format!("{field}[{i}]");
+        Err(Rejected::new(
+            &f,
+            F(v),
+            format!("{} = {} is not finite", label(field, i, name), F(v)),
+        ))
+    }
+}
+
+/// Index of every name of `msg_names` in `known`, rejecting unknown and repeated names.
+fn indices(field: &str, msg_names: &[String], known: &[String]) -> Checked<Vec<usize>> {
+    let mut out = Vec::with_capacity(msg_names.len());
+    for (i, n) in msg_names.iter().enumerate() {
+        let Some(k) = known.iter().position(|m| m == n) else {
+            return Err(Rejected::new(
+                format!("{field}[{i}]"),
+                format!("'{n}'"),
+                format!(
+                    "{field}[{i}] = '{n}' is not an active joint (active: {})",
+                    known.join(", ")
+                ),
+            ));
+        };
+        if out.contains(&k) {
+            return Err(Rejected::new(
+                format!("{field}[{i}]"),
+                format!("'{n}'"),
+                format!("{field}[{i}] = '{n}' appears more than once"),
+            ));
+        }
+        out.push(k);
+    }
+    Ok(out)
+}
+
+fn same_len(field: &str, len: usize, name_field: &str, n: usize) -> Checked<()> {
+    if len == n {
+        Ok(())
+    } else {
+        Err(Rejected::new(
+            field,
+            format!("{len} entries"),
+            format!("{field} has {len} entries but {name_field} has {n}"),
+        ))
+    }
+}
+
+/// Positions of the active joints (`names` order) in a measured `/joint_states`.
+///
+/// Other joints in the message are ignored; every active joint must be present and finite.
+pub fn measured_state(msg: &JointState, names: &[String]) -> Checked<Vec<f64>> {
+    same_len("position", msg.position.len(), "name", msg.name.len())?;
+    let mut q = Vec::with_capacity(names.len());
+    for want in names {
+        let Some(i) = msg.name.iter().position(|n| n == want) else {
+            return Err(Rejected::new(
+                "name",
+                format!("{} entries", msg.name.len()),
+                format!("name does not contain the active joint '{want}'"),
+            ));
+        };
+        finite("position", i, want, msg.position[i])?;
+        q.push(msg.position[i]);
+    }
+    Ok(q)
+}
+
+/// A goal in joint space, in `names` order, strictly inside the active limits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointGoal {
+    /// Goal positions [rad], length `n_dofs`.
+    pub positions: Vec<f64>,
+    /// Joints not named in the message (held at their start position).
+    pub held: Vec<usize>,
+    /// `(dof, received, used)` of goals pulled inside the limits by the goal policy.
+    pub adjusted: Adjusted,
+}
+
+fn outside(field: &str, i: usize, name: &str, v: f64, lim: &Limits, dof: usize) -> Rejected {
+    Rejected::new(
+        format!("{field}[{i}]"),
+        F(v),
+        format!(
+            "{} = {} is not strictly inside the active limits [{}, {}]",
+            label(field, i, name),
+            F(v),
+            lim.lower()[dof],
+            lim.upper()[dof]
+        ),
+    )
+}
+
+/// Maps position `v` (message index `i`) of DoF `dof` through the boundary policy.
+fn inside(
+    field: &str,
+    i: usize,
+    names: &[String],
+    dof: usize,
+    v: f64,
+    lim: &Limits,
+    policy: BoundaryPolicy,
+) -> Checked<(f64, Option<f64>)> {
+    match lim.to_exogenous(field, dof, v, policy) {
+        Ok((_, adj)) => Ok((adj.unwrap_or(v), adj)),
+        Err(CdmpError::NotFinite { .. }) => {
+            finite(field, i, &names[dof], v)?;
+            Err(outside(field, i, &names[dof], v, lim, dof))
+        }
+        Err(_) => Err(outside(field, i, &names[dof], v, lim, dof)),
+    }
+}
+
+/// Validates a `/cdmp/goal`. Joints it does not name are held at `start`.
+///
+/// Rejects: no joints, mismatched lengths, unknown or repeated names, non-finite positions,
+/// positions on or beyond the active limits (unless `policy` pulls them inside).
+pub fn joint_goal(
+    msg: &JointState,
+    names: &[String],
+    start: &[f64],
+    limits: &Limits,
+    policy: BoundaryPolicy,
+) -> Checked<JointGoal> {
+    if msg.name.is_empty() {
+        return Err(Rejected::new(
+            "name",
+            format!("0 entries (position has {})", msg.position.len()),
+            "the goal is empty: name must list the joints to move".to_string(),
+        ));
+    }
+    same_len("position", msg.position.len(), "name", msg.name.len())?;
+    let idx = indices("name", &msg.name, names)?;
+    for (i, &v) in msg.position.iter().enumerate() {
+        finite("position", i, &msg.name[i], v)?;
+    }
+    let mut positions = start.to_vec();
+    let mut held: Vec<usize> = (0..names.len()).collect();
+    let mut adjusted = Vec::new();
+    for (i, (&dof, &v)) in idx.iter().zip(&msg.position).enumerate() {
+        let (used, adj) = inside("position", i, names, dof, v, limits, policy)?;
+        if adj.is_some() {
+            adjusted.push((dof, v, used));
+        }
+        positions[dof] = used;
+        held.retain(|&h| h != dof);
+    }
+    Ok(JointGoal {
+        positions,
+        held,
+        adjusted,
+    })
+}
+
+/// Checks a measured start state against the active limits (start policy), returning the start
+/// the plan uses and the adjusted `(dof, measured, used)`.
+pub fn start_state(
+    q: &[f64],
+    names: &[String],
+    limits: &Limits,
+    policy: BoundaryPolicy,
+) -> Checked<(Vec<f64>, Adjusted)> {
+    let mut out = q.to_vec();
+    let mut adjusted = Vec::new();
+    for (dof, &v) in q.iter().enumerate() {
+        let (used, adj) = inside("joint_states.position", dof, names, dof, v, limits, policy)?;
+        if adj.is_some() {
+            adjusted.push((dof, v, used));
+        }
+        out[dof] = used;
+    }
+    Ok((out, adjusted))
+}
+
+/// Validates a `/cdmp/limits` and returns the new active limits of every joint.
+///
+/// Joints the message does not name keep their `current` limits. Rejects: no joints, mismatched
+/// lengths, unknown or repeated names, non-finite bounds, `lower >= upper`, bounds outside the
+/// hardware limits `hard`, and limits that do not strictly contain the measured `state`.
+pub fn joint_limits(
+    msg: &JointLimits,
+    names: &[String],
+    hard: &Limits,
+    current: &Limits,
+    state: Option<&[f64]>,
+) -> Checked<Limits> {
+    if msg.name.is_empty() {
+        return Err(Rejected::new(
+            "name",
+            "0 entries",
+            "the limits are empty: name must list the joints to bound",
+        ));
+    }
+    same_len("lower", msg.lower.len(), "name", msg.name.len())?;
+    same_len("upper", msg.upper.len(), "name", msg.name.len())?;
+    let idx = indices("name", &msg.name, names)?;
+    let mut lower = current.lower().to_vec();
+    let mut upper = current.upper().to_vec();
+    for (i, &dof) in idx.iter().enumerate() {
+        let (l, u, n) = (msg.lower[i], msg.upper[i], &msg.name[i]);
+        finite("lower", i, n, l)?;
+        finite("upper", i, n, u)?;
+        if l >= u {
+            return Err(Rejected::new(
+                format!("lower[{i}]"),
+                l,
+                format!("{} = {l} must be < upper[{i}] = {u}", label("lower", i, n)),
+            ));
+        }
+        if l < hard.lower()[dof] {
+            return Err(Rejected::new(
+                format!("lower[{i}]"),
+                F(l),
+                format!(
+                    "{} = {} is below the hardware limit {}",
+                    label("lower", i, n),
+                    F(l),
+                    hard.lower()[dof]
+                ),
+            ));
+        }
+        if u > hard.upper()[dof] {
+            return Err(Rejected::new(
+                format!("upper[{i}]"),
+                F(u),
+                format!(
+                    "{} = {} is above the hardware limit {}",
+                    label("upper", i, n),
+                    F(u),
+                    hard.upper()[dof]
+                ),
+            ));
+        }
+        if let Some(q) = state {
+            let v = q[dof];
+            if !(v > l && v < u) {
+                return Err(Rejected::new(
+                    format!("lower[{i}]"),
+                    format!("[{l}, {u}]"),
+                    format!(
+                        "limits [{l}, {u}] of joint {i} ({n}) exclude its current position {v}"
+                    ),
+                ));
+            }
+        }
+        lower[dof] = l;
+        upper[dof] = u;
+    }
+    Limits::new(lower, upper).map_err(|e| Rejected::new("limits", "", e.to_string()))
+}
+
+fn check_frame(field: &str, frame: &str, frames: &[String]) -> Checked<()> {
+    if frame.is_empty() || frames.iter().any(|f| f == frame) {
+        Ok(())
+    } else {
+        Err(Rejected::new(
+            field,
+            format!("'{frame}'"),
+            format!(
+                "{field} = '{frame}' is not an accepted frame (accepted: {}; no tf lookup)",
+                frames.join(", ")
+            ),
+        ))
+    }
+}
+
+fn coord(field: &str, v: f64, max: f64) -> Checked<()> {
+    if !v.is_finite() {
+        return Err(Rejected::new(
+            field,
+            F(v),
+            format!("{field} = {} is not finite", F(v)),
+        ));
+    }
+    if v.abs() > max {
+        return Err(Rejected::new(
+            field,
+            F(v),
+            format!(
+                "{field} = {} is beyond the largest accepted |coordinate| {max} m",
+                F(v)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Validates a `/cdmp/goal_point`: accepted frame, finite coordinates within `max_coordinate`.
+pub fn goal_point(msg: &PointStamped, frames: &[String], max_coordinate: f64) -> Checked<[f64; 3]> {
+    check_frame("header.frame_id", &msg.header.frame_id, frames)?;
+    let p = [msg.point.x, msg.point.y, msg.point.z];
+    for (axis, &v) in ["x", "y", "z"].iter().zip(&p) {
+        coord(&format!("point.{axis}"), v, max_coordinate)?;
+    }
+    Ok(p)
+}
+
+/// What a `/cdmp/obstacles` message did.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ObstacleUpdate {
+    /// Ids added or modified.
+    pub added: Vec<String>,
+    /// Ids deleted.
+    pub deleted: Vec<String>,
+    /// Whether a DELETEALL cleared the set.
+    pub cleared: bool,
+}
+
+fn marker_shape(i: usize, m: &Marker, max_size: f64) -> Checked<Shape> {
+    let s = [m.scale.x, m.scale.y, m.scale.z];
+    for (axis, &v) in ["x", "y", "z"].iter().zip(&s) {
+        let field = format!("markers[{i}].scale.{axis}");
+        if !v.is_finite() {
+            return Err(Rejected::new(
+                &field,
+                F(v),
+                format!("{field} = {} is not finite", F(v)),
+            ));
+        }
+        if v <= 0.0 {
+            return Err(Rejected::new(
+                &field,
+                v,
+                format!("{field} = {v}: an obstacle needs a size > 0"),
+            ));
+        }
+        if v > max_size {
+            return Err(Rejected::new(
+                &field,
+                F(v),
+                format!(
+                    "{field} = {} is larger than the largest accepted size {max_size} m",
+                    F(v)
+                ),
+            ));
+        }
+    }
+    match m.type_ {
+        Marker::CUBE => Ok(Shape::Box { size: s }),
+        Marker::SPHERE => Ok(Shape::sphere_from_scale(s)),
+        Marker::CYLINDER => Ok(Shape::cylinder_from_scale(s)),
+        t => Err(Rejected::new(
+            format!("markers[{i}].type"),
+            t,
+            format!(
+                "markers[{i}].type = {t} is not an obstacle shape (CUBE = 1, SPHERE = 2, CYLINDER = 3)"
+            ),
+        )),
+    }
+}
+
+fn marker_obstacle(
+    i: usize,
+    m: &Marker,
+    frames: &[String],
+    max_coord: f64,
+    max_size: f64,
+) -> Checked<Obstacle> {
+    check_frame(
+        &format!("markers[{i}].header.frame_id"),
+        &m.header.frame_id,
+        frames,
+    )?;
+    let shape = marker_shape(i, m, max_size)?;
+    let p = &m.pose.position;
+    let position = [p.x, p.y, p.z];
+    for (axis, &v) in ["x", "y", "z"].iter().zip(&position) {
+        coord(&format!("markers[{i}].pose.position.{axis}"), v, max_coord)?;
+    }
+    let o = &m.pose.orientation;
+    let q = [o.x, o.y, o.z, o.w];
+    let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if !norm.is_finite() || norm < 1e-6 {
+        return Err(Rejected::new(
+            format!("markers[{i}].pose.orientation"),
+            format!("({}, {}, {}, {})", q[0], q[1], q[2], q[3]),
+            format!(
+                "markers[{i}].pose.orientation = ({}, {}, {}, {}) is not a rotation (norm {norm})",
+                q[0], q[1], q[2], q[3]
+            ),
+        ));
+    }
+    Ok(Obstacle {
+        shape,
+        position,
+        orientation: q.map(|v| v / norm),
+    })
+}
+
+/// Applies a `/cdmp/obstacles` MarkerArray to `current`, atomically: one bad marker rejects the
+/// whole message and `current` is left as it was.
+///
+/// Markers: CUBE, SPHERE, CYLINDER with ADD (= MODIFY), DELETE, DELETEALL. Rejects: no markers,
+/// other types or actions, non-finite or non-positive sizes, sizes above `max_size`, coordinates
+/// beyond `max_coord`, degenerate orientations, frames not in `frames`, more than `max_obstacles`.
+pub fn obstacles(
+    msg: &MarkerArray,
+    current: &Obstacles,
+    frames: &[String],
+    max_coord: f64,
+    max_size: f64,
+    max_obstacles: usize,
+) -> Checked<(Obstacles, ObstacleUpdate)> {
+    if msg.markers.is_empty() {
+        return Err(Rejected::new(
+            "markers",
+            "0 entries",
+            "markers is empty: nothing to add or delete (send a DELETEALL marker to clear)",
+        ));
+    }
+    let mut next = current.clone();
+    let mut up = ObstacleUpdate::default();
+    for (i, m) in msg.markers.iter().enumerate() {
+        let id = format!("{}/{}", m.ns, m.id);
+        match m.action {
+            Marker::ADD => {
+                let o = marker_obstacle(i, m, frames, max_coord, max_size)?;
+                next.insert(id.clone(), o);
+                up.added.push(id);
+            }
+            Marker::DELETE => {
+                if next.remove(&id).is_none() {
+                    return Err(Rejected::new(
+                        format!("markers[{i}].id"),
+                        format!("'{id}'"),
+                        format!("markers[{i}]: DELETE of unknown obstacle '{id}'"),
+                    ));
+                }
+                up.deleted.push(id);
+            }
+            Marker::DELETEALL => {
+                next.clear();
+                up.cleared = true;
+            }
+            a => {
+                return Err(Rejected::new(
+                    format!("markers[{i}].action"),
+                    a,
+                    format!(
+                        "markers[{i}].action = {a} is not ADD (0), DELETE (2) or DELETEALL (3)"
+                    ),
+                ))
+            }
+        }
+        if next.len() > max_obstacles {
+            return Err(Rejected::new(
+                "markers",
+                format!("{} obstacles", next.len()),
+                format!(
+                    "markers would hold {} obstacles, more than inputs.max_obstacles = {max_obstacles}",
+                    next.len()
+                ),
+            ));
+        }
+    }
+    Ok((next, up))
+}
+
+/// Validates a `/cdmp/link_distances`: finite values within `max_coord`, unit normals.
+pub fn link_distances(msg: &LinkDistanceArray, max_coord: f64) -> Checked<Vec<MeasuredDistance>> {
+    let mut out = Vec::with_capacity(msg.distances.len());
+    for (i, d) in msg.distances.iter().enumerate() {
+        coord(&format!("distances[{i}].distance"), d.distance, max_coord)?;
+        let pl = [d.point_on_link.x, d.point_on_link.y, d.point_on_link.z];
+        let pll = [
+            d.point_on_link_local.x,
+            d.point_on_link_local.y,
+            d.point_on_link_local.z,
+        ];
+        let n = [d.normal.x, d.normal.y, d.normal.z];
+        for (what, v) in [
+            ("point_on_link", pl),
+            ("point_on_link_local", pll),
+            ("normal", n),
+        ] {
+            for (axis, &c) in ["x", "y", "z"].iter().zip(&v) {
+                coord(&format!("distances[{i}].{what}.{axis}"), c, max_coord)?;
+            }
+        }
+        let norm = n.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if (norm - 1.0).abs() > 1e-3 {
+            return Err(Rejected::new(
+                format!("distances[{i}].normal"),
+                norm,
+                format!("distances[{i}].normal has length {norm}, expected a unit vector"),
+            ));
+        }
+        out.push(MeasuredDistance {
+            link_name: d.link_name.clone(),
+            obstacle_id: d.obstacle_id.clone(),
+            distance: d.distance,
+            point_on_link: pl,
+            point_on_link_local: pll,
+            point_on_obstacle: [0.0; 3],
+            normal: n,
+        });
+    }
+    Ok(out)
+}
+
+/// The last guard before publishing: at least 2 points, the joint names, lengths, finite
+/// values, every position inside `limits`, strictly increasing `time_from_start`, zero velocity and
+/// acceleration at the end. Returns the first violation.
+pub fn check_trajectory(
+    traj: &JointTrajectory,
+    names: &[String],
+    limits: &Limits,
+) -> Result<(), String> {
+    check_segment(traj, names, limits, true)
+}
+
+/// [`check_trajectory`] for a streamed segment: rest at the end only if `rest_at_end`.
+pub fn check_segment(
+    traj: &JointTrajectory,
+    names: &[String],
+    limits: &Limits,
+    rest_at_end: bool,
+) -> Result<(), String> {
+    if traj.joint_names != names {
+        return Err(format!(
+            "joint_names {:?} differ from {:?}",
+            traj.joint_names, names
+        ));
+    }
+    if traj.points.len() < 2 {
+        return Err(format!("{} points, expected at least 2", traj.points.len()));
+    }
+    let n = names.len();
+    let mut prev = -1.0;
+    for (k, p) in traj.points.iter().enumerate() {
+        for (what, v) in [
+            ("positions", &p.positions),
+            ("velocities", &p.velocities),
+            ("accelerations", &p.accelerations),
+        ] {
+            if v.len() != n {
+                return Err(format!(
+                    "points[{k}].{what} has {} entries, expected {n}",
+                    v.len()
+                ));
+            }
+            if let Some(j) = v.iter().position(|x| !x.is_finite()) {
+                return Err(format!("points[{k}].{what}[{j}] = {} is not finite", v[j]));
+            }
+        }
+        for (j, &q) in p.positions.iter().enumerate() {
+            if !limits.contains(j, q) {
+                return Err(format!(
+                    "points[{k}].positions[{j}] ({}) = {q} is outside the active limits [{}, {}]",
+                    names[j],
+                    limits.lower()[j],
+                    limits.upper()[j]
+                ));
+            }
+        }
+        let t = seconds(&p.time_from_start);
+        if t <= prev {
+            return Err(format!(
+                "points[{k}].time_from_start = {t} s does not increase (previous {prev} s)"
+            ));
+        }
+        prev = t;
+    }
+    let end = &traj.points[traj.points.len() - 1];
+    if rest_at_end
+        && end
+            .velocities
+            .iter()
+            .chain(&end.accelerations)
+            .any(|&v| v != 0.0)
+    {
+        return Err("the last point has non-zero velocity or acceleration".into());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros::convert::{duration, joint_trajectory};
+    use crate::ros::msgs::Duration;
+    use crate::ros::msgs::{LinkDistance, Point, Vector3};
+
+    fn names() -> Vec<String> {
+        ["a", "b", "c"].iter().map(|s| s.to_string()).collect()
+    }
+    fn lim() -> Limits {
+        Limits::new(vec![-1.0, 0.0, -2.0], vec![1.0, 2.0, 2.0]).expect("valid")
+    }
+    fn js(n: &[&str], p: &[f64]) -> JointState {
+        JointState {
+            name: n.iter().map(|s| s.to_string()).collect(),
+            position: p.to_vec(),
+            ..Default::default()
+        }
+    }
+    const START: [f64; 3] = [0.0, 1.0, 0.0];
+
+    fn goal(n: &[&str], p: &[f64]) -> Checked<JointGoal> {
+        joint_goal(&js(n, p), &names(), &START, &lim(), BoundaryPolicy::Reject)
+    }
+
+    #[test]
+    fn goal_full_and_partial() {
+        let g = goal(&["c", "a", "b"], &[0.5, 0.2, 1.5]).expect("valid");
+        assert_eq!(g.positions, vec![0.2, 1.5, 0.5]);
+        assert!(g.held.is_empty());
+        let g = goal(&["b"], &[1.9]).expect("valid");
+        assert_eq!(g.positions, vec![0.0, 1.9, 0.0]);
+        assert_eq!(g.held, vec![0, 2]);
+    }
+
+    #[test]
+    fn goal_rejections_name_field_and_value() {
+        let r = goal(&["a", "b"], &[0.0, f64::NAN]).expect_err("nan");
+        assert_eq!((r.field.as_str(), r.value.as_str()), ("position[1]", "NaN"));
+        assert!(
+            r.reason.contains("position[1] (b) = NaN is not finite"),
+            "{r}"
+        );
+        let r = goal(&["a"], &[f64::INFINITY]).expect_err("inf");
+        assert_eq!(r.value, "inf");
+        let r = goal(&["a", "b"], &[0.0]).expect_err("len");
+        assert!(
+            r.reason.contains("position has 1 entries but name has 2"),
+            "{r}"
+        );
+        let r = goal(&["a", "zz"], &[0.0, 0.0]).expect_err("unknown");
+        assert!(
+            r.reason.contains("name[1] = 'zz' is not an active joint"),
+            "{r}"
+        );
+        let r = goal(&["a", "a"], &[0.0, 0.0]).expect_err("dup");
+        assert!(r.reason.contains("appears more than once"), "{r}");
+        let r = goal(&[], &[]).expect_err("empty");
+        assert_eq!(r.field, "name");
+        let r = goal(&["b"], &[2.0]).expect_err("on limit");
+        assert!(
+            r.reason
+                .contains("position[0] (b) = 2 is not strictly inside the active limits [0, 2]"),
+            "{r}"
+        );
+        let r = goal(&["c"], &[1e300]).expect_err("huge");
+        assert!(
+            r.reason
+                .contains("position[0] (c) = 1e300 is not strictly inside"),
+            "{r}"
+        );
+    }
+
+    #[test]
+    fn goal_pulled_inside_is_reported() {
+        let g = joint_goal(
+            &js(&["a"], &[5.0]),
+            &names(),
+            &START,
+            &lim(),
+            BoundaryPolicy::PullInside { margin: 0.01 },
+        )
+        .expect("pulled");
+        assert!((g.positions[0] - 0.99).abs() < 1e-12);
+        assert_eq!(g.adjusted.len(), 1);
+    }
+
+    #[test]
+    fn measured_state_ignores_other_joints() {
+        let q = measured_state(&js(&["x", "c", "b", "a"], &[9.0, 0.3, 0.2, 0.1]), &names())
+            .expect("ok");
+        assert_eq!(q, vec![0.1, 0.2, 0.3]);
+        let r = measured_state(&js(&["a", "b"], &[0.0, 0.0]), &names()).expect_err("missing");
+        assert!(r.reason.contains("'c'"), "{r}");
+        let r = measured_state(&js(&["a", "b", "c"], &[0.0, f64::NAN, 0.0]), &names())
+            .expect_err("nan");
+        assert_eq!(r.field, "position[1]");
+    }
+
+    fn limits_msg(n: &[&str], l: &[f64], u: &[f64]) -> JointLimits {
+        JointLimits {
+            name: n.iter().map(|s| s.to_string()).collect(),
+            lower: l.to_vec(),
+            upper: u.to_vec(),
+            ..Default::default()
+        }
+    }
+
+    fn limits(m: &JointLimits) -> Checked<Limits> {
+        joint_limits(m, &names(), &lim(), &lim(), Some(&START))
+    }
+
+    #[test]
+    fn limits_update_subset() {
+        let l = limits(&limits_msg(&["b"], &[0.5], &[1.5])).expect("valid");
+        assert_eq!(l.lower(), &[-1.0, 0.5, -2.0]);
+        assert_eq!(l.upper(), &[1.0, 1.5, 2.0]);
+    }
+
+    #[test]
+    fn limits_rejections() {
+        let r = limits(&limits_msg(&["a"], &[0.5], &[0.5])).expect_err("l>=u");
+        assert!(
+            r.reason
+                .contains("lower[0] (a) = 0.5 must be < upper[0] = 0.5"),
+            "{r}"
+        );
+        let r = limits(&limits_msg(&["a"], &[0.1], &[0.9])).expect_err("excludes state");
+        assert!(r.reason.contains("exclude its current position 0"), "{r}");
+        let r = limits(&limits_msg(&["a"], &[-3.0], &[0.9])).expect_err("hard");
+        assert!(r.reason.contains("below the hardware limit -1"), "{r}");
+        let r = limits(&limits_msg(&["a"], &[-0.5], &[1e9])).expect_err("hard");
+        assert!(r.reason.contains("above the hardware limit 1"), "{r}");
+        let r = limits(&limits_msg(&["a"], &[f64::NAN], &[0.9])).expect_err("nan");
+        assert_eq!(r.field, "lower[0]");
+        let r = limits(&limits_msg(&["a", "b"], &[0.0], &[0.9, 1.0])).expect_err("len");
+        assert_eq!(r.field, "lower");
+        let r = limits(&limits_msg(&[], &[], &[])).expect_err("empty");
+        assert_eq!(r.field, "name");
+        let r = limits(&limits_msg(&["q"], &[0.0], &[1.0])).expect_err("unknown");
+        assert!(r.reason.contains("'q'"), "{r}");
+    }
+
+    fn marker(t: i32, action: i32, scale: [f64; 3]) -> Marker {
+        let mut m = Marker {
+            ns: "board".into(),
+            id: 1,
+            type_: t,
+            action,
+            ..Default::default()
+        };
+        m.header.frame_id = "world".into();
+        m.scale.x = scale[0];
+        m.scale.y = scale[1];
+        m.scale.z = scale[2];
+        m.pose.orientation.w = 1.0;
+        m
+    }
+
+    fn obs(ms: Vec<Marker>, cur: &Obstacles) -> Checked<(Obstacles, ObstacleUpdate)> {
+        obstacles(
+            &MarkerArray { markers: ms },
+            cur,
+            &["world".to_string()],
+            100.0,
+            10.0,
+            4,
+        )
+    }
+
+    #[test]
+    fn obstacles_add_delete_deleteall() {
+        let (set, up) = obs(
+            vec![marker(Marker::CUBE, Marker::ADD, [0.1, 0.2, 0.01])],
+            &Obstacles::new(),
+        )
+        .expect("add");
+        assert_eq!(up.added, vec!["board/1"]);
+        assert!(matches!(set["board/1"].shape, Shape::Box { .. }));
+        let (set2, _) =
+            obs(vec![marker(Marker::CUBE, Marker::DELETE, [0.0; 3])], &set).expect("delete");
+        assert!(set2.is_empty());
+        let (set3, up) =
+            obs(vec![marker(0, Marker::DELETEALL, [0.0; 3])], &set).expect("deleteall");
+        assert!(set3.is_empty() && up.cleared);
+    }
+
+    #[test]
+    fn obstacle_rejections_are_atomic() {
+        let good = marker(Marker::SPHERE, Marker::ADD, [0.1; 3]);
+        let mut bad = marker(Marker::CUBE, Marker::ADD, [0.1, 0.0, 0.1]);
+        bad.id = 2;
+        let r = obs(vec![good.clone(), bad], &Obstacles::new()).expect_err("zero size");
+        assert!(
+            r.reason
+                .contains("markers[1].scale.y = 0: an obstacle needs a size > 0"),
+            "{r}"
+        );
+        let r = obs(
+            vec![marker(Marker::CUBE, Marker::ADD, [0.1, -0.2, 0.1])],
+            &Obstacles::new(),
+        )
+        .expect_err("neg");
+        assert_eq!(r.value, "-0.2");
+        let r = obs(vec![], &Obstacles::new()).expect_err("empty");
+        assert_eq!(r.field, "markers");
+        let r = obs(
+            vec![marker(Marker::ARROW, Marker::ADD, [0.1; 3])],
+            &Obstacles::new(),
+        )
+        .expect_err("type");
+        assert!(r.reason.contains("type = 0"), "{r}");
+        let mut far = good.clone();
+        far.pose.position.x = 1e12;
+        let r = obs(vec![far], &Obstacles::new()).expect_err("far");
+        assert!(
+            r.reason
+                .contains("markers[0].pose.position.x = 1e12 is beyond"),
+            "{r}"
+        );
+        let mut nanpos = good.clone();
+        nanpos.pose.position.z = f64::NAN;
+        assert!(obs(vec![nanpos], &Obstacles::new()).is_err());
+        let mut noq = good.clone();
+        noq.pose.orientation.w = 0.0;
+        let r = obs(vec![noq], &Obstacles::new()).expect_err("quat");
+        assert!(r.reason.contains("not a rotation"), "{r}");
+        let mut frame = good.clone();
+        frame.header.frame_id = "base_link".into();
+        let r = obs(vec![frame], &Obstacles::new()).expect_err("frame");
+        assert!(r.reason.contains("'base_link'"), "{r}");
+        let r = obs(
+            vec![marker(Marker::CUBE, Marker::DELETE, [0.0; 3])],
+            &Obstacles::new(),
+        )
+        .expect_err("unknown");
+        assert!(r.reason.contains("unknown obstacle 'board/1'"), "{r}");
+        let many: Vec<Marker> = (0..5)
+            .map(|i| Marker {
+                id: i,
+                ..good.clone()
+            })
+            .collect();
+        let r = obs(many, &Obstacles::new()).expect_err("too many");
+        assert!(r.reason.contains("max_obstacles = 4"), "{r}");
+        let r =
+            obs(vec![marker(Marker::CUBE, 7, [0.1; 3])], &Obstacles::new()).expect_err("action");
+        assert!(r.reason.contains("action = 7"), "{r}");
+    }
+
+    #[test]
+    fn goal_point_checks() {
+        let mut m = PointStamped::default();
+        m.header.frame_id = "world".into();
+        m.point = Point {
+            x: 0.35,
+            y: 0.091,
+            z: 0.853,
+        };
+        assert_eq!(
+            goal_point(&m, &["world".into()], 100.0).expect("ok"),
+            [0.35, 0.091, 0.853]
+        );
+        m.point.y = f64::NEG_INFINITY;
+        let r = goal_point(&m, &["world".into()], 100.0).expect_err("inf");
+        assert_eq!((r.field.as_str(), r.value.as_str()), ("point.y", "-inf"));
+        m.point.y = 0.0;
+        m.header.frame_id = "map".into();
+        assert!(goal_point(&m, &["world".into()], 100.0).is_err());
+    }
+
+    #[test]
+    fn link_distance_checks() {
+        let d = LinkDistance {
+            link_name: "l_upper_arm".into(),
+            obstacle_id: "board/1".into(),
+            distance: 0.02,
+            normal: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: 1.0,
+            },
+            ..Default::default()
+        };
+        let msg = LinkDistanceArray {
+            distances: vec![d.clone()],
+            ..Default::default()
+        };
+        assert_eq!(link_distances(&msg, 100.0).expect("ok")[0].distance, 0.02);
+        let bad = LinkDistance {
+            normal: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+            },
+            ..d.clone()
+        };
+        let r = link_distances(
+            &LinkDistanceArray {
+                distances: vec![bad],
+                ..Default::default()
+            },
+            100.0,
+        )
+        .expect_err("normal");
+        assert!(r.reason.contains("unit vector"), "{r}");
+        let bad = LinkDistance {
+            distance: f64::NAN,
+            ..d
+        };
+        assert!(link_distances(
+            &LinkDistanceArray {
+                distances: vec![bad],
+                ..Default::default()
+            },
+            100.0
+        )
+        .is_err());
+    }
+
+    #[test]
+    fn trajectory_guard() {
+        let n = vec!["a".to_string()];
+        let l = Limits::new(vec![-1.0], vec![1.0]).expect("valid");
+        let t = joint_trajectory(
+            &n,
+            &[0.0, 0.5, 1.0],
+            &[0.0, 0.5, 0.9],
+            &[1.0, 1.0, 0.1],
+            &[0.0, 0.0, 0.3],
+        );
+        check_trajectory(&t, &n, &l).expect("valid");
+        assert_eq!(t.points[2].velocities, vec![0.0]);
+        assert_eq!(
+            t.points[1].time_from_start,
+            Duration {
+                sec: 0,
+                nanosec: 500_000_000
+            }
+        );
+        let t = joint_trajectory(&n, &[0.0, 0.5, 1.0], &[0.0, 1.5, 0.9], &[0.0; 3], &[0.0; 3]);
+        assert!(check_trajectory(&t, &n, &l)
+            .expect_err("outside")
+            .contains("positions[0] (a) = 1.5"));
+        let t = joint_trajectory(&n, &[0.0, 0.5, 0.5], &[0.0; 3], &[0.0; 3], &[0.0; 3]);
+        assert!(check_trajectory(&t, &n, &l)
+            .expect_err("time")
+            .contains("does not increase"));
+        let t = joint_trajectory(
+            &n,
+            &[0.0, 0.5, 1.0],
+            &[0.0; 3],
+            &[f64::NAN, 0.0, 0.0],
+            &[0.0; 3],
+        );
+        assert!(check_trajectory(&t, &n, &l)
+            .expect_err("nan")
+            .contains("not finite"));
+        assert_eq!(duration(2.0), Duration { sec: 2, nanosec: 0 });
+    }
+}
