@@ -27,6 +27,7 @@ pub mod coupling;
 pub mod dmp;
 mod error;
 pub mod kinematics;
+pub mod learning;
 pub mod pi2;
 pub mod planning;
 pub mod tasks;

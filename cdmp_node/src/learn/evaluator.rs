@@ -7,36 +7,14 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{anyhow, bail, Result};
+use cdmp::learning::{RolloutRecord, SessionEvaluator};
 use cdmp::pi2::{Rollout, RolloutCost, RolloutEvaluator};
 use cdmp::tasks::ball_drop::BallDropTask;
 use cdmp::{CdmpError, Trajectory};
-use serde::{Deserialize, Serialize};
 
 use super::transport::{dispatch, Attempt, Transport};
 use crate::ros::convert::joint_trajectory;
 use crate::ros::msgs::{ExecuteRolloutRequest, ExecuteRolloutResponse, JointTrajectory};
-
-/// What one executed rollout gave (the summary and the plots are made from these).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RolloutRecord {
-    /// Exploratory (true) or the noise-free evaluation of an update (false).
-    pub exploratory: bool,
-    /// Total cost (Eq. 40-41).
-    pub cost: f64,
-    /// Ball in the cup.
-    pub success: bool,
-    /// Samples of the sent trajectory outside the CDMP limits (checked before sending; always 0:
-    /// a rollout with any is not sent).
-    pub sent_limit_violations: usize,
-    /// Physics steps where the bridge measured a position outside the CDMP limits.
-    pub bridge_limit_violations: u32,
-    /// Final end-effector position [m].
-    pub x_final: [f64; 3],
-    /// Final ball position [m].
-    pub ball_final: [f64; 3],
-    /// Simulator wall time [s].
-    pub wall_time: f64,
-}
 
 /// The policy's trajectory as a JointTrajectory (every sample; the last point at rest).
 pub fn to_joint_trajectory(names: &[String], tr: &Trajectory) -> JointTrajectory {
@@ -179,13 +157,27 @@ impl<T: Transport> BridgeEvaluator<T> {
     }
 }
 
+impl<T: Transport> SessionEvaluator for BridgeEvaluator<T> {
+    fn records(&self) -> &[RolloutRecord] {
+        &self.records
+    }
+
+    fn set_records(&mut self, records: Vec<RolloutRecord>) {
+        self.records = records;
+    }
+
+    fn pop_record(&mut self) -> Option<RolloutRecord> {
+        self.records.pop()
+    }
+}
+
 impl<T: Transport> RolloutEvaluator for BridgeEvaluator<T> {
     fn evaluate(&mut self, rollouts: &[Rollout]) -> cdmp::Result<Vec<RolloutCost>> {
         self.evaluate_batch(rollouts).map_err(|e| {
             let msg = format!("{e:#}");
             self.error = Some(e);
-            CdmpError::InvalidModel {
-                source_name: "sim bridges".into(),
+            CdmpError::Evaluation {
+                evaluator: "sim bridges".into(),
                 reason: msg,
             }
         })

@@ -19,14 +19,16 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context as _, Result};
-use cdmp::pi2::{NoiseMode, Pi2Config};
+use cdmp::learning::{
+    run_session, Checkpoint, LearnRequest, Observer, Progress, Skill, TaskKind, INITIAL_POLICY,
+};
 use cdmp::tasks::ball_drop::{BallDropScene, BallDropSettings, BallDropTask};
-use cdmp::RobotConfig;
+use cdmp::{CdmpError, RobotConfig};
 use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions};
 use serde::{Deserialize, Serialize};
 
-use evaluator::{BridgeEvaluator, RolloutRecord};
-use skill::SkillFile;
+use cdmp::learning::RolloutRecord;
+use evaluator::BridgeEvaluator;
 use transport::{RosTransport, Transport};
 
 /// `[learn]` of config/learn.toml.
@@ -103,15 +105,13 @@ impl LearnConfig {
     }
 }
 
-/// Builds the task named `task` (only `ball_drop`); the config's relative paths are resolved
+/// Builds the task `task`; the config's relative paths are resolved
 /// against `root`.
 ///
 /// # Errors
 /// Unknown task name, config and IK errors.
-pub fn build_task(cfg: &LearnConfig, root: &Path, task: &str) -> Result<BallDropTask> {
-    if task != "ball_drop" {
-        bail!("task = '{task}' is unknown; known tasks: ball_drop");
-    }
+pub fn build_task(cfg: &LearnConfig, root: &Path, task: TaskKind) -> Result<BallDropTask> {
+    let TaskKind::BallDrop = task;
     let robot_path = root.join(&cfg.learn.robot);
     let robot = RobotConfig::from_file(&robot_path)?;
     // the URDF path of robot.toml is relative to the repository holding robot.toml
@@ -125,289 +125,112 @@ pub fn build_task(cfg: &LearnConfig, root: &Path, task: &str) -> Result<BallDrop
     )?)
 }
 
-/// What a learning run is asked to do (the LearnPI2 request or the CLI's arguments).
-#[derive(Debug, Clone, PartialEq)]
-pub struct LearnRequest {
-    /// Task name.
-    pub task: String,
-    /// Updates in total (including those of a resumed skill).
-    pub updates: usize,
-    /// Rollouts per update (K).
-    pub rollouts: usize,
-    /// Initial goal-noise std in exogenous space (the shape noise is scaled alike); `None` =
-    /// config.
-    pub noise_std: Option<f64>,
-    /// Decay per update; `None` = config.
-    pub noise_decay: Option<f64>,
-    /// Noise mode; `None` = config.
-    pub noise_mode: Option<NoiseMode>,
-    /// Seed.
-    pub seed: u64,
+/// Saves the skill atomically to a file after every update, stamping the run's wall time
+/// (that of a resumed skill plus this session's).
+pub struct FileCheckpoint {
+    path: PathBuf,
+    started: Instant,
+    wall0: Option<f64>,
 }
 
-/// Parses the `noise_mode` of LearnPI2 (`""` = the config's).
-///
-/// # Errors
-/// Another string, named.
-pub fn parse_noise_mode(s: &str) -> Result<Option<NoiseMode>> {
-    match s.trim() {
-        "" => Ok(None),
-        "per_rollout" => Ok(Some(NoiseMode::PerRollout)),
-        "per_step" => Ok(Some(NoiseMode::PerStep)),
-        other => bail!("noise_mode = '{other}' is unknown: use 'per_rollout' or 'per_step'"),
+impl FileCheckpoint {
+    /// A checkpoint writing `path`.
+    pub fn new(path: &Path) -> Self {
+        Self {
+            path: path.to_path_buf(),
+            started: Instant::now(),
+            wall0: None,
+        }
     }
 }
 
-impl LearnRequest {
-    /// The PI² settings of this request over the config's, for a run that has done
-    /// `updates_done` updates already (the noise decayed as many times; a seed of its own).
-    ///
-    /// # Errors
-    /// Bad values (named).
-    pub fn pi2_config(&self, base: &Pi2Config, updates_done: usize) -> Result<Pi2Config> {
-        if self.updates == 0 || self.updates > 100_000 {
-            bail!("updates = {} must be in 1..=100000", self.updates);
-        }
-        if !(2..=1000).contains(&self.rollouts) {
-            bail!(
-                "rollouts_per_update = {} must be in 2..=1000",
-                self.rollouts
-            );
-        }
-        let mut c = base.clone();
-        c.rollouts_per_update = self.rollouts;
-        if let Some(s) = self.noise_std {
-            if !(s.is_finite() && s > 0.0 && s < 10.0) {
-                bail!("noise_std = {s} must be in (0, 10)");
-            }
-            let ratio = s / base.goal_noise_std.max(1e-12);
-            c.goal_noise_std = s;
-            c.shape_noise_std = base.shape_noise_std * ratio;
-        }
-        if let Some(d) = self.noise_decay {
-            if !(d > 0.0 && d <= 1.0) {
-                bail!("noise_decay = {d} must be in (0, 1]");
-            }
-            c.noise_decay = d;
-        }
-        if let Some(m) = self.noise_mode {
-            c.noise_mode = m;
-        }
-        let decay = c.noise_decay.powi(updates_done as i32);
-        c.shape_noise_std *= decay;
-        c.goal_noise_std *= decay;
-        // a resumed run draws fresh noise: another stream of the same seed
-        c.seed = self
-            .seed
-            .wrapping_add((updates_done as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        c.validate()?;
-        Ok(c)
+impl Checkpoint for FileCheckpoint {
+    fn save(&mut self, skill: &mut Skill) -> cdmp::Result<()> {
+        let wall0 = *self.wall0.get_or_insert(skill.wall_time_s);
+        skill.wall_time_s = wall0 + self.started.elapsed().as_secs_f64();
+        skill::save(skill, &self.path).map_err(|e| CdmpError::InvalidModel {
+            source_name: self.path.display().to_string(),
+            reason: format!("{e:#}"),
+        })
     }
 }
 
-/// Progress after one update (published on `/cdmp/learning_progress`, printed by the CLI).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Progress {
-    /// 1-based update index.
-    pub update: usize,
-    /// Updates in total.
-    pub updates_total: usize,
-    /// Exploratory rollouts so far.
-    pub rollouts_done: usize,
-    /// Mean cost of this update's rollouts.
-    pub cost_mean: f64,
-    /// Their std.
-    pub cost_std: f64,
-    /// Their minimum.
-    pub cost_min: f64,
-    /// Noise-free cost after the update.
-    pub eval_cost: f64,
-    /// Its outcome.
-    pub eval_success: bool,
-    /// Goal noise std of the update.
-    pub noise_std: f64,
-    /// Successes among this update's rollouts.
-    pub successes: usize,
-    /// First successful rollout so far.
-    pub first_success: Option<usize>,
+/// Progress of one update with its wall time [s] (what the CLI prints and the node publishes).
+pub struct Timed<'a> {
+    /// The core's progress.
+    pub progress: &'a Progress,
     /// Wall time of the update [s].
     pub wall_time_s: f64,
 }
 
-/// Mean and standard deviation.
-pub fn mean_std(v: &[f64]) -> (f64, f64) {
-    if v.is_empty() {
-        return (f64::NAN, f64::NAN);
-    }
-    let m = v.iter().sum::<f64>() / v.len() as f64;
-    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64;
-    (m, var.sqrt())
+/// The session's observer: times every update, passes it on, stops when `stop` is set.
+struct TimedObserver<'a> {
+    stop: &'a AtomicBool,
+    last: Instant,
+    on_update: &'a mut dyn FnMut(&Timed<'_>),
 }
 
-/// Runs (or resumes from `resume`) a learning run, writing `skill_path` after every update and
-/// calling `on_update` after each; stops between updates when `stop` is set.
+impl Observer for TimedObserver<'_> {
+    fn on_update(&mut self, progress: &Progress) {
+        let wall_time_s = self.last.elapsed().as_secs_f64();
+        self.last = Instant::now();
+        (self.on_update)(&Timed {
+            progress,
+            wall_time_s,
+        });
+    }
+
+    fn stop_requested(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+}
+
+/// Runs (or resumes from `resume`) a learning run over the bridges of `eval` with
+/// [`cdmp::learning::run_session`], writing `skill_path` after every update and calling
+/// `on_update` after each; stops between updates when `stop` is set.
 ///
 /// # Errors
-/// Bad request values, a failed update (the skill file then holds the last finished update), a
-/// failed write.
+/// Bad request values, a failed update (the skill file then holds the last finished update,
+/// and the error names every bridge's failure), a failed write.
 pub fn learn<T: Transport>(
     task: &BallDropTask,
     eval: &mut BridgeEvaluator<T>,
     req: &LearnRequest,
     skill_path: &Path,
-    resume: Option<SkillFile>,
+    resume: Option<Skill>,
     stop: &AtomicBool,
-    on_update: &mut dyn FnMut(&Progress),
-) -> Result<SkillFile> {
-    let t0 = Instant::now();
-    let mut coupling = task.coupling()?;
-    let initial = task.primitive.rollout(
-        &task.start,
-        &task.goal,
-        &task.rollout_options(),
-        &mut coupling,
-    )?;
-    let (mut skill, mut learner) = match resume {
-        Some(s) => {
-            if s.task != req.task || s.seed != req.seed {
-                bail!(
-                    "--resume: the skill file is of task '{}' seed {}, the request of task '{}' seed {}",
-                    s.task,
-                    s.seed,
-                    req.task,
-                    req.seed
-                );
-            }
-            if s.joint_names != task.joint_names {
-                bail!(
-                    "--resume: the skill's joints {:?} differ from the task's {:?}",
-                    s.joint_names,
-                    task.joint_names
-                );
-            }
-            let cfg = req.pi2_config(&task.settings.pi2, s.updates_done)?;
-            let l = task.learner_from(cfg, s.primitive.clone())?;
-            eval.records = s.records.clone();
-            (s, l)
-        }
-        None => {
-            let cfg = req.pi2_config(&task.settings.pi2, 0)?;
-            let l = task.learner(cfg.clone())?;
-            // the initial policy once, noise-free (Fig. 4c; it must miss)
-            let r0 = cdmp::pi2::Rollout {
-                trajectory: initial.clone(),
-                theta_norm_sq: task.primitive.weights().iter().map(|w| w * w).sum(),
-            };
-            if let Err(e) = cdmp::pi2::RolloutEvaluator::evaluate(eval, std::slice::from_ref(&r0)) {
-                let why = eval.error.take().unwrap_or_else(|| anyhow!("{e}"));
-                return Err(why.context("executing the initial policy failed"));
-            }
-            let initial_eval = eval.records.pop();
-            let s = SkillFile {
-                format: skill::FORMAT.into(),
-                version: 1,
-                task: req.task.clone(),
-                seed: req.seed,
-                updates_done: 0,
-                updates_total: req.updates,
-                rollouts_per_update: req.rollouts,
-                joint_names: task.joint_names.clone(),
-                start: task.start.clone(),
-                goal: task.goal.clone(),
-                primitive: l.learned_primitive()?,
-                rollout_costs: Vec::new(),
-                rollout_success: Vec::new(),
-                eval_costs: Vec::new(),
-                eval_success: Vec::new(),
-                first_success_rollout: None,
-                next_noise_std: [cfg.shape_noise_std, cfg.goal_noise_std],
-                initial_eval,
-                records: Vec::new(),
-                learned_positions: initial.positions.clone(),
-                learned_velocities: initial.velocities.clone(),
-                learned_accelerations: initial.accelerations.clone(),
-                initial_positions: initial.positions.clone(),
-                learned_dt: task.settings.dt,
-                wall_time_s: 0.0,
-            };
-            (s, l)
-        }
+    on_update: &mut dyn FnMut(&Timed<'_>),
+) -> Result<Skill> {
+    let mut checkpoint = FileCheckpoint::new(skill_path);
+    let mut observer = TimedObserver {
+        stop,
+        last: Instant::now(),
+        on_update,
     };
-    skill.updates_total = req.updates;
-    let wall0 = skill.wall_time_s;
-    while skill.updates_done < req.updates {
-        if stop.load(Ordering::Relaxed) {
-            bail!(
-                "learning stopped after {} of {} updates (skill saved in {})",
-                skill.updates_done,
+    let resumed_at = resume.as_ref().map(|s| s.updates_done);
+    let r = run_session(task, eval, req, resume, &mut checkpoint, &mut observer);
+    r.map_err(|e| {
+        let why = eval.error.take().unwrap_or_else(|| anyhow!("{e}"));
+        let saved = skill::load(skill_path)
+            .map(|s| s.updates_done)
+            .unwrap_or(resumed_at.unwrap_or(0));
+        if matches!(e, CdmpError::Unsupported { .. }) {
+            return anyhow!(
+                "learning stopped after {saved} of {} updates (skill saved in {})",
                 req.updates,
                 skill_path.display()
             );
         }
-        let tu = Instant::now();
-        let rep = match learner.next_iter_coupled(eval, &mut coupling) {
-            Ok(r) => r,
-            Err(e) => {
-                let why = eval.error.take().unwrap_or_else(|| anyhow!("{e}"));
-                return Err(why.context(format!(
-                    "update {} of {} failed; the skill file {} holds update {}",
-                    skill.updates_done + 1,
-                    req.updates,
-                    skill_path.display(),
-                    skill.updates_done
-                )));
-            }
-        };
-        for ok in &rep.rollout_success {
-            if *ok && skill.first_success_rollout.is_none() {
-                skill.first_success_rollout = Some(skill.rollout_costs.len() + 1);
-            }
-            skill.rollout_costs.push(0.0);
+        if matches!(&e, CdmpError::Evaluation { evaluator, .. } if evaluator == INITIAL_POLICY) {
+            return why.context("executing the initial policy failed");
         }
-        let n0 = skill.rollout_costs.len() - rep.rollout_costs.len();
-        skill.rollout_costs[n0..].copy_from_slice(&rep.rollout_costs);
-        skill.rollout_success.extend(&rep.rollout_success);
-        skill.eval_costs.push(rep.eval_cost);
-        skill.eval_success.push(rep.eval_success);
-        skill.updates_done += 1;
-        let tr = learner.current_trajectory(&mut coupling)?;
-        skill.primitive = learner.learned_primitive()?;
-        skill.goal = learner.goal();
-        skill.learned_positions = tr.positions.clone();
-        skill.learned_velocities = tr.velocities.clone();
-        skill.learned_accelerations = tr.accelerations.clone();
-        skill.records = eval.records.clone();
-        skill.next_noise_std = [
-            rep.shape_noise_std * learner_decay(req, task),
-            rep.goal_noise_std * learner_decay(req, task),
-        ];
-        skill.wall_time_s = wall0 + t0.elapsed().as_secs_f64();
-        skill.save(skill_path)?;
-        let (m, s) = mean_std(&rep.rollout_costs);
-        on_update(&Progress {
-            update: skill.updates_done,
-            updates_total: req.updates,
-            rollouts_done: skill.rollout_costs.len(),
-            cost_mean: m,
-            cost_std: s,
-            cost_min: rep
-                .rollout_costs
-                .iter()
-                .copied()
-                .fold(f64::INFINITY, f64::min),
-            eval_cost: rep.eval_cost,
-            eval_success: rep.eval_success,
-            noise_std: rep.goal_noise_std,
-            successes: rep.rollout_success.iter().filter(|&&b| b).count(),
-            first_success: skill.first_success_rollout,
-            wall_time_s: tu.elapsed().as_secs_f64(),
-        });
-    }
-    Ok(skill)
-}
-
-fn learner_decay(req: &LearnRequest, task: &BallDropTask) -> f64 {
-    req.noise_decay.unwrap_or(task.settings.pi2.noise_decay)
+        why.context(format!(
+            "update {} of {} failed; the skill file {} holds update {saved}",
+            saved + 1,
+            req.updates,
+            skill_path.display()
+        ))
+    })
 }
 
 /// A DDS participant and node with one `ExecuteRollout` client per bridge namespace; the
@@ -501,7 +324,7 @@ pub struct LearnArgs {
 }
 
 /// The skill file of `task` and `seed` in `dir`.
-pub fn skill_path(dir: &Path, task: &str, seed: u64) -> PathBuf {
+pub fn skill_path(dir: &Path, task: TaskKind, seed: u64) -> PathBuf {
     dir.join(format!("skill_{task}_seed{seed}.json"))
 }
 
@@ -530,7 +353,8 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         cfg.ball_drop.cup_estimate_offset = [o[0], o[1], o[2]];
     }
     let root = crate::paths::repo_root_of(&config_path);
-    let task = Arc::new(build_task(&cfg, &root, &args.task)?);
+    let kind: TaskKind = args.task.parse()?;
+    let task = Arc::new(build_task(&cfg, &root, kind)?);
     let bridges = args
         .bridges
         .clone()
@@ -543,7 +367,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         bail!("--timeout = {timeout} must be finite and > 0");
     }
     let req = LearnRequest {
-        task: args.task.clone(),
+        task: kind,
         updates: args.updates,
         rollouts: args.rollouts,
         noise_std: args.noise_std,
@@ -554,9 +378,9 @@ pub fn run(args: &LearnArgs) -> Result<()> {
     req.pi2_config(&task.settings.pi2, 0)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let path = skill_path(&args.out, &args.task, args.seed);
+    let path = skill_path(&args.out, kind, args.seed);
     let resume = if args.resume && path.exists() {
-        Some(SkillFile::load(&path)?)
+        Some(skill::load(&path)?)
     } else {
         None
     };
@@ -600,7 +424,8 @@ pub fn run(args: &LearnArgs) -> Result<()> {
     );
     let stop = AtomicBool::new(false);
     let width = 30usize;
-    let mut on_update = |p: &Progress| {
+    let mut on_update = |t: &Timed<'_>| {
+        let p = t.progress;
         let done = width * p.update / p.updates_total.max(1);
         eprintln!(
             "[{}{}] {:>3}/{} | rollouts {:>4} | cost {:8.2} +- {:7.2} (min {:8.2}) | eval {:8.2} {} | hits {}/{} | first {} | {:.1} s",
@@ -617,7 +442,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
             p.successes,
             req.rollouts,
             p.first_success.map_or("-".to_string(), |f| f.to_string()),
-            p.wall_time_s
+            t.wall_time_s
         );
     };
     let skill = learn(&task, &mut eval, &req, &path, resume, &stop, &mut on_update)?;
@@ -641,7 +466,7 @@ pub(crate) mod tests {
     pub fn task() -> BallDropTask {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
         let cfg = LearnConfig::load(&root.join("config/learn.toml")).expect("config/learn.toml");
-        build_task(&cfg, &root, "ball_drop").expect("task")
+        build_task(&cfg, &root, TaskKind::BallDrop).expect("task")
     }
 
     /// A bridge made of the kinematic model: the ball lands where the model says; it dies
@@ -711,7 +536,7 @@ pub(crate) mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("skill.json");
         let req = LearnRequest {
-            task: "ball_drop".into(),
+            task: TaskKind::BallDrop,
             updates: 3,
             rollouts: 3,
             noise_std: None,
@@ -724,7 +549,7 @@ pub(crate) mod tests {
         // the initial policy (1 call) + one update (3 + 1 calls), then the bridge dies
         let mut eval = model_eval(&task, 5);
         let e = learn(&task, &mut eval, &req, &path, None, &stop, &mut |p| {
-            seen.push(p.update)
+            seen.push(p.progress.update)
         })
         .unwrap_err();
         let msg = format!("{e:#}");
@@ -735,7 +560,7 @@ pub(crate) mod tests {
             "{msg}"
         );
         assert_eq!(seen, [1]);
-        let saved = SkillFile::load(&path).unwrap();
+        let saved = skill::load(&path).unwrap();
         assert_eq!(saved.updates_done, 1);
         assert_eq!(saved.rollout_costs.len(), 3);
         assert!(saved.initial_eval.is_some());
@@ -755,7 +580,7 @@ pub(crate) mod tests {
         .unwrap();
         assert_eq!(done.updates_done, 3);
         assert_eq!(done.rollout_costs[..3], saved.rollout_costs[..]);
-        assert_eq!(SkillFile::load(&path).unwrap().updates_done, 3);
+        assert_eq!(skill::load(&path).unwrap().updates_done, 3);
         // a stop request ends the run between updates, the skill saved
         stop.store(true, Ordering::Relaxed);
         let more = LearnRequest { updates: 4, ..req };
@@ -787,45 +612,5 @@ pub(crate) mod tests {
             .unwrap_err()
             .to_string()
             .contains("learn.timeout_s = -1"));
-        assert!(parse_noise_mode("loud")
-            .unwrap_err()
-            .to_string()
-            .contains("noise_mode = 'loud'"));
-        assert_eq!(parse_noise_mode("").unwrap(), None);
-        let e = build_task(&LearnConfig::default(), Path::new("."), "juggle").unwrap_err();
-        assert!(e.to_string().contains("task = 'juggle'"));
-    }
-
-    #[test]
-    fn request_overrides_and_resume_decay() {
-        let base = Pi2Config::default();
-        let req = LearnRequest {
-            task: "ball_drop".into(),
-            updates: 4,
-            rollouts: 3,
-            noise_std: Some(base.goal_noise_std * 2.0),
-            noise_decay: Some(0.5),
-            noise_mode: Some(NoiseMode::PerStep),
-            seed: 7,
-        };
-        let c = req.pi2_config(&base, 0).unwrap();
-        assert_eq!(c.rollouts_per_update, 3);
-        assert!((c.shape_noise_std - 2.0 * base.shape_noise_std).abs() < 1e-12);
-        assert_eq!(c.noise_mode, NoiseMode::PerStep);
-        assert_eq!(c.seed, 7);
-        let r = req.pi2_config(&base, 2).unwrap();
-        assert!((r.goal_noise_std - c.goal_noise_std * 0.25).abs() < 1e-12);
-        assert_ne!(r.seed, 7);
-        let bad = LearnRequest {
-            rollouts: 1,
-            ..req.clone()
-        };
-        assert!(bad
-            .pi2_config(&base, 0)
-            .unwrap_err()
-            .to_string()
-            .contains("rollouts_per_update = 1"));
-        let bad = LearnRequest { updates: 0, ..req };
-        assert!(bad.pi2_config(&base, 0).is_err());
     }
 }

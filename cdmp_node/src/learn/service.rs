@@ -13,16 +13,16 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
-use anyhow::{anyhow, bail, Result};
+use anyhow::{anyhow, Result};
 use ros2_client::RmwRequestId;
 
 use super::evaluator::BridgeEvaluator;
-use super::skill::SkillFile;
-use super::{build_task, parse_noise_mode, skill_path, LearnConfig, LearnRequest, RosBridges};
+use super::{build_task, skill, skill_path, LearnConfig, RosBridges};
 use crate::ros::convert::joint_trajectory;
 use crate::ros::msgs::{
     Header, JointTrajectory, LearnPI2Request, LearnPI2Response, LearningProgress, Time,
 };
+use cdmp::learning::{parse_noise_mode, LearnRequest, Skill, TaskKind};
 
 /// The service of the node.
 pub const LEARN_SERVICE: &str = "/cdmp/learn";
@@ -179,7 +179,7 @@ fn failure(message: String) -> LearnPI2Response {
 }
 
 /// The learned trajectory of a skill as a JointTrajectory.
-pub fn skill_trajectory(s: &SkillFile) -> JointTrajectory {
+pub fn skill_trajectory(s: &Skill) -> JointTrajectory {
     let n = s.joint_names.len().max(1);
     let k = s.learned_positions.len() / n;
     let times: Vec<f64> = (0..k).map(|i| i as f64 * s.learned_dt).collect();
@@ -198,7 +198,7 @@ pub fn skill_trajectory(s: &SkillFile) -> JointTrajectory {
 }
 
 /// The reply of a finished run.
-pub fn response_of(s: &SkillFile, path: &Path) -> LearnPI2Response {
+pub fn response_of(s: &Skill, path: &Path) -> LearnPI2Response {
     LearnPI2Response {
         success: true,
         message: format!(
@@ -276,13 +276,10 @@ impl LearnService {
 
     fn parse(&self, r: &LearnPI2Request) -> Result<LearnRequest> {
         let task = if r.task.trim().is_empty() {
-            "ball_drop".to_string()
+            TaskKind::BallDrop
         } else {
-            r.task.trim().to_string()
+            r.task.trim().parse::<TaskKind>()?
         };
-        if task != "ball_drop" {
-            bail!("task = '{task}' is unknown; known tasks: ball_drop");
-        }
         let rollouts = if r.rollouts_per_update == 0 {
             self.cfg.ball_drop.pi2.rollouts_per_update
         } else {
@@ -378,11 +375,13 @@ fn run_job(
     stop: &AtomicBool,
     tx: &smol::channel::Sender<Event>,
 ) -> Result<LearnPI2Response> {
-    let task = Arc::new(build_task(cfg, root, &req.task)?);
+    let task = Arc::new(build_task(cfg, root, req.task)?);
     let dir = root.join(&cfg.learn.skill_dir);
-    let path = skill_path(&dir, &req.task, req.seed);
-    let resume = match SkillFile::load(&path) {
-        Ok(s) if s.task == req.task && s.seed == req.seed && s.updates_done < req.updates => {
+    let path = skill_path(&dir, req.task, req.seed);
+    let resume = match skill::load(&path) {
+        Ok(s)
+            if s.task == req.task.name() && s.seed == req.seed && s.updates_done < req.updates =>
+        {
             log::info!(
                 "/cdmp/learn: resuming {} at update {}",
                 path.display(),
@@ -415,13 +414,14 @@ fn run_job(
         task.clone(),
         Duration::from_secs_f64(cfg.learn.timeout_s),
     );
-    let mut on_update = |p: &super::Progress| {
+    let mut on_update = |t: &super::Timed<'_>| {
+        let p = t.progress;
         let msg = LearningProgress {
             header: Header {
                 stamp: now_stamp(),
                 frame_id: String::new(),
             },
-            task: req.task.clone(),
+            task: req.task.name().into(),
             seed: req.seed,
             update: p.update as u32,
             updates_total: p.updates_total as u32,

@@ -116,7 +116,7 @@ pub fn run(args: &NodeArgs) -> Result<()> {
     )?;
     let skill = match &args.skill {
         Some(p) => {
-            let s = crate::learn::skill::SkillFile::load(p)?;
+            let s = crate::learn::skill::load(p)?;
             if s.joint_names != cfg.joints.names {
                 bail!(
                     "--skill {}: joints {:?} differ from the node's joints.names {:?}",
