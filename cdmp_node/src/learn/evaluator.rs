@@ -124,7 +124,7 @@ impl<T: Transport> BridgeEvaluator<T> {
             }
             reqs.push(self.request(&r.trajectory));
         }
-        let replies = smol::block_on(dispatch(
+        let replies = crate::ros::block_on(dispatch(
             &self.transport,
             &mut self.alive,
             &reqs,

@@ -6,7 +6,7 @@
 //! * [`learn`]: the loop, generic over the transport: one PI² update, then the skill file written
 //!   atomically, then a progress report; stops between updates when asked.
 //! * [`RosBridges`]: a DDS participant, a node and one service client per bridge namespace, with
-//!   the spinner on smol's executor.
+//!   the spinner on a tokio runtime.
 
 pub mod evaluator;
 pub mod service;
@@ -234,12 +234,12 @@ pub fn learn<T: Transport>(
 }
 
 /// A DDS participant and node with one `ExecuteRollout` client per bridge namespace; the
-/// spinner runs on smol's global executor until this is dropped.
+/// spinner runs on a tokio runtime of its own until this is dropped.
 pub struct RosBridges {
     /// The clients.
     pub transport: RosTransport,
     node: Node,
-    _spin: smol::Task<()>,
+    runtime: tokio::runtime::Runtime,
     _context: Context,
 }
 
@@ -259,7 +259,13 @@ impl RosBridges {
             .map_err(|e| anyhow!("cannot create the ROS node: {e:?}"))?;
         let transport = RosTransport::new(&mut node, namespaces)?;
         let spinner = node.spinner().map_err(|e| anyhow!("DDS: {e:?}"))?;
-        let spin = smol::spawn(async move {
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .thread_name("cdmp-learn-spin")
+            .enable_all()
+            .build()
+            .context("cannot start the learner's tokio runtime")?;
+        runtime.spawn(async move {
             if let Err(e) = spinner.spin().await {
                 log::warn!("ros2 spinner of the learner stopped: {e:?}");
             }
@@ -267,14 +273,14 @@ impl RosBridges {
         Ok(Self {
             transport,
             node,
-            _spin: spin,
+            runtime,
             _context: context,
         })
     }
 
     /// Waits for the bridges' services (at most `deadline`); returns which answered.
     pub fn wait(&self, deadline: Duration) -> Vec<bool> {
-        smol::block_on(self.transport.wait_for_bridges(
+        self.runtime.block_on(self.transport.wait_for_bridges(
             &self.node,
             deadline,
             Duration::from_millis(500),

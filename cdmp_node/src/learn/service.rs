@@ -153,9 +153,9 @@ pub struct LearnService {
     missing: Option<String>,
     busy: Arc<AtomicBool>,
     stop: Arc<AtomicBool>,
-    tx: smol::channel::Sender<Event>,
+    tx: tokio::sync::mpsc::UnboundedSender<Event>,
     /// Events for the main loop.
-    pub rx: smol::channel::Receiver<Event>,
+    pub rx: tokio::sync::mpsc::UnboundedReceiver<Event>,
     thread: Option<JoinHandle<()>>,
 }
 
@@ -260,7 +260,7 @@ impl LearnService {
         if let Some(m) = &missing {
             log::warn!("{m}");
         }
-        let (tx, rx) = smol::channel::unbounded();
+        let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
         Ok(Self {
             cfg: cfg.unwrap_or_default(),
             root,
@@ -336,7 +336,7 @@ impl LearnService {
                 };
                 fit_reply(&mut resp, REPLY_BUDGET);
                 busy.store(false, Ordering::SeqCst);
-                let _ = tx.send_blocking(Event::Done(id, Box::new(resp), full));
+                let _ = tx.send(Event::Done(id, Box::new(resp), full));
             });
         match spawned {
             Ok(h) => {
@@ -373,7 +373,7 @@ fn run_job(
     domain: u16,
     req: &LearnRequest,
     stop: &AtomicBool,
-    tx: &smol::channel::Sender<Event>,
+    tx: &tokio::sync::mpsc::UnboundedSender<Event>,
 ) -> Result<LearnPI2Response> {
     let task = Arc::new(build_task(cfg, root, req.task)?);
     let dir = root.join(&cfg.learn.skill_dir);
@@ -433,7 +433,7 @@ fn run_job(
             eval_success: p.eval_success,
             noise_std: p.noise_std,
         };
-        let _ = tx.send_blocking(Event::Progress(msg));
+        let _ = tx.send(Event::Progress(msg));
     };
     let skill = super::learn(&task, &mut eval, req, &path, resume, stop, &mut on_update)?;
     let r = response_of(&skill, &path);

@@ -17,7 +17,6 @@ use anyhow::{anyhow, Result};
 use futures::FutureExt;
 use ros2_client::qos::{History, Reliability, WhenFull};
 use ros2_client::{Name, Node, ServiceMapping, ServiceTypeName};
-use smol::Timer;
 
 use crate::ros::msgs::{ExecuteRolloutRequest, ExecuteRolloutResponse};
 
@@ -112,7 +111,7 @@ pub async fn dispatch<T: Transport>(
                     }
                     let i = queue.borrow_mut().pop_front()?;
                     let call = t.call(b, &reqs[i]).fuse();
-                    let mut timer = FutureExt::fuse(Timer::after(timeout));
+                    let mut timer = Box::pin(tokio::time::sleep(timeout)).fuse();
                     futures::pin_mut!(call);
                     let outcome = futures::select! {
                         r = call => r,
@@ -239,7 +238,7 @@ impl RosTransport {
     ) -> Vec<bool> {
         let waits = self.clients.iter().map(|c| async move {
             let w = c.wait_for_service(node).fuse();
-            let mut timer = FutureExt::fuse(Timer::after(deadline));
+            let mut timer = Box::pin(tokio::time::sleep(deadline)).fuse();
             futures::pin_mut!(w);
             futures::select! {
                 _ = w => true,
@@ -248,7 +247,7 @@ impl RosTransport {
         });
         let ok = futures::future::join_all(waits).await;
         if ok.iter().any(|&b| b) {
-            Timer::after(settle).await;
+            tokio::time::sleep(settle).await;
         }
         ok
     }
@@ -338,7 +337,7 @@ mod tests {
             );
             self.busy.borrow_mut()[i] = true;
             self.calls.set(self.calls.get() + 1);
-            Timer::after(Duration::from_millis(5)).await;
+            tokio::time::sleep(Duration::from_millis(5)).await;
             let r = match self.modes[i] {
                 Mode::Ok => Ok(ExecuteRolloutResponse {
                     success: true,
@@ -346,7 +345,7 @@ mod tests {
                     ..Default::default()
                 }),
                 Mode::Hang => {
-                    Timer::after(Duration::from_secs(3600)).await;
+                    tokio::time::sleep(Duration::from_secs(3600)).await;
                     unreachable!()
                 }
                 Mode::Fail => Err(CallError::Transport("connection lost".into())),
@@ -373,7 +372,7 @@ mod tests {
         let f = Fake::new(modes);
         let mut alive = vec![true; f.n_bridges()];
         let mut att = Vec::new();
-        let r = smol::block_on(dispatch(
+        let r = crate::ros::block_on(dispatch(
             &f,
             &mut alive,
             &reqs(n),
@@ -427,7 +426,7 @@ mod tests {
         // dead bridges are not called again
         let f = Fake::new(vec![Mode::Ok]);
         let mut alive = vec![false];
-        let r = smol::block_on(dispatch(
+        let r = crate::ros::block_on(dispatch(
             &f,
             &mut alive,
             &reqs(2),

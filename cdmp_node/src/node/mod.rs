@@ -1,8 +1,11 @@
 //! `cdmp node`: the ROS 2 node, a thin async shell around [`state::NodeState`].
 //!
-//! One local smol executor runs the ros2-client spinner; the main loop `futures::select!`s over
-//! the subscriptions, a timer for coalesced goals (and the online loop), and a stop signal set by
-//! SIGINT/SIGTERM, so that the DDS participant is dropped cleanly and peers see the node leave.
+//! A tokio runtime (current thread) runs the ros2-client spinner as a task; the main loop
+//! `tokio::select!`s over the subscriptions, the learning service and its events, a
+//! `tokio::time::interval` for the online loop and coupling freshness (missed ticks are skipped,
+//! not bunched), a deadline for coalesced goals, and SIGINT/SIGTERM (`tokio::signal`), so that
+//! the DDS participant is dropped cleanly and peers see the node leave. Learning runs in a
+//! thread of its own (`learn::service`); plans take about a millisecond and run inline.
 //! `ROS_DOMAIN_ID` is read here (ros2-client's `Context::new` ignores it).
 
 pub mod config;
@@ -13,12 +16,14 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context as _, Result};
-use futures::{FutureExt, StreamExt};
+use futures::StreamExt;
 use log::{info, warn};
-use ros2_client::{Context, ContextOptions, NodeName, NodeOptions, Publisher, QosProfile};
+use ros2_client::{
+    Context, ContextOptions, Node, NodeName, NodeOptions, Publisher, QosProfile, Server,
+    Subscription,
+};
 
 use crate::ros::{best_effort, domain_id, reliable, topic_name};
-use smol::Timer;
 
 use crate::ros::msgs::{self as msgs, type_names, DiagnosticArray, DiagnosticStatus, KeyValue};
 use cdmp::planning::{ArmModel, GoalSolver};
@@ -104,180 +109,10 @@ pub fn load_arm(
         .with_context(|| format!("the arm of {}", robot_toml.display()))
 }
 
-/// Runs the node until SIGINT or SIGTERM.
-pub fn run(args: &NodeArgs) -> Result<()> {
-    let cfg = NodeConfig::load(&args.config)?;
-    let domain = domain_id()?;
-    // learning (issue 6): /cdmp/learn runs in a thread of its own; a skill file to replay
-    let mut learning = crate::learn::service::LearnService::new(
-        args.learn_config.as_deref(),
-        &args.config,
-        domain,
-    )?;
-    let skill = match &args.skill {
-        Some(p) => {
-            let s = crate::learn::skill::load(p)?;
-            if s.joint_names != cfg.joints.names {
-                bail!(
-                    "--skill {}: joints {:?} differ from the node's joints.names {:?}",
-                    p.display(),
-                    s.joint_names,
-                    cfg.joints.names
-                );
-            }
-            info!(
-                "skill {} loaded: task {}, seed {}, {} updates, final policy {}",
-                p.display(),
-                s.task,
-                s.seed,
-                s.updates_done,
-                if s.eval_success.last().copied().unwrap_or(false) {
-                    "succeeds"
-                } else {
-                    "fails"
-                }
-            );
-            Some(crate::learn::service::skill_trajectory(&s))
-        }
-        None => None,
-    };
-    let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
-    ctrlc::set_handler(move || {
-        let _ = stop_tx.try_send(());
-    })
-    .context("cannot install the SIGINT/SIGTERM handler")?;
-
-    let context = Context::with_options(ContextOptions::new().domain_id(domain))
-        .map_err(|e| anyhow!("cannot create the DDS participant on domain {domain}: {e:?}"))?;
-    let mut node = context
-        .new_node(
-            NodeName::new(&cfg.node.namespace, &cfg.node.name)
-                .map_err(|e| anyhow!("node.name / node.namespace: {e:?}"))?,
-            NodeOptions::new().enable_rosout(true),
-        )
-        .map_err(|e| anyhow!("cannot create the ROS node: {e:?}"))?;
-
-    let dds = |e| anyhow!("DDS: {e:?}");
-    let topic = |node: &mut ros2_client::Node, name: &str, ty, qos: &QosProfile| {
-        node.create_topic(&topic_name(name)?, ty, qos).map_err(dds)
-    };
-    let in_qos = reliable(10);
-    let sensor_qos = best_effort(1);
-    let out_qos = reliable(10);
-    let t_goal = topic(&mut node, topics::GOAL, type_names::joint_state(), &in_qos)?;
-    let t_point = topic(
-        &mut node,
-        topics::GOAL_POINT,
-        type_names::point_stamped(),
-        &in_qos,
-    )?;
-    let t_obst = topic(
-        &mut node,
-        topics::OBSTACLES,
-        type_names::marker_array(),
-        &in_qos,
-    )?;
-    let t_lim = topic(
-        &mut node,
-        topics::LIMITS,
-        type_names::joint_limits(),
-        &in_qos,
-    )?;
-    let t_js = topic(
-        &mut node,
-        topics::JOINT_STATES,
-        type_names::joint_state(),
-        &sensor_qos,
-    )?;
-    let t_ld = topic(
-        &mut node,
-        topics::LINK_DISTANCES,
-        type_names::link_distance_array(),
-        &sensor_qos,
-    )?;
-    let t_traj = topic(
-        &mut node,
-        topics::TRAJECTORY,
-        type_names::joint_trajectory(),
-        &out_qos,
-    )?;
-    let t_status = topic(
-        &mut node,
-        topics::STATUS,
-        type_names::diagnostic_array(),
-        &out_qos,
-    )?;
-
-    let s_goal = node
-        .create_subscription::<msgs::JointState>(&t_goal, Some(in_qos.clone()))
-        .map_err(dds)?;
-    let s_point = node
-        .create_subscription::<msgs::PointStamped>(&t_point, Some(in_qos.clone()))
-        .map_err(dds)?;
-    let s_obst = node
-        .create_subscription::<msgs::MarkerArray>(&t_obst, Some(in_qos.clone()))
-        .map_err(dds)?;
-    let s_lim = node
-        .create_subscription::<msgs::JointLimits>(&t_lim, Some(in_qos.clone()))
-        .map_err(dds)?;
-    let s_js = node
-        .create_subscription::<msgs::JointState>(&t_js, Some(sensor_qos.clone()))
-        .map_err(dds)?;
-    let s_ld = node
-        .create_subscription::<msgs::LinkDistanceArray>(&t_ld, Some(sensor_qos.clone()))
-        .map_err(dds)?;
-    let learn_server = node
-        .create_server::<msgs::LearnPI2Request, msgs::LearnPI2Response>(
-            ros2_client::ServiceMapping::Enhanced,
-            &topic_name(crate::learn::service::LEARN_SERVICE)?,
-            &ros2_client::ServiceTypeName::new("cdmp_msgs", "LearnPI2"),
-            out_qos.clone(),
-            out_qos.clone(),
-        )
-        .map_err(dds)?;
-    let t_progress = topic(
-        &mut node,
-        crate::learn::service::PROGRESS_TOPIC,
-        ros2_client::MessageTypeName::new("cdmp_msgs", "LearningProgress"),
-        &out_qos,
-    )?;
-    let progress_pub = node
-        .create_publisher::<msgs::LearningProgress>(&t_progress, Some(out_qos.clone()))
-        .map_err(dds)?;
-    let latched = reliable(1).durability(ros2_client::qos::Durability::TransientLocal);
-    let t_learned = topic(
-        &mut node,
-        crate::learn::service::LEARNED_TOPIC,
-        type_names::joint_trajectory(),
-        &latched,
-    )?;
-    let learned_pub = node
-        .create_publisher::<msgs::JointTrajectory>(&t_learned, Some(latched.clone()))
-        .map_err(dds)?;
-    let outputs = Outputs {
-        node_name: cfg.node.name.clone(),
-        trajectory: node
-            .create_publisher(&t_traj, Some(out_qos.clone()))
-            .map_err(dds)?,
-        status: node
-            .create_publisher(&t_status, Some(out_qos.clone()))
-            .map_err(dds)?,
-    };
-
-    let mode = cfg.node.mode;
-    let tick_period = match mode {
-        Mode::Plan => Duration::from_millis(50),
-        Mode::Online => Duration::from_secs_f64(cfg.online.period_s),
-    };
-    info!(
-        "cdmp node '{}' on ROS_DOMAIN_ID {domain}, mode {mode:?}, {} joints, plans of {} s at dt {} s",
-        cfg.node.name,
-        cfg.joints.names.len(),
-        cfg.plan.duration_s,
-        cfg.plan.dt_s
-    );
+/// The node's state from its config: planner, IK (with `[kinematics]`) and link coupling.
+fn build_state(cfg: NodeConfig) -> Result<NodeState> {
     let planner = cfg.plan.planner.build(cfg.plan.n_basis);
-    let kinematics = match &cfg.kinematics {
+    let arm = match &cfg.kinematics {
         Some(k) => Some((
             load_arm(
                 &k.robot,
@@ -289,145 +124,372 @@ pub fn run(args: &NodeArgs) -> Result<()> {
         )),
         None => None,
     };
-    let solver: Box<dyn GoalSolver + Send> = match &kinematics {
-        Some((kin, tol)) => Box::new(kin.ik(*tol)),
+    let solver: Box<dyn GoalSolver + Send> = match &arm {
+        Some((a, tol)) => Box::new(a.ik(*tol)),
         None => Box::new(state::NoKinematics),
     };
     let mut state = NodeState::new(cfg, planner, solver);
-    if let Some((kin, _)) = kinematics {
-        state.set_link_coupling(Box::new(kin));
+    if let Some((a, _)) = arm {
+        state.set_link_coupling(Box::new(a));
     }
+    Ok(state)
+}
 
-    let executor = smol::LocalExecutor::new();
+/// The skill of `--skill`, checked against the node's joints, as the trajectory to replay.
+fn load_skill(args: &NodeArgs, cfg: &NodeConfig) -> Result<Option<msgs::JointTrajectory>> {
+    let Some(p) = &args.skill else {
+        return Ok(None);
+    };
+    let s = crate::learn::skill::load(p)?;
+    if s.joint_names != cfg.joints.names {
+        bail!(
+            "--skill {}: joints {:?} differ from the node's joints.names {:?}",
+            p.display(),
+            s.joint_names,
+            cfg.joints.names
+        );
+    }
+    info!(
+        "skill {} loaded: task {}, seed {}, {} updates, final policy {}",
+        p.display(),
+        s.task,
+        s.seed,
+        s.updates_done,
+        if s.eval_success.last().copied().unwrap_or(false) {
+            "succeeds"
+        } else {
+            "fails"
+        }
+    );
+    Ok(Some(crate::learn::service::skill_trajectory(&s)))
+}
+
+type LearnServer = Server<msgs::LearnPI2Request, msgs::LearnPI2Response>;
+
+/// The node's subscriptions, publishers and the learning server.
+struct Io {
+    goal: Subscription<msgs::JointState>,
+    point: Subscription<msgs::PointStamped>,
+    obstacles: Subscription<msgs::MarkerArray>,
+    limits: Subscription<msgs::JointLimits>,
+    joint_states: Subscription<msgs::JointState>,
+    distances: Subscription<msgs::LinkDistanceArray>,
+    learn_server: LearnServer,
+    progress: Publisher<msgs::LearningProgress>,
+    learned: Publisher<msgs::JointTrajectory>,
+    outputs: Outputs,
+}
+
+fn dds(e: impl std::fmt::Debug) -> anyhow::Error {
+    anyhow!("DDS: {e:?}")
+}
+
+fn subscribe<M: 'static + serde::de::DeserializeOwned>(
+    node: &mut Node,
+    name: &str,
+    ty: ros2_client::MessageTypeName,
+    qos: &QosProfile,
+) -> Result<Subscription<M>> {
+    let t = node
+        .create_topic(&topic_name(name)?, ty, qos)
+        .map_err(dds)?;
+    node.create_subscription::<M>(&t, Some(qos.clone()))
+        .map_err(dds)
+}
+
+fn publisher<M: serde::Serialize>(
+    node: &mut Node,
+    name: &str,
+    ty: ros2_client::MessageTypeName,
+    qos: &QosProfile,
+) -> Result<Publisher<M>> {
+    let t = node
+        .create_topic(&topic_name(name)?, ty, qos)
+        .map_err(dds)?;
+    node.create_publisher::<M>(&t, Some(qos.clone()))
+        .map_err(dds)
+}
+
+/// Creates every topic, subscription, publisher and the learning server of the node.
+fn open(node: &mut Node, node_name: &str) -> Result<Io> {
+    use crate::learn::service::{LEARNED_TOPIC, LEARN_SERVICE, PROGRESS_TOPIC};
+    let (in_qos, sensor_qos, out_qos) = (reliable(10), best_effort(1), reliable(10));
+    let latched = reliable(1).durability(ros2_client::qos::Durability::TransientLocal);
+    let learn_server = node
+        .create_server::<msgs::LearnPI2Request, msgs::LearnPI2Response>(
+            ros2_client::ServiceMapping::Enhanced,
+            &topic_name(LEARN_SERVICE)?,
+            &ros2_client::ServiceTypeName::new("cdmp_msgs", "LearnPI2"),
+            out_qos.clone(),
+            out_qos.clone(),
+        )
+        .map_err(dds)?;
+    Ok(Io {
+        goal: subscribe(node, topics::GOAL, type_names::joint_state(), &in_qos)?,
+        point: subscribe(
+            node,
+            topics::GOAL_POINT,
+            type_names::point_stamped(),
+            &in_qos,
+        )?,
+        obstacles: subscribe(node, topics::OBSTACLES, type_names::marker_array(), &in_qos)?,
+        limits: subscribe(node, topics::LIMITS, type_names::joint_limits(), &in_qos)?,
+        joint_states: subscribe(
+            node,
+            topics::JOINT_STATES,
+            type_names::joint_state(),
+            &sensor_qos,
+        )?,
+        distances: subscribe(
+            node,
+            topics::LINK_DISTANCES,
+            type_names::link_distance_array(),
+            &sensor_qos,
+        )?,
+        learn_server,
+        progress: publisher(
+            node,
+            PROGRESS_TOPIC,
+            ros2_client::MessageTypeName::new("cdmp_msgs", "LearningProgress"),
+            &out_qos,
+        )?,
+        learned: publisher(
+            node,
+            LEARNED_TOPIC,
+            type_names::joint_trajectory(),
+            &latched,
+        )?,
+        outputs: Outputs {
+            node_name: node_name.to_string(),
+            trajectory: publisher(
+                node,
+                topics::TRAJECTORY,
+                type_names::joint_trajectory(),
+                &out_qos,
+            )?,
+            status: publisher(
+                node,
+                topics::STATUS,
+                type_names::diagnostic_array(),
+                &out_qos,
+            )?,
+        },
+    })
+}
+
+/// Resolves when SIGINT or SIGTERM arrives.
+async fn stop_signal() -> Result<()> {
+    use tokio::signal::unix::{signal, SignalKind};
+    let mut term = signal(SignalKind::terminate()).context("cannot install the SIGTERM handler")?;
+    tokio::select! {
+        r = tokio::signal::ctrl_c() => r.context("cannot install the SIGINT handler")?,
+        _ = term.recv() => {}
+    }
+    Ok(())
+}
+
+/// Answers a `/cdmp/learn` request: refused at once (a reply now), or started in the learning
+/// thread (the reply comes as an event).
+async fn on_learn_request(
+    learning: &mut crate::learn::service::LearnService,
+    server: &LearnServer,
+    id: ros2_client::RmwRequestId,
+    req: &msgs::LearnPI2Request,
+) {
+    use crate::learn::service::LEARN_SERVICE;
+    info!(
+        "{LEARN_SERVICE}: task '{}', {} updates x {} rollouts, seed {}",
+        req.task, req.updates, req.rollouts_per_update, req.seed
+    );
+    if let Some(resp) = learning.on_request(id, req) {
+        warn!("{LEARN_SERVICE}: {}", resp.message);
+        if let Err(e) = server.async_send_response(id, resp).await {
+            warn!("{LEARN_SERVICE}: reply failed: {e:?}");
+        }
+    }
+}
+
+/// Publishes a learning event: progress, or the end of a run (reply and learned trajectory).
+async fn on_learn_event(io: &Io, ev: crate::learn::service::Event) {
+    use crate::learn::service::{Event, LEARNED_TOPIC, LEARN_SERVICE, PROGRESS_TOPIC};
+    match ev {
+        Event::Progress(p) => {
+            if let Err(e) = io.progress.publish(p) {
+                warn!("publishing {PROGRESS_TOPIC} failed: {e:?}");
+            }
+        }
+        Event::Done(id, resp, full) => {
+            if resp.success {
+                info!("{LEARN_SERVICE}: {}", resp.message)
+            } else {
+                warn!("{LEARN_SERVICE}: {}", resp.message)
+            }
+            if let Some(t) = full {
+                if let Err(e) = io.learned.publish(*t) {
+                    warn!("publishing {LEARNED_TOPIC} failed: {e:?}");
+                }
+            }
+            if let Err(e) = io.learn_server.async_send_response(id, *resp).await {
+                warn!("{LEARN_SERVICE}: reply failed: {e:?}");
+            }
+        }
+    }
+}
+
+/// A sleep until `at`, or forever.
+async fn sleep_until(at: Option<Instant>) {
+    match at {
+        Some(t) => tokio::time::sleep_until(t.into()).await,
+        None => std::future::pending().await,
+    }
+}
+
+/// The main loop: every input to the state, every output published, until a stop signal.
+async fn main_loop(
+    io: &Io,
+    state: &mut NodeState,
+    learning: &mut crate::learn::service::LearnService,
+    tick_period: Duration,
+    mut skill: Option<msgs::JointTrajectory>,
+) -> Result<()> {
+    let mut goals = std::pin::pin!(io.goal.async_stream());
+    let mut points = std::pin::pin!(io.point.async_stream());
+    let mut obstacles = std::pin::pin!(io.obstacles.async_stream());
+    let mut limits = std::pin::pin!(io.limits.async_stream());
+    let mut joint_states = std::pin::pin!(io.joint_states.async_stream());
+    let mut distances = std::pin::pin!(io.distances.async_stream());
+    let mut learn_requests = std::pin::pin!(io.learn_server.receive_request_stream());
+    let mut tick = tokio::time::interval(tick_period);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let skill_at = skill
+        .as_ref()
+        .map(|_| Instant::now() + Duration::from_secs(1));
+    let mut skill_due = std::pin::pin!(sleep_until(skill_at));
+    let mut stop = std::pin::pin!(stop_signal());
+    macro_rules! input {
+        ($r:expr, $topic:expr, $m:ident => $call:expr) => {
+            match $r {
+                Some(Ok(($m, _))) => $call,
+                Some(Err(e)) => {
+                    warn!("{}: {e:?}", $topic);
+                    Vec::new()
+                }
+                None => Vec::new(),
+            }
+        };
+    }
+    loop {
+        let due = state.due(Instant::now());
+        let out = tokio::select! {
+            r = goals.next() => input!(r, topics::GOAL, m => state.on_goal(&m, Instant::now())),
+            r = points.next() => {
+                input!(r, topics::GOAL_POINT, m => state.on_goal_point(&m, Instant::now()))
+            }
+            r = obstacles.next() => input!(r, topics::OBSTACLES, m => state.on_obstacles(&m)),
+            r = limits.next() => input!(r, topics::LIMITS, m => state.on_limits(&m, Instant::now())),
+            r = joint_states.next() => {
+                input!(r, topics::JOINT_STATES, m => state.on_joint_state(&m, Instant::now()))
+            }
+            r = distances.next() => {
+                input!(r, topics::LINK_DISTANCES, m => state.on_link_distances(&m, Instant::now()))
+            }
+            _ = sleep_until(due) => state.on_tick(Instant::now()),
+            _ = tick.tick() => {
+                let now = Instant::now();
+                let mut out = state.update_coupling(now);
+                out.extend(state.on_tick(now));
+                out
+            }
+            r = learn_requests.next() => {
+                match r {
+                    Some(Ok((id, req))) => on_learn_request(learning, &io.learn_server, id, &req).await,
+                    Some(Err(e)) => warn!("{}: {e:?}", crate::learn::service::LEARN_SERVICE),
+                    None => {}
+                }
+                Vec::new()
+            }
+            Some(ev) = learning.rx.recv() => {
+                on_learn_event(io, ev).await;
+                Vec::new()
+            }
+            _ = &mut skill_due => {
+                skill_due.set(sleep_until(None));
+                skill.take().map(Output::Trajectory).into_iter().collect()
+            }
+            r = &mut stop => {
+                r?;
+                break;
+            }
+        };
+        io.outputs.publish(out);
+    }
+    Ok(())
+}
+
+/// Runs the node until SIGINT or SIGTERM.
+pub fn run(args: &NodeArgs) -> Result<()> {
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the tokio runtime")?;
+    runtime.block_on(run_async(args))
+}
+
+async fn run_async(args: &NodeArgs) -> Result<()> {
+    let cfg = NodeConfig::load(&args.config)?;
+    let domain = domain_id()?;
+    // learning: /cdmp/learn runs in a thread of its own; a skill file to replay
+    let mut learning = crate::learn::service::LearnService::new(
+        args.learn_config.as_deref(),
+        &args.config,
+        domain,
+    )?;
+    let skill = load_skill(args, &cfg)?;
+    let context = Context::with_options(ContextOptions::new().domain_id(domain))
+        .map_err(|e| anyhow!("cannot create the DDS participant on domain {domain}: {e:?}"))?;
+    let mut node = context
+        .new_node(
+            NodeName::new(&cfg.node.namespace, &cfg.node.name)
+                .map_err(|e| anyhow!("node.name / node.namespace: {e:?}"))?,
+            NodeOptions::new().enable_rosout(true),
+        )
+        .map_err(|e| anyhow!("cannot create the ROS node: {e:?}"))?;
+    let io = open(&mut node, &cfg.node.name)?;
+    let tick_period = match cfg.node.mode {
+        Mode::Plan => Duration::from_millis(50),
+        Mode::Online => Duration::from_secs_f64(cfg.online.period_s),
+    };
+    info!(
+        "cdmp node '{}' on ROS_DOMAIN_ID {domain}, mode {:?}, {} joints, plans of {} s at dt {} s",
+        cfg.node.name,
+        cfg.node.mode,
+        cfg.joints.names.len(),
+        cfg.plan.duration_s,
+        cfg.plan.dt_s
+    );
+    let mut state = build_state(cfg)?;
     let spinner = node.spinner().map_err(dds)?;
-    let spin_task = executor.spawn(async move {
+    let spin_task = tokio::spawn(async move {
         if let Err(e) = spinner.spin().await {
             warn!("ros2 spinner stopped: {e:?}");
         }
     });
-
-    let main_loop = async {
-        let mut goals = std::pin::pin!(s_goal.async_stream());
-        let mut points = std::pin::pin!(s_point.async_stream());
-        let mut obstacles = std::pin::pin!(s_obst.async_stream());
-        let mut limits = std::pin::pin!(s_lim.async_stream());
-        let mut joint_states = std::pin::pin!(s_js.async_stream());
-        let mut distances = std::pin::pin!(s_ld.async_stream());
-        let mut tick = StreamExt::fuse(Timer::interval(tick_period));
-        let mut due = Timer::never();
-        let mut stop = std::pin::pin!(stop_rx.recv().fuse());
-        let mut learn_requests = learn_server.receive_request_stream();
-        let mut learn_events = std::pin::pin!(learning.rx.clone());
-        let mut skill_due = match skill {
-            Some(_) => Timer::after(Duration::from_secs(1)),
-            None => Timer::never(),
-        };
-        loop {
-            match state.due(Instant::now()) {
-                Some(t) => due.set_at(t),
-                None => due = Timer::never(),
-            }
-            let out = futures::select! {
-                r = goals.select_next_some() => match r {
-                    Ok((m, _)) => state.on_goal(&m, Instant::now()),
-                    Err(e) => { warn!("{}: {e:?}", topics::GOAL); Vec::new() }
-                },
-                r = points.select_next_some() => match r {
-                    Ok((m, _)) => state.on_goal_point(&m, Instant::now()),
-                    Err(e) => { warn!("{}: {e:?}", topics::GOAL_POINT); Vec::new() }
-                },
-                r = obstacles.select_next_some() => match r {
-                    Ok((m, _)) => state.on_obstacles(&m),
-                    Err(e) => { warn!("{}: {e:?}", topics::OBSTACLES); Vec::new() }
-                },
-                r = limits.select_next_some() => match r {
-                    Ok((m, _)) => state.on_limits(&m, Instant::now()),
-                    Err(e) => { warn!("{}: {e:?}", topics::LIMITS); Vec::new() }
-                },
-                r = joint_states.select_next_some() => match r {
-                    Ok((m, _)) => state.on_joint_state(&m, Instant::now()),
-                    Err(e) => { warn!("{}: {e:?}", topics::JOINT_STATES); Vec::new() }
-                },
-                r = distances.select_next_some() => match r {
-                    Ok((m, _)) => state.on_link_distances(&m, Instant::now()),
-                    Err(e) => { warn!("{}: {e:?}", topics::LINK_DISTANCES); Vec::new() }
-                },
-                _ = FutureExt::fuse(&mut due) => state.on_tick(Instant::now()),
-                _ = tick.select_next_some() => {
-                    let now = Instant::now();
-                    let mut out = state.update_coupling(now);
-                    out.extend(state.on_tick(now));
-                    out
-                },
-                r = learn_requests.select_next_some() => match r {
-                    Ok((id, req)) => {
-                        info!("{}: task '{}', {} updates x {} rollouts, seed {}", crate::learn::service::LEARN_SERVICE,
-                              req.task, req.updates, req.rollouts_per_update, req.seed);
-                        if let Some(resp) = learning.on_request(id, &req) {
-                            warn!("{}: {}", crate::learn::service::LEARN_SERVICE, resp.message);
-                            if let Err(e) = learn_server.async_send_response(id, resp).await {
-                                warn!("{}: reply failed: {e:?}", crate::learn::service::LEARN_SERVICE);
-                            }
-                        }
-                        Vec::new()
-                    }
-                    Err(e) => { warn!("{}: {e:?}", crate::learn::service::LEARN_SERVICE); Vec::new() }
-                },
-                ev = learn_events.select_next_some() => {
-                    match ev {
-                        crate::learn::service::Event::Progress(p) => {
-                            if let Err(e) = progress_pub.publish(p) {
-                                warn!("publishing {} failed: {e:?}", crate::learn::service::PROGRESS_TOPIC);
-                            }
-                        }
-                        crate::learn::service::Event::Done(id, resp, full) => {
-                            if resp.success { info!("{}: {}", crate::learn::service::LEARN_SERVICE, resp.message) }
-                            else { warn!("{}: {}", crate::learn::service::LEARN_SERVICE, resp.message) }
-                            if let Some(t) = full {
-                                if let Err(e) = learned_pub.publish(*t) {
-                                    warn!("publishing {} failed: {e:?}", crate::learn::service::LEARNED_TOPIC);
-                                }
-                            }
-                            if let Err(e) = learn_server.async_send_response(id, *resp).await {
-                                warn!("{}: reply failed: {e:?}", crate::learn::service::LEARN_SERVICE);
-                            }
-                        }
-                    }
-                    Vec::new()
-                },
-                _ = FutureExt::fuse(&mut skill_due) => {
-                    skill_due = Timer::never();
-                    skill.clone().map(state::Output::Trajectory).into_iter().collect()
-                },
-                _ = stop => break,
-            };
-            outputs.publish(out);
-        }
-    };
-    smol::block_on(executor.run(main_loop));
+    let result = main_loop(&io, &mut state, &mut learning, tick_period, skill).await;
     learning.shutdown(Duration::from_secs(5));
-    drop(learn_server);
-    drop(progress_pub);
-    drop(learned_pub);
     info!(
         "cdmp node stopping ({} trajectories published)",
         state.trajectories
     );
     // Drop order: readers and writers, then the node (which tells the spinner to stop), then wait
     // for the spinner, then the participant, so that RustDDS can tell its peers we are leaving.
-    drop((s_goal, s_point, s_obst, s_lim, s_js, s_ld));
-    drop(outputs);
+    drop(io);
     drop(node);
-    let stopped = smol::block_on(executor.run(async {
-        futures::select! {
-            _ = FutureExt::fuse(spin_task) => true,
-            _ = FutureExt::fuse(Timer::after(Duration::from_secs(2))) => false,
-        }
-    }));
-    if !stopped {
+    if tokio::time::timeout(Duration::from_secs(2), spin_task)
+        .await
+        .is_err()
+    {
         warn!("the ros2 spinner did not stop within 2 s");
     }
-    drop(executor);
     drop(context);
-    Ok(())
+    result
 }

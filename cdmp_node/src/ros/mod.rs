@@ -56,3 +56,16 @@ pub fn init_logging() {
     )
     .init();
 }
+
+/// Runs `fut` to completion on this thread's tokio runtime (current-thread, with timers; made
+/// on first use). For the synchronous callers of async ROS code: the learner's thread and the
+/// PI² evaluator. Not to be called from inside a tokio runtime.
+pub fn block_on<F: std::future::Future>(fut: F) -> F::Output {
+    thread_local! {
+        static RUNTIME: tokio::runtime::Runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_time()
+            .build()
+            .expect("a current-thread tokio runtime with timers");
+    }
+    RUNTIME.with(|rt| rt.block_on(fut))
+}
