@@ -21,11 +21,13 @@ mod basis;
 mod imitation;
 mod integrator;
 mod primitive;
+mod trajectory;
 
 pub use basis::Basis;
 pub use imitation::{Demonstration, ImitationReport, Regression};
 pub use integrator::{Integrator, StepOutput};
-pub use primitive::{Primitive, RolloutOptions, Space, Trajectory};
+pub use primitive::{Primitive, RolloutOptions, Space};
+pub use trajectory::Trajectory;
 
 use serde::{Deserialize, Serialize};
 

@@ -441,33 +441,13 @@ impl Pi2 {
         self.next_iter_coupled(evaluator, &mut NoCoupling)
     }
 
-    /// As [`Pi2::next_iter`] with a coupling term active in every rollout (e.g. an obstacle field).
-    pub fn next_iter_coupled<E: RolloutEvaluator + ?Sized, C: Coupling + ?Sized>(
-        &mut self,
-        evaluator: &mut E,
-        coupling: &mut C,
-    ) -> Result<UpdateReport> {
-        let k_roll = self.cfg.rollouts_per_update;
-        let n = self.policy.n_dofs();
-        let nb = self.policy.n_basis();
-        let n_samples = self.n_samples();
-        let stride = self.cfg.update_stride;
-        let steps: Vec<usize> = (0..n_samples).step_by(stride).collect();
-        // per-step noise is resampled at each update step (held in between when stride > 1)
-        let n_noise = match self.cfg.noise_mode {
-            NoiseMode::PerRollout => 1,
-            NoiseMode::PerStep => steps.len(),
-        };
-        let shape_std = if self.cfg.learn_shape {
-            self.shape_std
-        } else {
-            0.0
-        };
-        let goal_std = if self.cfg.learn_goal {
-            self.goal_std
-        } else {
-            0.0
-        };
+    /// The noise of one update's K rollouts (shape per noise step, goal), `std`s as given.
+    fn draw_noises(&mut self, n_noise: usize, shape_std: f64, goal_std: f64) -> Vec<Noise> {
+        let (k_roll, n, nb) = (
+            self.cfg.rollouts_per_update,
+            self.policy.n_dofs(),
+            self.policy.n_basis(),
+        );
         let mut noises = Vec::with_capacity(k_roll);
         for _ in 0..k_roll {
             let shape = (0..n_noise)
@@ -480,45 +460,16 @@ impl Pi2 {
             let goal = (0..n).map(|_| goal_std * gaussian(&mut self.rng)).collect();
             noises.push(Noise { shape, goal });
         }
-        let mut rollouts = Vec::with_capacity(k_roll);
-        for noise in &noises {
-            let trajectory = self.noisy_rollout(noise, stride, coupling)?;
-            let theta: f64 = self
-                .policy
-                .weights()
-                .iter()
-                .zip(&noise.shape[0])
-                .map(|(w, e)| (w + e) * (w + e))
-                .sum();
-            rollouts.push(Rollout {
-                trajectory,
-                theta_norm_sq: theta,
-            });
-        }
-        let costs = evaluator.evaluate(&rollouts)?;
-        if costs.len() != k_roll {
-            return Err(CdmpError::SizeMismatch {
-                field: "evaluator costs".into(),
-                actual: costs.len(),
-                expected: k_roll,
-            });
-        }
-        for (k, c) in costs.iter().enumerate() {
-            if c.per_step.len() != n_samples {
-                return Err(CdmpError::SizeMismatch {
-                    field: format!("evaluator costs[{k}].per_step"),
-                    actual: c.per_step.len(),
-                    expected: n_samples,
-                });
-            }
-            check_finite(&format!("evaluator costs[{k}].per_step"), &c.per_step)?;
-            check_finite(&format!("evaluator costs[{k}].terminal"), &[c.terminal])?;
-        }
-        // activations at the update steps (the phase does not depend on the noise)
+        noises
+    }
+
+    /// Normalised basis activations at the update steps (the phase does not depend on noise).
+    fn activations(&self, steps: &[usize]) -> Vec<Vec<f64>> {
         let tau = self.opts.tau.unwrap_or(self.policy.tau());
         let alpha_s = self.policy.config().alpha_s;
         let basis = self.policy.basis();
-        let psi: Vec<Vec<f64>> = steps
+        let nb = self.policy.n_basis();
+        steps
             .iter()
             .map(|&i| {
                 let s = (-alpha_s * i as f64 * self.opts.dt / tau).exp();
@@ -526,9 +477,21 @@ impl Pi2 {
                 basis.normalized(s, &mut v);
                 v
             })
-            .collect();
-        // cost-to-go S_ik (Eq. 34): reverse cumulative sums of r, plus phi_N, plus control cost
-        let mut s_to_go = vec![vec![0.0; k_roll]; steps.len()];
+            .collect()
+    }
+
+    /// Cost-to-go `S_ik` (Eq. 34) at the update steps: reverse cumulative sums of `r` plus
+    /// `phi_N`, plus the control cost of the projected noise when `control_cost > 0`.
+    fn cost_to_go(
+        &self,
+        costs: &[RolloutCost],
+        noises: &[Noise],
+        psi: &[Vec<f64>],
+        steps: &[usize],
+        n_samples: usize,
+    ) -> Vec<Vec<f64>> {
+        let (n, nb) = (self.policy.n_dofs(), self.policy.n_basis());
+        let mut s_to_go = vec![vec![0.0; costs.len()]; steps.len()];
         for (k, c) in costs.iter().enumerate() {
             let mut acc = c.terminal;
             let mut tail = vec![0.0; n_samples + 1];
@@ -557,68 +520,164 @@ impl Pi2 {
                             c += v * v;
                         }
                     }
-                    acc += 0.5 * self.cfg.control_cost * c * stride as f64;
+                    acc += 0.5 * self.cfg.control_cost * c * self.cfg.update_stride as f64;
                 }
             }
         }
+        s_to_go
+    }
+
+    /// The shape update: per-step probability-weighted projected noise, time-averaged (Eq. 36).
+    fn update_shape(
+        &mut self,
+        noises: &[Noise],
+        probs: &[Vec<f64>],
+        psi: &[Vec<f64>],
+        steps: &[usize],
+        n_samples: usize,
+    ) -> Result<()> {
+        let (n, nb) = (self.policy.n_dofs(), self.policy.n_basis());
+        let mut new_w = self.policy.weights().to_vec();
+        let mut m_eps = vec![0.0; nb];
+        for d in 0..n {
+            let mut per_step = Vec::with_capacity(steps.len());
+            for si in 0..steps.len() {
+                let mut dtheta = vec![0.0; nb];
+                for (k, noise) in noises.iter().enumerate() {
+                    let e = &noise.shape[si.min(noise.shape.len() - 1)];
+                    project(&psi[si], &e[d * nb..(d + 1) * nb], &mut m_eps);
+                    for j in 0..nb {
+                        dtheta[j] += probs[si][k] * m_eps[j];
+                    }
+                }
+                per_step.push(dtheta);
+            }
+            let avg = time_average(&per_step, psi, steps, n_samples);
+            for j in 0..nb {
+                new_w[d * nb + j] += avg[j];
+            }
+        }
+        self.policy.set_weights(&new_w)
+    }
+
+    /// The goal update of Eq. 38 from the probabilities at t = 0 (`probs0`), kept inside the
+    /// capped exogenous range of a CDMP.
+    fn update_goal(&mut self, noises: &[Noise], probs0: &[f64]) {
+        for d in 0..self.policy.n_dofs() {
+            let dg: f64 = noises
+                .iter()
+                .zip(probs0)
+                .map(|(nz, p)| p * nz.goal[d])
+                .sum();
+            self.goal[d] += dg;
+        }
+        if self.policy.limits().is_some() {
+            for g in &mut self.goal {
+                *g = g.clamp(-crate::bounded::XI_MAX, crate::bounded::XI_MAX);
+            }
+        }
+    }
+
+    /// Checks the evaluator's answer for `k_roll` rollouts of `n_samples` samples.
+    fn check_costs(costs: &[RolloutCost], k_roll: usize, n_samples: usize) -> Result<()> {
+        if costs.len() != k_roll {
+            return Err(CdmpError::SizeMismatch {
+                field: "evaluator costs".into(),
+                actual: costs.len(),
+                expected: k_roll,
+            });
+        }
+        for (k, c) in costs.iter().enumerate() {
+            if c.per_step.len() != n_samples {
+                return Err(CdmpError::SizeMismatch {
+                    field: format!("evaluator costs[{k}].per_step"),
+                    actual: c.per_step.len(),
+                    expected: n_samples,
+                });
+            }
+            check_finite(&format!("evaluator costs[{k}].per_step"), &c.per_step)?;
+            check_finite(&format!("evaluator costs[{k}].terminal"), &[c.terminal])?;
+        }
+        Ok(())
+    }
+
+    /// The noise-free rollout of the current policy, scored by `evaluator`.
+    fn evaluate_policy<E: RolloutEvaluator + ?Sized, C: Coupling + ?Sized>(
+        &self,
+        evaluator: &mut E,
+        coupling: &mut C,
+    ) -> Result<RolloutCost> {
+        let eval = Rollout {
+            trajectory: self.current_trajectory(coupling)?,
+            theta_norm_sq: self.theta_norm_sq(),
+        };
+        let ec = evaluator.evaluate(std::slice::from_ref(&eval))?;
+        ec.into_iter()
+            .next()
+            .ok_or_else(|| CdmpError::SizeMismatch {
+                field: "evaluator costs".into(),
+                actual: 0,
+                expected: 1,
+            })
+    }
+
+    /// As [`Pi2::next_iter`] with a coupling term active in every rollout (e.g. an obstacle field).
+    pub fn next_iter_coupled<E: RolloutEvaluator + ?Sized, C: Coupling + ?Sized>(
+        &mut self,
+        evaluator: &mut E,
+        coupling: &mut C,
+    ) -> Result<UpdateReport> {
+        let k_roll = self.cfg.rollouts_per_update;
+        let n_samples = self.n_samples();
+        let stride = self.cfg.update_stride;
+        let steps: Vec<usize> = (0..n_samples).step_by(stride).collect();
+        // per-step noise is resampled at each update step (held in between when stride > 1)
+        let n_noise = match self.cfg.noise_mode {
+            NoiseMode::PerRollout => 1,
+            NoiseMode::PerStep => steps.len(),
+        };
+        let shape_std = if self.cfg.learn_shape {
+            self.shape_std
+        } else {
+            0.0
+        };
+        let goal_std = if self.cfg.learn_goal {
+            self.goal_std
+        } else {
+            0.0
+        };
+        let noises = self.draw_noises(n_noise, shape_std, goal_std);
+        let mut rollouts = Vec::with_capacity(k_roll);
+        for noise in &noises {
+            let trajectory = self.noisy_rollout(noise, stride, coupling)?;
+            let theta: f64 = self
+                .policy
+                .weights()
+                .iter()
+                .zip(&noise.shape[0])
+                .map(|(w, e)| (w + e) * (w + e))
+                .sum();
+            rollouts.push(Rollout {
+                trajectory,
+                theta_norm_sq: theta,
+            });
+        }
+        let costs = evaluator.evaluate(&rollouts)?;
+        Self::check_costs(&costs, k_roll, n_samples)?;
+        let psi = self.activations(&steps);
+        let s_to_go = self.cost_to_go(&costs, &noises, &psi, &steps, n_samples);
         // probabilities per step (Eq. 35's P), parameter update per step, time average (Eq. 36)
         let probs: Vec<Vec<f64>> = s_to_go
             .iter()
             .map(|s| costs_to_weights(s, self.cfg.h))
             .collect();
         if self.cfg.learn_shape {
-            let mut new_w = self.policy.weights().to_vec();
-            let mut m_eps = vec![0.0; nb];
-            for d in 0..n {
-                let mut per_step = Vec::with_capacity(steps.len());
-                for si in 0..steps.len() {
-                    let mut dtheta = vec![0.0; nb];
-                    for (k, noise) in noises.iter().enumerate() {
-                        let e = &noise.shape[si.min(noise.shape.len() - 1)];
-                        project(&psi[si], &e[d * nb..(d + 1) * nb], &mut m_eps);
-                        for j in 0..nb {
-                            dtheta[j] += probs[si][k] * m_eps[j];
-                        }
-                    }
-                    per_step.push(dtheta);
-                }
-                let avg = time_average(&per_step, &psi, &steps, n_samples);
-                for j in 0..nb {
-                    new_w[d * nb + j] += avg[j];
-                }
-            }
-            self.policy.set_weights(&new_w)?;
+            self.update_shape(&noises, &probs, &psi, &steps, n_samples)?;
         }
         if self.cfg.learn_goal {
-            // Eq. 38: the probabilities at t = 0
-            for d in 0..n {
-                let dg: f64 = noises
-                    .iter()
-                    .zip(&probs[0])
-                    .map(|(nz, p)| p * nz.goal[d])
-                    .sum();
-                self.goal[d] += dg;
-            }
-            if self.policy.limits().is_some() {
-                for g in &mut self.goal {
-                    *g = g.clamp(-crate::bounded::XI_MAX, crate::bounded::XI_MAX);
-                }
-            }
+            self.update_goal(&noises, &probs[0]);
         }
-        // noise-free evaluation of the updated policy
-        let eval = Rollout {
-            trajectory: self.current_trajectory(coupling)?,
-            theta_norm_sq: self.theta_norm_sq(),
-        };
-        let ec = evaluator.evaluate(std::slice::from_ref(&eval))?;
-        let ec = ec
-            .into_iter()
-            .next()
-            .ok_or_else(|| CdmpError::SizeMismatch {
-                field: "evaluator costs".into(),
-                actual: 0,
-                expected: 1,
-            })?;
+        let ec = self.evaluate_policy(evaluator, coupling)?;
         self.update += 1;
         let report = UpdateReport {
             update: self.update,
@@ -636,55 +695,4 @@ impl Pi2 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn weights_equal_costs_uniform_and_order() {
-        assert_eq!(costs_to_weights(&[2.0; 4], 10.0), vec![0.25; 4]);
-        let w = costs_to_weights(&[3.0, 1.0, 2.0], 10.0);
-        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-15);
-        assert!(w[1] > w[2] && w[2] > w[0]);
-        // the best gets exp(0), the worst exp(-h), before normalisation
-        assert!((w[0] / w[1] - (-10f64).exp()).abs() < 1e-15);
-        let w = costs_to_weights(&[f64::NAN, 1.0], 10.0);
-        assert!(w[1] > 0.99 && w.iter().all(|x| x.is_finite()));
-    }
-
-    #[test]
-    fn projection_is_idempotent_and_along_g() {
-        let g = [0.1, 0.7, 0.2, 0.0];
-        let e = [1.0, -2.0, 0.5, 3.0];
-        let mut m = [0.0; 4];
-        project(&g, &e, &mut m);
-        let mut mm = [0.0; 4];
-        project(&g, &m, &mut mm);
-        for j in 0..4 {
-            assert!((m[j] - mm[j]).abs() < 1e-14);
-            // parallel to g
-            assert!((m[j] * g[1] - m[1] * g[j]).abs() < 1e-14);
-        }
-        // g^T (M e) = g^T e
-        let a: f64 = g.iter().zip(&m).map(|(x, y)| x * y).sum();
-        let b: f64 = g.iter().zip(&e).map(|(x, y)| x * y).sum();
-        assert!((a - b).abs() < 1e-14);
-        // a zero basis vector projects to zero
-        project(&[0.0; 4], &e, &mut m);
-        assert_eq!(m, [0.0; 4]);
-    }
-
-    #[test]
-    fn time_average_weights_early_steps_more() {
-        // two steps with the same activation: (N - 0) and (N - 1) weights
-        let per_step = vec![vec![1.0], vec![0.0]];
-        let psi = vec![vec![1.0], vec![1.0]];
-        let avg = time_average(&per_step, &psi, &[0, 1], 2);
-        assert!((avg[0] - 2.0 / 3.0).abs() < 1e-15);
-        // activation zero: that step does not count
-        let psi = vec![vec![0.0], vec![1.0]];
-        assert_eq!(time_average(&per_step, &psi, &[0, 1], 2), vec![0.0]);
-        // the last step (N - i = 0) never counts
-        let avg = time_average(&[vec![5.0]], &[vec![1.0]], &[3], 3);
-        assert_eq!(avg, vec![0.0]);
-    }
-}
+mod tests;

@@ -132,7 +132,7 @@ impl ArmModel {
             chain: Arc::new(chain),
             end_effector_name: cfg.robot.end_effector.clone(),
             end_effector,
-            coupling: cfg.coupling.clone(),
+            coupling: cfg.coupling,
             capsules,
             field_factor,
         })

@@ -413,7 +413,7 @@ pub fn run(cfg: &RobotConfig, chain: Arc<Chain>, s: &ReachSettings) -> Result<Re
     };
     let src = ModelLinkDistances {
         capsules: vec![capsule],
-        obstacles: vec![("board/0".into(), placed.board.clone())],
+        obstacles: vec![("board/0".into(), placed.board)],
     };
 
     // 4. rollouts
@@ -442,11 +442,33 @@ pub fn run(cfg: &RobotConfig, chain: Arc<Chain>, s: &ReachSettings) -> Result<Re
     let strong_cdmp = cdmp_prim.rollout(&home, &q_goal, &opts, &mut link(strong)?)?;
     let strong_dmp = dmp_prim.rollout(&home, &q_goal, &opts, &mut link(strong)?)?;
 
-    let distance_without = distances(&chain, &src, &without)?;
-    let distance_with = distances(&chain, &src, &with)?;
-    let distance_strong = distances(&chain, &src, &strong_cdmp)?;
-    let ee_with = ee_path(&chain, ee, &with)?;
-    let ee_without = ee_path(&chain, ee, &without)?;
+    let ik = (sol.q, sol.residual_m);
+    let fields = (strength, influence, strong_factor);
+    let rollouts = [without, with, strong_cdmp, strong_dmp];
+    outcome(cfg, &chain, &src, s, &placed, ik, fields, limits, rollouts)
+}
+
+/// The distances, end-effector errors and limit statistics of the four rollouts
+/// (`[without, with, strong CDMP, strong DMP]`).
+#[allow(clippy::too_many_arguments)]
+fn outcome(
+    cfg: &RobotConfig,
+    chain: &Chain,
+    src: &ModelLinkDistances,
+    s: &ReachSettings,
+    placed: &PlacedBoard,
+    (q_goal, residual_m): (Vec<f64>, f64),
+    (strength, influence, strong_factor): (f64, f64, f64),
+    limits: Limits,
+    [without, with, strong_cdmp, strong_dmp]: [Trajectory; 4],
+) -> Result<ReachOutcome> {
+    let ee = chain.link(&cfg.robot.end_effector)?;
+    let goal = Point3::from(s.goal);
+    let distance_without = distances(chain, src, &without)?;
+    let distance_with = distances(chain, src, &with)?;
+    let distance_strong = distances(chain, src, &strong_cdmp)?;
+    let ee_with = ee_path(chain, ee, &with)?;
+    let ee_without = ee_path(chain, ee, &without)?;
     let last = |v: &[f64]| v.last().copied().unwrap_or(f64::NAN);
     let first_active = distance_with
         .iter()
@@ -462,7 +484,7 @@ pub fn run(cfg: &RobotConfig, chain: Arc<Chain>, s: &ReachSettings) -> Result<Re
     let summary = ReachSummary {
         goal_m: s.goal,
         ik_q_rad: q_goal,
-        ik_residual_m: sol.residual_m,
+        ik_residual_m: residual_m,
         joints: chain.joint_names().iter().map(|s| s.to_string()).collect(),
         board_centre_m: placed.centre.coords.into(),
         board_half_extents_m: placed.half.into(),

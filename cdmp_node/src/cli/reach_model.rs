@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{bail, Result};
-use cdmp::tasks::reach::{self, BoardSpec, ReachScene, ReachSettings};
+use cdmp::tasks::reach::{self, BoardSpec, ReachOutcome, ReachScene, ReachSettings, ReachSummary};
 use cdmp::{Chain, RobotConfig, Trajectory};
 
 use crate::cli::plot::{self, Series};
@@ -115,27 +115,13 @@ fn goal(args: &ReachArgs, config_path: &std::path::Path) -> Result<[f64; 3]> {
     Ok(ReachScene::from_file(&scenes)?.goal_ee)
 }
 
-/// Runs `cdmp reach-model`.
-pub fn run(args: &ReachArgs) -> Result<()> {
-    let config_path = args
-        .config
-        .clone()
-        .unwrap_or_else(|| crate::paths::default_config("robot.toml"));
-    let cfg = RobotConfig::from_file(&config_path)?;
-    let root = crate::paths::repo_root_of(&config_path);
-    let urdf = args.urdf.clone().unwrap_or_else(|| cfg.urdf_path(&root));
-    let model = cdmp::RobotModel::from_urdf_file(&urdf)?;
-    let chain = Arc::new(Chain::new(&model, &cfg.chain_spec())?);
-    let settings = settings(args, goal(args, &config_path)?)?;
-    std::fs::create_dir_all(&args.out)?;
-    let r = reach::run(&cfg, chain.clone(), &settings)?;
+/// `reach_model_distance.png` and `reach_model_strong_field.png`.
+fn plots(args: &ReachArgs, chain: &Chain, r: &ReachOutcome) -> Result<()> {
     let summary = &r.summary;
-    let (limits, with, without) = (&r.limits, &r.with, &r.without);
+    let (limits, with) = (&r.limits, &r.with);
     let (strong_cdmp, strong_dmp) = (&r.strong_cdmp, &r.strong_dmp);
     let strong_factor = summary.strong_factor;
     let (d_without, d_with, d_strong) = (&r.distance_without, &r.distance_with, &r.distance_strong);
-
-    // plots
     let t = &with.times;
     let cm = |v: &[f64]| v.iter().map(|d| d * 100.0).collect::<Vec<_>>();
     let zero = vec![0.0; t.len()];
@@ -198,6 +184,11 @@ pub fn run(args: &ReachArgs) -> Result<()> {
             Series::dashed("upper limit", t, &hi, plot::BLACK),
         ],
     )?;
+    Ok(())
+}
+
+/// `table.md`: the paper's numbers next to ours.
+fn table(args: &ReachArgs, summary: &ReachSummary) -> Result<()> {
     let table = format!(
         "# Reaching with link avoidance (Fig. 4a-b), kinematic model only\n\n\
          | quantity | paper | cdmp reach-model |\n|---|---|---|\n\
@@ -233,6 +224,15 @@ pub fn run(args: &ReachArgs) -> Result<()> {
         },
     );
     plot::write_atomic(&args.out.join("table.md"), &table)?;
+    Ok(())
+}
+
+/// `trajectories.json` (with `--dump-trajectories`): the four rollouts every `--dump-dt`.
+fn dump(args: &ReachArgs, r: &ReachOutcome) -> Result<()> {
+    let summary = &r.summary;
+    let (limits, with, without) = (&r.limits, &r.with, &r.without);
+    let (strong_cdmp, strong_dmp) = (&r.strong_cdmp, &r.strong_dmp);
+    let strong_factor = summary.strong_factor;
     if args.dump_trajectories {
         let stride = ((args.dump_dt / args.dt).round() as usize).max(1);
         let dump = |tr: &Trajectory| {
@@ -265,6 +265,28 @@ pub fn run(args: &ReachArgs) -> Result<()> {
             &serde_json::to_string(&all)?,
         )?;
     }
+    Ok(())
+}
+
+/// Runs `cdmp reach-model`.
+pub fn run(args: &ReachArgs) -> Result<()> {
+    let config_path = args
+        .config
+        .clone()
+        .unwrap_or_else(|| crate::paths::default_config("robot.toml"));
+    let cfg = RobotConfig::from_file(&config_path)?;
+    let root = crate::paths::repo_root_of(&config_path);
+    let urdf = args.urdf.clone().unwrap_or_else(|| cfg.urdf_path(&root));
+    let model = cdmp::RobotModel::from_urdf_file(&urdf)?;
+    let chain = Arc::new(Chain::new(&model, &cfg.chain_spec())?);
+    let settings = settings(args, goal(args, &config_path)?)?;
+    std::fs::create_dir_all(&args.out)?;
+    let r = reach::run(&cfg, chain.clone(), &settings)?;
+    plots(args, &chain, &r)?;
+    table(args, &r.summary)?;
+    dump(args, &r)?;
+    let summary = &r.summary;
+
     let json = serde_json::to_string_pretty(summary)?;
     plot::write_atomic(&args.out.join("summary.json"), &json)?;
     println!("{json}");

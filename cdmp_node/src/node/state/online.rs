@@ -1,0 +1,179 @@
+//! The online mode: a CDMP integrator stepped with the wall clock, its coupling from the latest
+//! measured link distances, and short segments streamed ahead of it.
+
+use std::time::Instant;
+
+use cdmp::planning::PlanRequest;
+use cdmp::{Coupling, NoCoupling};
+
+use super::{Level, NodeState, OnlineMotion, Output, PendingGoal, Status};
+use crate::node::validate::{self, Rejected};
+use crate::ros::convert;
+
+impl NodeState {
+    /// The coupling of the online mode: the link term when distances are fresh and the build
+    /// can compute it, else none.
+    pub(super) fn online_coupling(&mut self) -> Box<dyn Coupling + Send> {
+        if self.coupling_on {
+            if let Some((d, _)) = &self.distances {
+                if let Some(c) = self.links.coupling(d) {
+                    return c;
+                }
+            }
+        }
+        Box::new(NoCoupling)
+    }
+    /// Starts (or retargets) the online motion towards `goal`.
+    pub(super) fn start_online(
+        &mut self,
+        goal: &PendingGoal,
+        start: &[f64],
+        note: &str,
+        now: Instant,
+    ) -> Vec<Output> {
+        let reject = |r: Rejected| {
+            vec![Output::Status(Status::rejected(
+                goal.input,
+                &r,
+                Some(&goal.stamp),
+            ))]
+        };
+        if let Some(m) = &mut self.online {
+            // a running motion is retargeted: the goal system moves the goal smoothly
+            if let Err(e) = m.it.set_goal(&goal.positions) {
+                return reject(Rejected {
+                    field: "position".into(),
+                    value: format!("{:?}", goal.positions),
+                    reason: format!("cannot retarget the online motion: {e}"),
+                });
+            }
+            m.duration = m.it.time() + self.cfg.plan.duration_s;
+            m.input = goal.input;
+            m.stamp = goal.stamp.clone();
+            let st = Status::accepted(
+                goal.input,
+                Level::Ok,
+                format!("online motion retargeted{note}"),
+                Some(&goal.stamp),
+            )
+            .with("online", "retarget");
+            let mut out = vec![Output::Status(st)];
+            out.extend(self.step_online(now));
+            return out;
+        }
+        let req = PlanRequest {
+            start,
+            goal: &goal.positions,
+            limits: &self.limits,
+            duration_s: self.cfg.plan.duration_s,
+            dt_s: self.cfg.plan.dt_s,
+            obstacles: &self.obstacles,
+        };
+        let it = match self.planner.integrator(&req) {
+            Ok(it) => it,
+            Err(e) => {
+                return reject(Rejected {
+                    field: "plan".into(),
+                    value: self.planner.name().into(),
+                    reason: format!("planning failed: {e}"),
+                })
+            }
+        };
+        self.online = Some(OnlineMotion {
+            it,
+            started: now,
+            duration: self.cfg.plan.duration_s,
+            input: goal.input,
+            stamp: goal.stamp.clone(),
+            segments: 0,
+        });
+        let level = if !note.contains("pulled inside") {
+            Level::Ok
+        } else {
+            Level::Warn
+        };
+        let st = Status::accepted(
+            goal.input,
+            level,
+            format!(
+                "online motion of {} s started, segments of {} s every {} s{note}",
+                self.cfg.plan.duration_s, self.cfg.online.horizon_s, self.cfg.online.period_s
+            ),
+            Some(&goal.stamp),
+        )
+        .with("online", "start");
+        let mut out = vec![Output::Status(st)];
+        out.extend(self.step_online(now));
+        out
+    }
+    /// Advances the online motion to `now` and streams the next segment (the last one at rest).
+    pub(super) fn step_online(&mut self, now: Instant) -> Vec<Output> {
+        let mut coupling = self.online_coupling();
+        let names = self.cfg.joints.names.clone();
+        let dt = self.cfg.plan.dt_s;
+        let horizon = self.cfg.online.horizon_s;
+        let Some(m) = &mut self.online else {
+            return Vec::new();
+        };
+        let elapsed = now.duration_since(m.started).as_secs_f64().min(m.duration);
+        while m.it.time() + 0.5 * dt < elapsed {
+            m.it.step(dt, coupling.as_mut());
+        }
+        let mut preview = m.it.clone();
+        let remaining = (m.duration - preview.time()).max(0.0);
+        let last = remaining <= horizon + 0.5 * dt;
+        let steps = ((if last { remaining } else { horizon }) / dt)
+            .round()
+            .max(1.0) as usize;
+        let n = names.len();
+        let (mut times, mut pos, mut vel, mut acc) = (
+            Vec::with_capacity(steps + 1),
+            Vec::with_capacity((steps + 1) * n),
+            Vec::with_capacity((steps + 1) * n),
+            Vec::with_capacity((steps + 1) * n),
+        );
+        for k in 0..=steps {
+            let o = if k < steps {
+                preview.step(dt, coupling.as_mut())
+            } else {
+                preview.current(coupling.as_mut())
+            };
+            times.push(k as f64 * dt);
+            pos.extend_from_slice(o.y);
+            vel.extend_from_slice(o.dy);
+            acc.extend_from_slice(o.ddy);
+        }
+        let traj = convert::trajectory_segment(&names, &times, &pos, &vel, &acc, last);
+        let (input, stamp) = (m.input, m.stamp.clone());
+        m.segments += 1;
+        let segments = m.segments;
+        if let Err(e) = validate::check_segment(&traj, &names, &self.limits, last) {
+            self.online = None;
+            return vec![Output::Status(Status::rejected(
+                input,
+                &Rejected {
+                    field: "trajectory".into(),
+                    value: "online".into(),
+                    reason: format!("internal error, online motion stopped: {e}"),
+                },
+                Some(&stamp),
+            ))];
+        }
+        self.trajectories += 1;
+        let mut out = vec![Output::Trajectory(traj)];
+        if last {
+            self.online = None;
+            out.push(Output::Status(
+                Status::accepted(
+                    input,
+                    Level::Ok,
+                    format!("online motion finished after {segments} segments"),
+                    Some(&stamp),
+                )
+                .with("online", "finished")
+                .with("segments", segments),
+            ));
+        }
+        out
+    }
+}
