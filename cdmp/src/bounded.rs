@@ -24,6 +24,15 @@ pub const XI_MAX: f64 = 15.0;
 /// Largest `|dxi|` (exogenous velocity [1/s]) the integrator lets the state reach.
 pub const DXI_MAX: f64 = 1.0e9;
 
+/// Largest `|ddxi|` (exogenous acceleration [1/s^2]) the integrator applies: a larger push
+/// (forcing term, coupling) saturates here, so that every output, `ddy` included, stays finite
+/// (`|ddy| <= d DDXI_MAX + 2 d DXI_MAX^2`).
+pub const DDXI_MAX: f64 = 1.0e24;
+
+/// Largest `|lower|`, `|upper|` of [`Limits`]: larger bounds are refused (their half range would
+/// overflow the outputs, and no joint or Cartesian coordinate is that large).
+pub const LIMIT_ABS_MAX: f64 = 1.0e6;
+
 /// Per-joint position limits of a CDMP (all slices of length `n_dofs`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Limits {
@@ -32,7 +41,8 @@ pub struct Limits {
 }
 
 impl Limits {
-    /// Checked constructor: equal lengths, finite values, `lower[i] < upper[i]`.
+    /// Checked constructor: equal lengths, finite values within `±LIMIT_ABS_MAX`,
+    /// `lower[i] < upper[i]`.
     ///
     /// # Examples
     /// ```
@@ -44,6 +54,15 @@ impl Limits {
         crate::error::check_len("limits.upper", upper.len(), lower.len())?;
         crate::error::check_finite("limits.lower", &lower)?;
         crate::error::check_finite("limits.upper", &upper)?;
+        for (field, v) in [("limits.lower", &lower), ("limits.upper", &upper)] {
+            if let Some(i) = v.iter().position(|x| x.abs() > LIMIT_ABS_MAX) {
+                return Err(CdmpError::InvalidParameter {
+                    field: format!("{field}[{i}]"),
+                    value: v[i],
+                    reason: format!("|bound| must be <= {LIMIT_ABS_MAX:e}"),
+                });
+            }
+        }
         for (dof, (&l, &u)) in lower.iter().zip(&upper).enumerate() {
             if l >= u {
                 return Err(CdmpError::InvalidLimits {
@@ -118,8 +137,10 @@ impl Limits {
         };
         let u_max = XI_MAX.tanh();
         match policy {
+            // on or beyond a limit: compared with the limits themselves, not through the
+            // rounded u = (y - o) / d (which can be exactly +-1 inside, or inside when one ulp out)
             BoundaryPolicy::Reject => {
-                if u.abs() >= 1.0 {
+                if y <= self.lower[i] || y >= self.upper[i] {
                     return Err(outside());
                 }
                 Ok((atanh_capped(u), None))
@@ -127,7 +148,7 @@ impl Limits {
             BoundaryPolicy::PullInside { margin } => {
                 // margin is a fraction of the half range; validated by BoundaryPolicy::validate
                 let lim = (1.0 - margin).min(u_max);
-                if u.abs() > lim {
+                if u.abs() > lim || y <= self.lower[i] || y >= self.upper[i] {
                     let u_in = u.signum() * lim;
                     let y_in = (d * u_in + o).clamp(self.lower[i], self.upper[i]);
                     Ok((atanh_capped(u_in), Some(y_in)))

@@ -207,3 +207,132 @@ fn non_finite_coupling_is_ignored() {
         assert_eq!(tr.limit_violations(&lim), 0);
     }
 }
+
+/// Goals and starts exactly on a limit, or one ulp outside, are refused (compared with the
+/// limits themselves, not through the rounded `(y - o) / d`); one ulp inside is accepted.
+#[test]
+fn goals_on_or_just_outside_a_limit_are_refused() {
+    let mut rng = StdRng::seed_from_u64(14);
+    let cfg = DmpConfig::with_basis(5);
+    let mut checked = 0;
+    for _ in 0..3000 {
+        let lo = rng.random_range(-3.0..3.0) * 10f64.powi(rng.random_range(-3..3));
+        let hi = lo + 10f64.powf(rng.random_range(-6.0..1.0));
+        let lim = Limits::new(vec![lo], vec![hi]).unwrap();
+        let start = 0.5 * (lo + hi);
+        for bad in [lo, hi, lo.next_down(), hi.next_up()] {
+            let r = Primitive::min_jerk(&cfg, &[start], &[bad], 1.0, Some(lim.clone()));
+            assert!(
+                r.is_err(),
+                "goal {bad:e} on/outside [{lo:e}, {hi:e}] accepted"
+            );
+            let r = Primitive::min_jerk(&cfg, &[bad], &[start], 1.0, Some(lim.clone()));
+            assert!(
+                r.is_err(),
+                "start {bad:e} on/outside [{lo:e}, {hi:e}] accepted"
+            );
+            checked += 2;
+        }
+        let p = Primitive::min_jerk(&cfg, &[start], &[start], 1.0, Some(lim.clone())).unwrap();
+        for ok in [lo.next_up(), hi.next_down()] {
+            if ok > lo && ok < hi {
+                assert!(
+                    p.integrator(&[start], &[ok], None).is_ok(),
+                    "{ok:e} inside refused"
+                );
+            }
+        }
+    }
+    // the cases of the independent run
+    let l = Limits::new(vec![0.1], vec![0.3]).unwrap();
+    assert!(Primitive::min_jerk(&cfg, &[0.2], &[0.3], 1.0, Some(l)).is_err());
+    let l = Limits::new(vec![0.30000000000000004], vec![3.3]).unwrap();
+    assert!(Primitive::min_jerk(&cfg, &[1.0], &[0.3], 1.0, Some(l)).is_err());
+    assert_eq!(checked, 24_000);
+}
+
+/// Every output is finite, accelerations included, for a coupling of exactly `f64::MAX` (finite,
+/// so not dropped) and for the largest accepted limits; larger limits are refused up front.
+#[test]
+fn every_output_is_finite_under_extreme_coupling_and_limits() {
+    struct Max(f64);
+    impl cdmp::Coupling for Max {
+        fn joint_acceleration(&mut self, _: &CouplingInput<'_>, out: &mut [f64]) {
+            out.fill(self.0);
+        }
+    }
+    let cfg = DmpConfig::with_basis(10);
+    let cases = [
+        (vec![-1000.0], vec![0.0], -750.0, -250.0),
+        (vec![-1e-5], vec![1e6], 0.0, 5e5),
+        (vec![-1e6], vec![1e6], -9e5, 9e5),
+        (vec![0.0], vec![1e-9], 1e-10, 9e-10),
+    ];
+    for (lo, hi, s, g) in cases {
+        let lim = Limits::new(lo.clone(), hi.clone()).unwrap();
+        let p = Primitive::min_jerk(&cfg, &[s], &[g], 1.0, Some(lim.clone())).unwrap();
+        for push in [f64::MAX, -f64::MAX, 0.0, 1e300] {
+            let opts = RolloutOptions {
+                dt: 1e-3,
+                duration: Some(1.5),
+                tau: None,
+            };
+            let tr = p.rollout(&[s], &[g], &opts, &mut Max(push)).unwrap();
+            assert!(tr.is_finite(), "limits {lo:?}..{hi:?}, push {push:e}");
+            assert_eq!(tr.limit_violations(&lim), 0);
+        }
+    }
+    for (lo, hi) in [(-1e308, 1e308), (-1e-5, 1e308), (-2e6, 0.0)] {
+        let e = Limits::new(vec![lo], vec![hi]).unwrap_err().to_string();
+        assert!(e.contains("limits.") && e.contains("<= 1e6"), "{e}");
+    }
+}
+
+/// What `imitate` returns loads back from its own JSON, or `imitate` fails with a reason: random
+/// basis sizes, phase speeds up to 1000, both regressions.
+#[test]
+fn imitated_primitives_round_trip_or_fail_with_a_reason() {
+    let mut rng = StdRng::seed_from_u64(9);
+    let (mut ok, mut refused) = (0, 0);
+    for _ in 0..300 {
+        let cfg = DmpConfig {
+            n_basis: rng.random_range(1..=60),
+            alpha_s: 10f64.powf(rng.random_range(-1.0..3.0)),
+            regression: if rng.random_bool(0.5) {
+                cdmp::Regression::Lwr
+            } else {
+                cdmp::Regression::default()
+            },
+            ..DmpConfig::default()
+        };
+        let bounded = rng.random_bool(0.5);
+        let lim = Limits::new(vec![-1.0], vec![2.0]).unwrap();
+        match Primitive::min_jerk(&cfg, &[0.0], &[1.0], 1.0, bounded.then_some(lim)) {
+            Ok(p) => {
+                assert!(p
+                    .imitation_report()
+                    .forcing_rmse
+                    .iter()
+                    .all(|v| v.is_finite()));
+                let back = Primitive::from_json(&p.to_json())
+                    .unwrap_or_else(|e| panic!("{cfg:?}: own JSON refused: {e}"));
+                assert_eq!(back.weights(), p.weights());
+                ok += 1;
+            }
+            Err(e) => {
+                assert!(e.to_string().contains("alpha_s") || e.to_string().contains("forcing"));
+                refused += 1;
+            }
+        }
+    }
+    // the case of the independent run: alpha_s = 800, LWR, 5 basis functions
+    let cfg = DmpConfig {
+        n_basis: 5,
+        alpha_s: 800.0,
+        regression: cdmp::Regression::Lwr,
+        ..DmpConfig::default()
+    };
+    let e = Primitive::min_jerk(&cfg, &[0.0], &[1.0], 1.0, None).unwrap_err();
+    assert!(e.to_string().contains("dmp.alpha_s = 800"), "{e}");
+    assert!(ok > 100 && refused > 10, "ok {ok}, refused {refused}");
+}

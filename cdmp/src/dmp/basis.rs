@@ -40,6 +40,14 @@ impl Basis {
         Self { centres, widths }
     }
 
+    /// The first kernel whose centre or width is degenerate in floating point (a centre that
+    /// underflowed to 0, two equal centres, a width that is not finite), if any.
+    pub fn degenerate_kernel(&self) -> Option<usize> {
+        (0..self.len()).find(|&j| {
+            !(self.centres[j] > 0.0 && self.widths[j].is_finite() && self.widths[j] > 0.0)
+        })
+    }
+
     /// Number of kernels.
     pub fn len(&self) -> usize {
         self.centres.len()

@@ -267,9 +267,14 @@ pub(crate) fn fit_weights(
                     }
                 }
             }
+            // a kernel whose support in the data is negligible next to the best supported one
+            // (e.g. a fast phase, large alpha_s, leaves late kernels with ~0 activation) gets no
+            // weight: num / den would be a ratio of two underflowed sums, a huge meaningless
+            // weight that breaks the rollout and the saved model
+            let den_max = den.iter().copied().fold(0.0, f64::max);
             for d in 0..nd {
                 for j in 0..nb {
-                    w[d * nb + j] = if den[j] > 1e-300 {
+                    w[d * nb + j] = if den[j] > 1e-300 && den[j] > 1e-12 * den_max {
                         num[d][j] / den[j]
                     } else {
                         0.0
@@ -290,6 +295,16 @@ pub(crate) fn fit_weights(
             })
             .sum();
         rmse[d] = (ss / ns as f64).sqrt();
+        if !rmse[d].is_finite() {
+            return Err(CdmpError::InvalidParameter {
+                field: format!("forcing fit of DoF {d}"),
+                value: rmse[d],
+                reason: "the residual of the fitted forcing term is not finite: the basis \
+                         (n_basis, alpha_s, width_factor) cannot represent this demonstration; \
+                         use fewer, wider basis functions or a smaller alpha_s"
+                    .into(),
+            });
+        }
     }
     Ok((w, rmse))
 }

@@ -5,7 +5,7 @@
 //! `dt` with semi-implicit Euler (`z += dt/tau * tau_dz; x += dt/tau * z`) and the phase and goal
 //! systems with their exact exponential solutions.
 
-use crate::bounded::{self, Limits, DXI_MAX, XI_MAX};
+use crate::bounded::{self, Limits, DDXI_MAX, DXI_MAX, XI_MAX};
 use crate::coupling::{Coupling, CouplingInput};
 use crate::error::{check_finite, check_len, CdmpError, Result};
 
@@ -271,6 +271,8 @@ impl Integrator {
             coupling.joint_acceleration(&input, &mut self.cpl);
         }
         let phi = &self.phi[lo..hi];
+        let bounded_state = self.limits.is_some();
+        let a_max = DDXI_MAX * tau2;
         for i in 0..self.n {
             let w = &self.weights[i * self.n_basis + lo..i * self.n_basis + hi];
             let mut f = dot(phi, w);
@@ -294,6 +296,9 @@ impl Integrator {
                 self.alpha_z * (self.beta_z * (self.g[i] - self.x[i]) - self.z[i]) + f + tau2 * c;
             if !a.is_finite() {
                 a = 0.0;
+            }
+            if bounded_state {
+                a = a.clamp(-a_max, a_max);
             }
             self.acc[i] = a;
         }

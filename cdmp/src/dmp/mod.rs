@@ -150,6 +150,20 @@ impl DmpConfig {
                 });
             }
         }
+        if let Some(j) =
+            Basis::new(self.n_basis, self.alpha_s, self.width_factor).degenerate_kernel()
+        {
+            return Err(CdmpError::InvalidParameter {
+                field: "dmp.alpha_s".into(),
+                value: self.alpha_s,
+                reason: format!(
+                    "with n_basis = {} and width_factor = {}, basis function {j} is degenerate in \
+                     floating point (its centre exp(-alpha_s j / (n_basis - 1)) underflows or \
+                     coincides with its neighbour): use alpha_s <= 700 or fewer basis functions",
+                    self.n_basis, self.width_factor
+                ),
+            });
+        }
         if !(self.min_amplitude.is_finite() && self.min_amplitude >= 0.0) {
             return Err(CdmpError::InvalidParameter {
                 field: "dmp.min_amplitude".into(),

@@ -315,6 +315,14 @@ impl Primitive {
         check_len("goal", goal.len(), start.len())?;
         check_finite("start", start)?;
         check_finite("goal", goal)?;
+        if let Some(l) = &limits {
+            check_len("limits", l.n_dofs(), start.len())?;
+            // start and goal themselves, not only the demonstration's rounded samples
+            for i in 0..start.len() {
+                l.to_exogenous("start", i, start[i], cfg.boundary)?;
+                l.to_exogenous("goal", i, goal[i], cfg.boundary)?;
+            }
+        }
         if !(duration.is_finite() && duration > 0.0) {
             return Err(CdmpError::InvalidParameter {
                 field: "duration".into(),
