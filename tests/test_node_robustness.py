@@ -177,6 +177,110 @@ def test_burst_of_1000_bad_goals(rig):
     assert node.alive()
 
 
+def _with_state(client, positions, names=None):
+    """Streams `positions` (and `names`) on /joint_states until the node has planned from them
+    or refused them; returns a restore function."""
+    client.js_names = list(names or JOINTS)
+    client.js_positions = list(positions)
+    time.sleep(0.3)  # a few samples at 50 Hz reach the node (the state is the latest sample)
+
+    def restore():
+        client.js_names, client.js_positions = list(JOINTS), list(HOME)
+        time.sleep(0.3)
+    return restore
+
+
+@pytest.mark.parametrize("elbow, expected", [
+    (2.35, "the measured l_elbow = 2.35 lies outside the active limits [0.2618, 1.85] by"),
+    (1e308, "the measured l_elbow = 1e308 lies outside the active limits"),
+])
+def test_start_far_outside_the_limits_is_refused_not_pulled(rig, elbow, expected):
+    """A measured start outside the limits by more than the start margin: no plan (its first
+    point would be away from the robot), a refusal naming joint, value and limits."""
+    node, client = rig
+    state = list(HOME)
+    state[JOINTS.index("l_elbow")] = elbow
+    restore = _with_state(client, state)
+    try:
+        n0 = len(client.trajectories)
+        st = client.wait_status(client.publish_goal(["l_elbow"], [1.0]), timeout=5.0)
+        assert st is not None and not st.accepted, st
+        assert expected in st.message and "widen the limits" in st.message, st.message
+        assert st.values.get("field") == "joint_states.position (l_elbow)", st.values
+        time.sleep(0.2)
+        assert len(client.trajectories) == n0
+    finally:
+        restore()
+
+
+def test_start_just_outside_is_pulled_and_the_plan_starts_at_the_robot(rig):
+    """Outside by less than the margin (0.001 of the half range): pulled inside, reported, and
+    the first point is within twice the margin of the measured state."""
+    node, client = rig
+    state = list(HOME)
+    j = JOINTS.index("l_elbow")
+    state[j] = 1.85 + 1e-4
+    restore = _with_state(client, state)
+    try:
+        n0 = len(client.trajectories)
+        st = client.wait_status(client.publish_goal(["l_elbow"], [1.0]), timeout=5.0)
+        assert st is not None and st.accepted and "pulled inside" in st.message, st
+        wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
+        first = list(client.trajectories[-1][1].points[0].positions)
+        margin = 0.001 * 0.5 * (1.85 - 0.2618)
+        assert abs(first[j] - state[j]) <= 2 * margin + 1e-9, (first[j], state[j])
+    finally:
+        restore()
+
+
+def test_limits_then_a_state_outside_them_is_refused(rig):
+    """Limits accepted while the robot is inside; the robot then reports 1.0 outside them: a
+    goal is refused, not planned from the limit (the independent run's 0.20 rad jump)."""
+    node, client = rig
+    st = client.wait_status(client.publish_limits(["l_elbow"], [0.5], [1.5]), timeout=5.0)
+    assert st is not None and st.accepted, st
+    state = list(HOME)
+    state[JOINTS.index("l_elbow")] = 0.3
+    restore = _with_state(client, state)
+    try:
+        st = client.wait_status(client.publish_goal(["l_elbow"], [1.3]), timeout=5.0)
+        assert st is not None and not st.accepted, st
+        assert "the measured l_elbow = 0.3 lies outside the active limits [0.5, 1.5]" in st.message, st.message
+    finally:
+        restore()
+        st = client.wait_status(client.publish_limits(["l_elbow"], [0.2618], [1.85]), timeout=5.0)
+        assert st is not None and st.accepted, st
+
+
+def test_joint_state_with_duplicate_names_is_refused(rig):
+    node, client = rig
+    names = list(JOINTS) + ["l_elbow"]
+    positions = list(HOME) + [1.4]
+    client.publish_joint_state(names, positions)
+    wait_for(lambda: any(s.input == "/joint_states" and "repeats name[6]" in s.message
+                         for s in client.statuses), 5.0, "a duplicate-name rejection")
+    st = next(s for s in client.statuses if s.input == "/joint_states" and "repeats" in s.message)
+    assert "name[7] = 'l_elbow' repeats name[6]" in st.message, st.message
+    assert node.alive()
+
+
+def test_limits_are_the_urdf_limits_not_wider(rig):
+    """Limits above the URDF's by less than the config's old 4-decimal rounding are refused, and
+    nothing published reaches beyond the URDF value (torso_yaw 0.872664626 rad)."""
+    node, client = rig
+    st = client.wait_status(client.publish_limits(["torso_yaw"], [-0.5], [0.8726823]), timeout=5.0)
+    assert st is not None and not st.accepted, st
+    assert "upper[0] (torso_yaw) = 0.8726823 is above the hardware limit 0.8726646" in st.message, st.message
+    n0 = len(client.trajectories)
+    st = client.wait_status(client.publish_goal(["torso_yaw"], [0.8726]), timeout=5.0)
+    assert st is not None and st.accepted, st
+    wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
+    yaw = max(p.positions[2] for p in client.trajectories[-1][1].points)
+    assert yaw <= 0.8726646259971648, yaw
+    st = client.wait_status(client.publish_goal(JOINTS, HOME), timeout=5.0)
+    assert st is not None and st.accepted, st
+
+
 def rss_kb(pid: int) -> int:
     with open(f"/proc/{pid}/status") as f:
         for line in f:

@@ -222,7 +222,11 @@ impl RobotConfig {
         let n = self.robot.active_joints.len();
         let (mut lower, mut upper) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for (i, name) in self.robot.active_joints.iter().enumerate() {
+            // the config may only narrow the URDF's limits: a copy rounded outward is clipped
             let (l, u) = match (self.limits.get(name), &urdf) {
+                (Some(&[l, u]), Some(lim)) if i < lim.n_dofs() => {
+                    (l.max(lim.lower()[i]), u.min(lim.upper()[i]))
+                }
                 (Some(&[l, u]), _) => (l, u),
                 (None, Some(lim)) if i < lim.n_dofs() => (lim.lower()[i], lim.upper()[i]),
                 _ => (f64::NAN, f64::NAN),

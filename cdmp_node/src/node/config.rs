@@ -333,6 +333,30 @@ impl NodeConfig {
 
     /// Hardware limits of the active joints.
     pub fn hard_limits(&self) -> Limits {
+        self.hard_limits_unchecked()
+    }
+
+    /// Clips the `[joints]` limits to the URDF's `urdf` (same joints, same order): the config
+    /// may only narrow them. Returns one note per joint the config narrows (by more than 1e-9).
+    pub fn clip_to_urdf(&mut self, urdf: &Limits) -> Vec<String> {
+        let mut notes = Vec::new();
+        let j = &mut self.joints;
+        for i in 0..j.names.len().min(urdf.n_dofs()) {
+            let (ul, uu) = (urdf.lower()[i], urdf.upper()[i]);
+            let (l, u) = (j.lower[i].max(ul), j.upper[i].min(uu));
+            if l - ul > 1e-9 || uu - u > 1e-9 {
+                notes.push(format!(
+                    "joints.lower/upper narrow the URDF limits of {} [{ul}, {uu}] to [{l}, {u}]",
+                    j.names[i]
+                ));
+            }
+            j.lower[i] = l;
+            j.upper[i] = u;
+        }
+        notes
+    }
+
+    fn hard_limits_unchecked(&self) -> Limits {
         // validated in `validate`
         Limits::new(self.joints.lower.clone(), self.joints.upper.clone())
             .unwrap_or_else(|_| unreachable!("joints validated at load"))

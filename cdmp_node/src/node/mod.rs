@@ -109,8 +109,9 @@ pub fn load_arm(
         .with_context(|| format!("the arm of {}", robot_toml.display()))
 }
 
-/// The node's state from its config: planner, IK (with `[kinematics]`) and link coupling.
-fn build_state(cfg: NodeConfig) -> Result<NodeState> {
+/// The node's state from its config: planner, IK (with `[kinematics]`) and link coupling. With a
+/// kinematic model the hardware limits are the URDF's, exactly (`[joints]` may only narrow them).
+fn build_state(mut cfg: NodeConfig) -> Result<NodeState> {
     let planner = cfg.plan.planner.build(cfg.plan.n_basis);
     let arm = match &cfg.kinematics {
         Some(k) => Some((
@@ -124,6 +125,12 @@ fn build_state(cfg: NodeConfig) -> Result<NodeState> {
         )),
         None => None,
     };
+    if let Some((a, _)) = &arm {
+        let urdf = a.chain().urdf_limits()?;
+        for note in cfg.clip_to_urdf(&urdf) {
+            info!("{note}");
+        }
+    }
     let solver: Box<dyn GoalSolver + Send> = match &arm {
         Some((a, tol)) => Box::new(a.ik(*tol)),
         None => Box::new(state::NoKinematics),

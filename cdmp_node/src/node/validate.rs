@@ -42,7 +42,8 @@ impl fmt::Display for Rejected {
     }
 }
 
-/// A float printed readably: plain for ordinary magnitudes, scientific for huge or tiny ones.
+/// A float in shortest round-trip form: plain for ordinary magnitudes (`0.8726705`), scientific
+/// for huge or tiny ones (`1e308`, `3.7e-9`).
 #[derive(Debug, Clone, Copy)]
 pub struct F(pub f64);
 
@@ -123,6 +124,17 @@ fn same_len(field: &str, len: usize, name_field: &str, n: usize) -> Checked<()> 
 /// Other joints in the message are ignored; every active joint must be present and finite.
 pub fn measured_state(msg: &JointState, names: &[String]) -> Checked<Vec<f64>> {
     same_len("position", msg.position.len(), "name", msg.name.len())?;
+    for (i, n) in msg.name.iter().enumerate() {
+        if let Some(j) = msg.name[..i].iter().position(|m| m == n) {
+            return Err(Rejected::new(
+                format!("name[{i}]"),
+                format!("'{n}'"),
+                format!(
+                    "name[{i}] = '{n}' repeats name[{j}]: a joint state must name each joint once"
+                ),
+            ));
+        }
+    }
     let mut q = Vec::with_capacity(names.len());
     for want in names {
         let Some(i) = msg.name.iter().position(|n| n == want) else {
@@ -157,8 +169,8 @@ fn outside(field: &str, i: usize, name: &str, v: f64, lim: &Limits, dof: usize) 
             "{} = {} is not strictly inside the active limits [{}, {}]",
             label(field, i, name),
             F(v),
-            lim.lower()[dof],
-            lim.upper()[dof]
+            F(lim.lower()[dof]),
+            F(lim.upper()[dof])
         ),
     )
 }
@@ -224,8 +236,21 @@ pub fn joint_goal(
     })
 }
 
+/// How far outside the active limits a measured start of DoF `dof` may lie and still be pulled
+/// inside [rad]: the start policy's margin (a fraction of the half range), 0 for `reject`.
+pub fn start_margin(limits: &Limits, dof: usize, policy: BoundaryPolicy) -> f64 {
+    match policy {
+        BoundaryPolicy::Reject => 0.0,
+        BoundaryPolicy::PullInside { margin } => margin * limits.half_range(dof),
+    }
+}
+
 /// Checks a measured start state against the active limits (start policy), returning the start
 /// the plan uses and the adjusted `(dof, measured, used)`.
+///
+/// Strictly inside: used as is. On a limit, or outside by at most the policy's margin: pulled
+/// inside by that margin (reported). Further outside, or not finite: rejected, naming the joint,
+/// the measured value and the limits (a plan from there would start away from the robot).
 pub fn start_state(
     q: &[f64],
     names: &[String],
@@ -235,13 +260,100 @@ pub fn start_state(
     let mut out = q.to_vec();
     let mut adjusted = Vec::new();
     for (dof, &v) in q.iter().enumerate() {
-        let (used, adj) = inside("joint_states.position", dof, names, dof, v, limits, policy)?;
+        let field = format!("joint_states.position ({})", names[dof]);
+        if !v.is_finite() {
+            return Err(Rejected::new(
+                &field,
+                F(v),
+                format!("the measured {} = {} is not finite", names[dof], F(v)),
+            ));
+        }
+        let (lo, hi) = (limits.lower()[dof], limits.upper()[dof]);
+        let excess = (lo - v).max(v - hi);
+        let allowed = start_margin(limits, dof, policy);
+        if excess > allowed || (excess >= 0.0 && matches!(policy, BoundaryPolicy::Reject)) {
+            return Err(Rejected::new(
+                &field,
+                F(v),
+                format!(
+                    "the measured {} = {} lies outside the active limits [{}, {}] by {} rad, more \
+                     than the start margin {} rad of plan.start_policy: a plan from there would \
+                     jump the joint; widen the limits on /cdmp/limits (within the URDF's) or move \
+                     the joint back inside",
+                    names[dof],
+                    F(v),
+                    F(lo),
+                    F(hi),
+                    F(excess),
+                    F(allowed)
+                ),
+            ));
+        }
+        let (used, adj) = inside(&field, dof, names, dof, v, limits, policy)?;
         if adj.is_some() {
             adjusted.push((dof, v, used));
         }
         out[dof] = used;
     }
     Ok((out, adjusted))
+}
+
+/// Re-checks a validated goal (`names` order) against the current active limits, naming joints
+/// by name (the limits may have changed since it arrived).
+pub fn goal_still_inside(goal: &[f64], names: &[String], limits: &Limits) -> Checked<()> {
+    for (dof, &v) in goal.iter().enumerate() {
+        if !(v > limits.lower()[dof] && v < limits.upper()[dof]) {
+            return Err(Rejected::new(
+                format!("goal ({})", names[dof]),
+                F(v),
+                format!(
+                    "the goal of {} = {} is no longer strictly inside the active limits [{}, {}] \
+                     (they changed after it arrived): send it again",
+                    names[dof],
+                    F(v),
+                    F(limits.lower()[dof]),
+                    F(limits.upper()[dof])
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The guards of a plan beyond [`check_trajectory`]: its first point within `tol[i]` of the
+/// measured start (no jump at the first point), and every point inside the hardware (URDF)
+/// limits `hard` too.
+pub fn check_start_and_hard(
+    traj: &JointTrajectory,
+    measured: &[f64],
+    tol: &[f64],
+    hard: &Limits,
+) -> Result<(), String> {
+    let first = traj.points.first().ok_or("no points")?;
+    for (j, (&q, &m)) in first.positions.iter().zip(measured).enumerate() {
+        if (q - m).abs() > tol[j] + 1e-12 {
+            return Err(format!(
+                "points[0].positions[{j}] = {} is {} rad from the measured start {} (allowed {})",
+                F(q),
+                F((q - m).abs()),
+                F(m),
+                F(tol[j])
+            ));
+        }
+    }
+    for (k, p) in traj.points.iter().enumerate() {
+        for (j, &q) in p.positions.iter().enumerate() {
+            if !hard.contains(j, q) {
+                return Err(format!(
+                    "points[{k}].positions[{j}] = {} is outside the URDF limits [{}, {}]",
+                    F(q),
+                    F(hard.lower()[j]),
+                    F(hard.upper()[j])
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Validates a `/cdmp/limits` and returns the new active limits of every joint.
@@ -287,7 +399,7 @@ pub fn joint_limits(
                     "{} = {} is below the hardware limit {}",
                     label("lower", i, n),
                     F(l),
-                    hard.lower()[dof]
+                    F(hard.lower()[dof])
                 ),
             ));
         }
@@ -299,7 +411,7 @@ pub fn joint_limits(
                     "{} = {} is above the hardware limit {}",
                     label("upper", i, n),
                     F(u),
-                    hard.upper()[dof]
+                    F(hard.upper()[dof])
                 ),
             ));
         }
@@ -308,9 +420,12 @@ pub fn joint_limits(
             if !(v > l && v < u) {
                 return Err(Rejected::new(
                     format!("lower[{i}]"),
-                    format!("[{l}, {u}]"),
+                    format!("[{}, {}]", F(l), F(u)),
                     format!(
-                        "limits [{l}, {u}] of joint {i} ({n}) exclude its current position {v}"
+                        "limits [{}, {}] of joint {i} ({n}) exclude its current position {}",
+                        F(l),
+                        F(u),
+                        F(v)
                     ),
                 ));
             }

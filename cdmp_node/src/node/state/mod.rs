@@ -356,25 +356,16 @@ impl NodeState {
             Err(r) => return reject(r),
         };
         // the limits may have changed since the goal was validated
-        let goal_msg = JointState {
-            name: self.names().to_vec(),
-            position: goal.positions.clone(),
-            ..Default::default()
-        };
-        if let Err(r) = validate::joint_goal(
-            &goal_msg,
-            self.names(),
-            &start,
-            &self.limits,
-            self.cfg.plan.goal_policy,
-        ) {
+        if let Err(r) = validate::goal_still_inside(&goal.positions, self.names(), &self.limits) {
             return reject(r);
         }
         let mut note = goal.note.clone();
         for (dof, got, used) in &adj {
             note.push_str(&format!(
-                "; measured start of {} = {got} pulled inside the limits to {used}",
-                self.names()[*dof]
+                "; measured start of {} = {} pulled inside the limits to {}",
+                self.names()[*dof],
+                F(*got),
+                F(*used)
             ));
         }
         if self.cfg.node.mode == Mode::Online {
@@ -410,7 +401,12 @@ impl NodeState {
             &plan.accelerations,
         );
         // last guard: nothing outside the active limits or non-finite is ever published
-        if let Err(e) = validate::check_trajectory(&traj, self.names(), &self.limits) {
+        let tol: Vec<f64> = (0..self.names().len())
+            .map(|i| 2.0 * validate::start_margin(&self.limits, i, self.cfg.plan.start_policy))
+            .collect();
+        let checked = validate::check_trajectory(&traj, self.names(), &self.limits)
+            .and_then(|()| validate::check_start_and_hard(&traj, &measured, &tol, &self.hard));
+        if let Err(e) = checked {
             return reject(Rejected {
                 field: "trajectory".into(),
                 value: self.planner.name().into(),
