@@ -51,6 +51,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 from typing import Any, Callable
 
@@ -61,7 +62,8 @@ ROOT = HERE.parent
 if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
-GOAL = (0.350, 0.091, 0.853)
+# the one definition of the reaching goal: [reaching] goal_ee of config/scenes.toml
+GOAL = tuple(tomllib.loads((ROOT / "config" / "scenes.toml").read_text())["reaching"]["goal_ee"])
 PAPER = {
     "link_distance_without_m": -0.0137,
     "link_distance_with_m": 0.0103,

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import tomllib
 
 import numpy as np
 
@@ -26,7 +27,8 @@ from .config import ObstacleSpec, load_robot, repo_root
 from .plant import Plant, pb
 from .scene import Scene
 
-REACH_GOAL = (0.350, 0.091, 0.853)
+# the reaching goal is defined once, in [reaching] goal_ee of config/scenes.toml
+REACH_GOAL = tuple(tomllib.loads((repo_root() / "config" / "scenes.toml").read_text())["reaching"]["goal_ee"])
 BALL_X0 = (0.312, 0.190, 0.790)
 CUP = (0.318, 0.113, 0.670)
 
