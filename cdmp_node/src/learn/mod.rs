@@ -105,6 +105,19 @@ impl LearnConfig {
     }
 }
 
+/// The task named `name`, or an error naming the field, the value and the known tasks.
+///
+/// # Errors
+/// An unknown name.
+pub fn parse_task(name: &str) -> Result<TaskKind> {
+    name.parse().map_err(|_| {
+        anyhow!(
+            "task = '{name}' is unknown; known tasks: {}",
+            TaskKind::ALL.map(TaskKind::name).join(", ")
+        )
+    })
+}
+
 /// Builds the task `task`; the config's relative paths are resolved
 /// against `root`.
 ///
@@ -359,7 +372,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         cfg.ball_drop.cup_estimate_offset = [o[0], o[1], o[2]];
     }
     let root = crate::paths::repo_root_of(&config_path);
-    let kind: TaskKind = args.task.parse()?;
+    let kind = parse_task(&args.task)?;
     let task = Arc::new(build_task(&cfg, &root, kind)?);
     let bridges = args
         .bridges

@@ -278,7 +278,7 @@ impl LearnService {
         let task = if r.task.trim().is_empty() {
             TaskKind::BallDrop
         } else {
-            r.task.trim().parse::<TaskKind>()?
+            super::parse_task(r.task.trim())?
         };
         let rollouts = if r.rollouts_per_update == 0 {
             self.cfg.ball_drop.pi2.rollouts_per_update
