@@ -57,10 +57,10 @@ from typing import Any, Callable
 
 import numpy as np
 
+from sim_bridge.testing import Processes, WaitTimeout, bridge_argv, wait_for  # noqa: E402
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
 
 # the one definition of the reaching goal: [reaching] goal_ee of config/scenes.toml
 GOAL = tuple(tomllib.loads((ROOT / "config" / "scenes.toml").read_text())["reaching"]["goal_ee"])
@@ -105,58 +105,21 @@ def log(msg: str) -> None:
 
 
 def wait(pred: Callable[[], Any], timeout: float, what: str, interval: float = 0.02) -> Any:
-    """Polls ``pred`` until truthy (returned) or raises Failure after ``timeout`` seconds."""
-    end = time.monotonic() + timeout
-    while True:
-        v = pred()
-        if v:
-            return v
-        if time.monotonic() >= end:
-            raise Failure(f"timed out after {timeout:.0f} s waiting for {what}")
-        time.sleep(interval)
+    """``sim_bridge.testing.wait_for``, failing the experiment with a Failure."""
+    try:
+        return wait_for(pred, timeout, what, interval)
+    except WaitTimeout as e:
+        raise Failure(str(e)) from None
 
 
-# -- processes -------------------------------------------------------------------------------------
-class Procs:
-    """Child processes with log files; ``stop_all`` (SIGINT, SIGTERM, SIGKILL with deadlines)."""
-
-    def __init__(self, logdir: Path, env: dict[str, str]) -> None:
-        self.logdir, self.env = logdir, env
-        self.procs: dict[str, subprocess.Popen[bytes]] = {}
-
-    def start(self, name: str, argv: list[str]) -> subprocess.Popen[bytes]:
-        with open(self.logdir / f"{name}.log", "wb") as f:
-            p = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT, env=self.env, cwd=str(ROOT),
-                                 stdin=subprocess.DEVNULL)
-        self.procs[name] = p
-        return p
+class Procs(Processes):
+    """``sim_bridge.testing.Processes`` whose ``check`` fails the experiment with a Failure."""
 
     def check(self) -> None:
-        for name, p in self.procs.items():
-            if p.poll() is not None:
-                tail = (self.logdir / f"{name}.log").read_text(errors="replace")[-2000:]
-                raise Failure(f"{name} exited with code {p.returncode}:\n{tail}")
-
-    def stop(self, name: str) -> None:
-        p = self.procs.pop(name, None)
-        if p is None or p.poll() is not None:
-            return
-        for sig, t in ((signal.SIGINT, 8.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            try:
-                p.send_signal(sig)
-                p.wait(timeout=t)
-                return
-            except subprocess.TimeoutExpired:
-                continue
-            except ProcessLookupError:
-                return
-
-    def stop_all(self) -> None:
-        for name in list(self.procs)[::-1]:
-            try:
-                self.stop(name)
-            except Exception as e:  # noqa: BLE001 - keep stopping the others
-                log(f"stopping {name}: {e}")
+        try:
+            super().check()
+        except RuntimeError as e:
+            raise Failure(str(e)) from None
 
 
 def node_config(path: Path, field_factor: float | None = None, dt_s: float | None = None,
@@ -239,7 +202,7 @@ class Rig:
     """The cdmp_client plus what the experiment needs from the bridge."""
 
     def __init__(self, domain_id: int) -> None:
-        from cdmp_client import CdmpClient
+        from sim_bridge.client import CdmpClient
         from cdmp_msgs.msg import LinkDistanceArray
         from cdmp_msgs.srv import ExecuteRollout
         from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -486,7 +449,7 @@ def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float,
     cdmp_bin = os.environ.get("CDMP_BIN", str(ROOT / "target" / "release" / "cdmp"))
     if not Path(cdmp_bin).exists():
         raise Failure(f"{cdmp_bin} missing: run launch_scripts/setup.sh (cargo build --release)")
-    from cdmp_client import ARM_JOINTS, HOME
+    from sim_bridge.client import ARM_JOINTS, HOME
 
     procs = Procs(logs, env)
     rig: Rig | None = None
@@ -495,9 +458,7 @@ def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float,
                          "goal_m": list(GOAL), "ros_domain_id": domain_id}
     try:
         log(f"starting the bridge and the node on ROS_DOMAIN_ID={domain_id} (logs in {logs})")
-        procs.start("bridge", [sys.executable, "-m", "sim_bridge.node", "--config", str(ROOT / "config/robot.toml"),
-                               "--scenes", str(ROOT / "config/scenes.toml"), "--scene", "empty",
-                               "--ros-args", "-p", f"snapshot_dir:={snaps}"])
+        procs.start("bridge", bridge_argv(scene="empty", extra_args=["--ros-args", "-p", f"snapshot_dir:={snaps}"]))
         procs.start("node", [cdmp_bin, "node", "--config", str(node_config(logs / "node.toml"))])
         rig = Rig(domain_id)
         c = rig.c

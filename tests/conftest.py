@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from e2e_support import REPO, Processes, new_domain_id, ros_env_for, wait_for
+from sim_bridge.testing import REPO, Processes, new_domain_id, ros_env_for, wait_for
 
 
 @pytest.fixture(name="wait_for")

@@ -6,7 +6,7 @@ import re
 import tomllib
 from pathlib import Path
 
-from e2e_support import REPO, wait_for
+from sim_bridge.testing import REPO, wait_for
 
 NODE_TOML = REPO / "config" / "node.toml"
 CONFIG = tomllib.loads(NODE_TOML.read_text())

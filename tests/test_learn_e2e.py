@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from e2e_support import REPO, wait_for
+from sim_bridge.testing import REPO, wait_for
 
 rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("cdmp_msgs")

@@ -10,10 +10,10 @@ import threading
 
 import pytest
 
-from e2e_support import Processes, new_domain_id, ros_env_for, wait_for
+from sim_bridge.testing import Processes, new_domain_id, ros_env_for, wait_for
 from node_helpers import JOINTS, LOWER, UPPER, check_trajectory, connect, start_node
 
-cdmp_client = pytest.importorskip("cdmp_client", reason="rclpy missing: source launch_scripts/env.sh")
+cdmp_client = pytest.importorskip("sim_bridge.client", reason="rclpy missing: source launch_scripts/env.sh")
 testing = pytest.importorskip("sim_bridge.testing", reason="sim_bridge missing")
 from sensor_msgs.msg import JointState  # noqa: E402
 

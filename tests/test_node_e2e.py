@@ -8,11 +8,11 @@ import time
 
 import pytest
 
-from e2e_support import REPO, new_domain_id, ros_env_for, wait_for
+from sim_bridge.testing import REPO, new_domain_id, ros_env_for, wait_for
 from node_helpers import (HOME, JOINTS, LOWER, UPPER, check_trajectory, connect, node_config,
                           ready_client, start_node)
 
-cdmp_client = pytest.importorskip("cdmp_client", reason="rclpy missing: source launch_scripts/env.sh")
+cdmp_client = pytest.importorskip("sim_bridge.client", reason="rclpy missing: source launch_scripts/env.sh")
 
 
 @pytest.fixture

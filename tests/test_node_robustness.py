@@ -11,10 +11,10 @@ import time
 
 import pytest
 
-from e2e_support import Processes, new_domain_id, ros_env_for, wait_for
+from sim_bridge.testing import Processes, new_domain_id, ros_env_for, wait_for
 from node_helpers import HOME, JOINTS, LOWER, UPPER, check_trajectory, ready_client, start_node
 
-cdmp_client = pytest.importorskip("cdmp_client", reason="rclpy missing: source launch_scripts/env.sh")
+cdmp_client = pytest.importorskip("sim_bridge.client", reason="rclpy missing: source launch_scripts/env.sh")
 from cdmp_msgs.msg import LinkDistance  # noqa: E402
 from visualization_msgs.msg import Marker  # noqa: E402
 

@@ -9,14 +9,14 @@ import sys
 
 import pytest
 
-from e2e_support import REPO, ros_env_for
+from sim_bridge.testing import REPO, ros_env_for
 
 pytest.importorskip("rclpy", reason="rclpy missing: source launch_scripts/env.sh")
 
 
 @pytest.fixture(scope="module")
 def summary(tmp_path_factory, cdmp_bin):
-    from e2e_support import new_domain_id
+    from sim_bridge.testing import new_domain_id
 
     out = tmp_path_factory.mktemp("reach_sim")
     domain = new_domain_id()

@@ -1,8 +1,12 @@
-"""Helpers for end-to-end tests over real DDS: a bridge subprocess on a private domain id and an
-rclpy client in its own context. Every wait has a deadline; every process is stopped on teardown."""
+"""The one set of helpers for starting processes and ROS clients, used by the tests
+(`sim_bridge/tests`, `tests/`), the benchmarks and the experiment drivers (`launch_scripts/`):
+private ROS domain ids, environments, processes with log files stopped with deadlines (SIGINT,
+SIGTERM, SIGKILL), polling with a deadline, a sim bridge subprocess and an rclpy client in its own
+context. Every wait has a deadline; every process is stopped by its owner, also on failure."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import subprocess
@@ -14,10 +18,135 @@ from typing import Any, Callable
 
 from .config import repo_root
 
+REPO = repo_root()
+
+_counter = itertools.count()
+
+
+class WaitTimeout(AssertionError):
+    """A condition did not hold within its deadline (an AssertionError, so a test fails with it)."""
+
+
+def wait_for(pred: Callable[[], Any], timeout: float, what: str = "condition",
+             interval: float = 0.02) -> Any:
+    """Polls `pred()` until it returns a truthy value (returned) or raises WaitTimeout after
+    `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        v = pred()
+        if v:
+            return v
+        if time.monotonic() >= deadline:
+            raise WaitTimeout(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(interval)
+
+
+def new_domain_id() -> int:
+    """A ROS_DOMAIN_ID in 100..219, different for every call in this process (pid-based, so
+    concurrent sessions differ too)."""
+    return 100 + (os.getpid() * 7 + next(_counter)) % 120
+
 
 def private_domain_id(offset: int = 0) -> int:
-    """A ROS_DOMAIN_ID in 100..199 derived from the pid (distinct per test module via ``offset``)."""
-    return 100 + (os.getpid() + offset) % 100
+    """A ROS_DOMAIN_ID for one test module: `new_domain_id()` (the offset is kept for callers that
+    name their module; ids stay distinct within a process)."""
+    del offset
+    return new_domain_id()
+
+
+def ros_env_for(domain_id: int) -> dict:
+    """os.environ with ROS_DOMAIN_ID = `domain_id` and localhost-only discovery."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class Proc:
+    """A started process with its log file."""
+
+    def __init__(self, name: str, popen: subprocess.Popen, log: Path):
+        self.name, self.popen, self.log = name, popen, log
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def output(self) -> str:
+        try:
+            return self.log.read_text(errors="replace")
+        except OSError:
+            return ""
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 5.0) -> int:
+        """Stops the process: `sig`, then SIGTERM, then SIGKILL; returns its exit code."""
+        if self.alive():
+            for s, t in ((sig, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+                try:
+                    self.popen.send_signal(s)
+                except ProcessLookupError:
+                    break
+                try:
+                    self.popen.wait(timeout=t)
+                    break
+                except subprocess.TimeoutExpired:
+                    continue
+        return self.popen.wait(timeout=2.0)
+
+
+class Processes:
+    """Child processes with log files in `log_dir`, all stopped by `stop_all` (latest first)."""
+
+    def __init__(self, log_dir: Path, env: dict):
+        self.tmp_path, self.env, self.procs = Path(log_dir), env, []
+
+    def start(self, name: str, argv: list, env: dict | None = None, cwd: Path = REPO) -> Proc:
+        log = self.tmp_path / f"{name}.log"
+        f = open(log, "wb")
+        popen = subprocess.Popen([str(a) for a in argv], stdout=f, stderr=subprocess.STDOUT,
+                                 env=env or self.env, cwd=cwd, stdin=subprocess.DEVNULL)
+        f.close()
+        p = Proc(name, popen, log)
+        self.procs.append(p)
+        return p
+
+    def get(self, name: str) -> Proc | None:
+        """The latest process started as `name`."""
+        return next((p for p in reversed(self.procs) if p.name == name), None)
+
+    def check(self) -> None:
+        """Raises RuntimeError naming the first process that exited, with the tail of its log."""
+        for p in self.procs:
+            if not p.alive():
+                raise RuntimeError(f"{p.name} exited with code {p.popen.returncode}:\n{p.output()[-2000:]}")
+
+    def stop(self, name: str, sig: int = signal.SIGINT, timeout: float = 8.0) -> None:
+        """Stops and forgets the latest process started as `name` (if any)."""
+        p = self.get(name)
+        if p is not None:
+            self.procs.remove(p)
+            p.stop(sig, timeout)
+
+    def stop_all(self) -> None:
+        for p in reversed(self.procs):
+            try:
+                p.stop()
+            except Exception:  # never let a stuck process hide the caller's own failure
+                try:
+                    p.popen.kill()
+                except Exception:
+                    pass
+        self.procs = []
+
+
+def bridge_argv(namespace: str = "", scene: str = "empty", extra_args: list[str] | None = None) -> list[str]:
+    """The command line of a sim bridge on the repository's configs."""
+    args = [sys.executable, "-m", "sim_bridge.node", "--config", str(REPO / "config" / "robot.toml"),
+            "--scenes", str(REPO / "config" / "scenes.toml"), "--scene", scene]
+    if namespace:
+        args += ["--namespace", namespace]
+    return args + (extra_args or [])
 
 
 class BridgeProcess:
@@ -25,19 +154,10 @@ class BridgeProcess:
 
     def __init__(self, domain_id: int, namespace: str = "", scene: str = "empty",
                  extra_args: list[str] | None = None) -> None:
-        root = repo_root()
         self.log = Path(tempfile.mkstemp(prefix=f"sim_bridge_{namespace or 'root'}_", suffix=".log")[1])
-        env = os.environ.copy()
-        env["ROS_DOMAIN_ID"] = str(domain_id)
-        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        env["PYTHONUNBUFFERED"] = "1"
-        args = [sys.executable, "-m", "sim_bridge.node", "--config", str(root / "config" / "robot.toml"),
-                "--scenes", str(root / "config" / "scenes.toml"), "--scene", scene]
-        if namespace:
-            args += ["--namespace", namespace]
         self._logf = open(self.log, "w")
-        self.proc = subprocess.Popen(args + (extra_args or []), env=env, stdout=self._logf,
-                                     stderr=subprocess.STDOUT, cwd=str(root))
+        self.proc = subprocess.Popen(bridge_argv(namespace, scene, extra_args), env=ros_env_for(domain_id),
+                                     stdout=self._logf, stderr=subprocess.STDOUT, cwd=str(REPO))
 
     def output(self) -> str:
         if not self._logf.closed:
