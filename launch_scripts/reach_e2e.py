@@ -80,10 +80,12 @@ STRONG_DT = 0.001
 
 
 def _node_limits() -> tuple[list[str], list[float], list[float]]:
-    import tomllib
+    """The node's joints and limits: robot.toml's active joints with the URDF limits."""
+    from sim_bridge.config import load_robot
 
-    j = tomllib.loads((ROOT / "config" / "node.toml").read_text())["joints"]
-    return list(j["names"]), [float(v) for v in j["lower"]], [float(v) for v in j["upper"]]
+    r = load_robot(ROOT / "config" / "robot.toml")
+    names = list(r.active_joints)
+    return names, [r.limits[j][0] for j in names], [r.limits[j][1] for j in names]
 
 
 def LOWER_OF(names: list[str]) -> list[float]:  # noqa: N802 - reads like a constant

@@ -6,13 +6,16 @@ import re
 import tomllib
 from pathlib import Path
 
+from sim_bridge.config import load_robot
 from sim_bridge.testing import REPO, wait_for
 
 NODE_TOML = REPO / "config" / "node.toml"
 CONFIG = tomllib.loads(NODE_TOML.read_text())
-JOINTS = CONFIG["joints"]["names"]
-LOWER = CONFIG["joints"]["lower"]
-UPPER = CONFIG["joints"]["upper"]
+# the node's joints and limits come from robot.toml and its URDF (node.toml has no [joints])
+_ROBOT = load_robot(REPO / "config" / "robot.toml")
+JOINTS = list(_ROBOT.active_joints)
+LOWER = [_ROBOT.limits[j][0] for j in JOINTS]
+UPPER = [_ROBOT.limits[j][1] for j in JOINTS]
 HOME = [0.0, 0.0, 0.0, -0.5236, 0.5236, 0.0, 0.7854]
 
 

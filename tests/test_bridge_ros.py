@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sim_bridge.config import load_robot
 from sim_bridge.testing import BridgeProcess, RosClient, private_domain_id
 
 pytest.importorskip("rclpy")
@@ -142,8 +143,9 @@ def test_joint_stops_reported(bridge) -> None:
     assert list(m.name) == ACTIVE
     robot = tomllib.loads((ROOT / "config" / "robot.toml").read_text())
     margin = robot["control"]["joint_stop_margin"]
+    limits = load_robot(ROOT / "config" / "robot.toml").limits  # the URDF's, narrowed by [limits]
     for j, lo, hi in zip(m.name, m.lower, m.upper):
-        cl, cu = robot["limits"][j]
+        cl, cu = limits[j]
         assert lo == pytest.approx(cl - margin) and hi == pytest.approx(cu + margin)
 
 
@@ -247,10 +249,14 @@ def test_obstacles_mirrored_and_bad_markers_rejected(bridge) -> None:
     d = next(x for x in p.ld[-1].distances if x.obstacle_id == "test/1")
     assert d.link_name in ("l_shoulder_3", "l_upper_arm", "l_forearm", "l_hand") and math.isfinite(d.distance)
     assert abs(math.sqrt(d.normal.x ** 2 + d.normal.y ** 2 + d.normal.z ** 2) - 1.0) < 1e-6
-    for bad, text in [(_marker(3, scale=(0.0, 0.1, 0.1)), "marker test/3: scale.x = 0.0 must be finite and > 0"),
-                      (_marker(4, scale=(0.1, -0.2, 0.1)), "marker test/4: scale.y = -0.2"),
-                      (_marker(5, scale=(0.1, 0.1, math.nan)), "marker test/5: scale.z = nan"),
-                      (_marker(6, mtype=Marker.ARROW), "marker test/6: type = 0 not supported")]:
+    # the node's rule set and wording (config/README.md "Markers")
+    for bad, text in [(_marker(3, scale=(0.0, 0.1, 0.1)), "markers[0].scale.x = 0.0: an obstacle needs a size > 0"),
+                      (_marker(4, scale=(0.1, -0.2, 0.1)), "markers[0].scale.y = -0.2"),
+                      (_marker(5, scale=(0.1, 0.1, math.nan)), "markers[0].scale.z = nan is not finite"),
+                      (_marker(6, mtype=Marker.ARROW), "markers[0].type = 0 is not an obstacle shape"),
+                      (_marker(7, scale=(20.0, 0.1, 0.1)), "markers[0].scale.x = 20.0 is larger than the largest accepted size 10.0 m"),
+                      (_marker(8, pos=(0.3, 1e6, 0.9)), "markers[0].pose.position.y = 1000000.0 is beyond the largest accepted |coordinate| 100.0 m"),
+                      (_marker(9, action=Marker.DELETE), "markers[0]: DELETE of unknown obstacle 'test/9'")]:
         p.pub_obs.publish(MarkerArray(markers=[bad]))
         p.expect_status(text, 2)
     c.spin_for(0.3)

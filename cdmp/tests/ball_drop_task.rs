@@ -28,9 +28,12 @@ fn limits_wrong_estimate_and_policy_inside_limits() {
         .position(|n| n == "torso_pitch")
         .unwrap();
     assert_eq!((t.limits.lower()[tp], t.limits.upper()[tp]), (-0.27, 0.32));
-    // the other joints keep the robot.toml / URDF limits
+    // the other joints keep the URDF limits, exactly (robot.toml [limits] may only narrow them)
     let el = t.joint_names.iter().position(|n| n == "l_elbow").unwrap();
-    assert_eq!((t.limits.lower()[el], t.limits.upper()[el]), (0.2618, 1.85));
+    assert_eq!(
+        (t.limits.lower()[el], t.limits.upper()[el]),
+        (0.2617993877991494, 1.8500490071139892)
+    );
     // the estimate is 10 cm off the real cup, and the initial policy misses the real cup
     let off: f64 = t
         .cup_estimate

@@ -61,6 +61,35 @@ class RobotConfig:
         return 1.0 / self.physics_hz
 
 
+def urdf_joint_limits(urdf: Path, names: tuple[str, ...] | list[str]) -> dict[str, tuple[float, float]]:
+    """`<limit lower upper>` of the joints `names` in `urdf` (those it has), exactly as written."""
+    import xml.etree.ElementTree as ET
+
+    out: dict[str, tuple[float, float]] = {}
+    for j in ET.parse(urdf).getroot().iter("joint"):
+        lim = j.find("limit")
+        if j.get("name") in names and lim is not None and "lower" in lim.attrib and "upper" in lim.attrib:
+            out[j.get("name")] = (float(lim.get("lower")), float(lim.get("upper")))
+    return out
+
+
+def active_limits(urdf: Path, active: tuple[str, ...] | list[str],
+                  configured: dict[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+    """The CDMP limits of the active joints: the URDF's, which `configured` ([limits] of
+    robot.toml) may only narrow (the rule of the Rust core's `RobotConfig::active_limits`)."""
+    urdf_lim = urdf_joint_limits(urdf, active) if urdf.exists() else {}
+    out = dict(configured)
+    for j in active:
+        u = urdf_lim.get(j)
+        c = configured.get(j)
+        if u is None:
+            continue
+        out[j] = u if c is None else (max(c[0], u[0]), min(c[1], u[1]))
+        if not out[j][0] < out[j][1]:
+            raise ConfigError(f"limits.{j} = {c} lies outside the URDF limits {u}")
+    return out
+
+
 def load_robot(path: str | Path) -> RobotConfig:
     path = Path(path).resolve()
     with open(path, "rb") as f:
@@ -88,6 +117,7 @@ def load_robot(path: str | Path) -> RobotConfig:
     c = d.get("control", {})
     b = d.get("bridge", {})
     urdf = Path(r["urdf"])
+    limits = active_limits(urdf if urdf.is_absolute() else root / urdf, active, limits)
     cfg = RobotConfig(
         model=r["model"],
         urdf=urdf if urdf.is_absolute() else root / urdf,
@@ -118,9 +148,45 @@ def load_robot(path: str | Path) -> RobotConfig:
 
 
 @dataclass(frozen=True)
+class MarkerRules:
+    """The one rule set for obstacle markers, `[inputs]` of config/node.toml, applied alike by the
+    node (/cdmp/obstacles) and the bridge: CUBE, SPHERE or CYLINDER; frame "" or one of `frames`;
+    finite coordinates within `max_coordinate_m`; scales in (0, `max_size_m`]; a rotation
+    (normalised); at most `max_obstacles` held; a message applies atomically."""
+
+    frames: tuple[str, ...] = ("world",)
+    max_coordinate_m: float = 100.0
+    max_size_m: float = 10.0
+    max_obstacles: int = 64
+
+
+def load_marker_rules(node_toml: str | Path | None) -> MarkerRules:
+    """The marker rules of a node config (defaults when `node_toml` is None or has no [inputs])."""
+    if node_toml is None:
+        return MarkerRules()
+    with open(node_toml, "rb") as f:
+        i = tomllib.load(f).get("inputs", {})
+    d = MarkerRules()
+    rules = MarkerRules(
+        frames=tuple(str(x) for x in i.get("frames", d.frames)),
+        max_coordinate_m=float(i.get("max_coordinate_m", d.max_coordinate_m)),
+        max_size_m=float(i.get("max_obstacle_size_m", d.max_size_m)),
+        max_obstacles=int(i.get("max_obstacles", d.max_obstacles)),
+    )
+    if not rules.frames:
+        raise ConfigError(f"{node_toml}: inputs.frames must list at least one frame")
+    for k in ("max_coordinate_m", "max_size_m"):
+        v = getattr(rules, k)
+        if not (math.isfinite(v) and v > 0):
+            raise ConfigError(f"{node_toml}: inputs.{k} = {v} must be finite and > 0")
+    return rules
+
+
+@dataclass(frozen=True)
 class ObstacleSpec:
     """A primitive obstacle. Sizes as visualization_msgs/Marker scale: box = full extents (x, y, z),
-    sphere = diameter in x, cylinder = diameter in x, height in z (axis along local z)."""
+    sphere = diameters (the largest is used), cylinder = diameters in x and y (the larger is used),
+    height in z (axis along local z): the shape rule of the Rust core's `cdmp::planning::Shape`."""
 
     id: str                            # "<ns>/<id>" as in /cdmp/obstacles
     shape: str                         # "box" | "sphere" | "cylinder"

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import ObstacleSpec, load_robot, load_scenes, repo_root
+from .config import MarkerRules, ObstacleSpec, load_marker_rules, load_robot, load_scenes, repo_root
 from .control import JointTrajectoryData, TrajectoryError, validate_trajectory
 from .rollout import RolloutResult, Simulation
 from .scene import ObstacleError, validate_obstacle
@@ -56,23 +56,65 @@ SHAPES = {Marker.CUBE: "box", Marker.SPHERE: "sphere", Marker.CYLINDER: "cylinde
 WORLD_FRAMES = ("", "world")
 
 
-def marker_to_obstacle(m: Marker) -> ObstacleSpec:
-    """Convert an ADD marker; raise ObstacleError naming the field and value."""
+def marker_to_obstacle(m: Marker, rules: MarkerRules = MarkerRules(), i: int = 0) -> ObstacleSpec:
+    """Convert the ADD marker `markers[i]` under `rules`; raise ObstacleError naming the field and
+    value (the node's rules and wording)."""
     oid = f"{m.ns}/{m.id}"
     if m.type not in SHAPES:
-        raise ObstacleError(f"marker {oid}: type = {m.type} not supported (CUBE=1, SPHERE=2, CYLINDER=3)")
-    if m.header.frame_id not in WORLD_FRAMES:
-        raise ObstacleError(f"marker {oid}: header.frame_id = {m.header.frame_id!r}; only 'world' is supported")
+        raise ObstacleError(f"markers[{i}].type = {m.type} is not an obstacle shape (CUBE = 1, SPHERE = 2, CYLINDER = 3)")
+    if m.header.frame_id and m.header.frame_id not in rules.frames:
+        raise ObstacleError(f"markers[{i}].header.frame_id = '{m.header.frame_id}' is not an accepted frame "
+                            f"(accepted: {', '.join(rules.frames)}; no tf lookup)")
     s = m.scale
     for axis, v in (("x", s.x), ("y", s.y), ("z", s.z)):
-        if not (math.isfinite(v) and v > 0):
-            raise ObstacleError(f"marker {oid}: scale.{axis} = {v} must be finite and > 0")
+        if not math.isfinite(v):
+            raise ObstacleError(f"markers[{i}].scale.{axis} = {v} is not finite")
+        if v <= 0:
+            raise ObstacleError(f"markers[{i}].scale.{axis} = {v}: an obstacle needs a size > 0")
+        if v > rules.max_size_m:
+            raise ObstacleError(f"markers[{i}].scale.{axis} = {v} is larger than the largest accepted size "
+                                f"{rules.max_size_m} m")
     p, o = m.pose.position, m.pose.orientation
+    for axis, v in (("x", p.x), ("y", p.y), ("z", p.z)):
+        if not math.isfinite(v):
+            raise ObstacleError(f"markers[{i}].pose.position.{axis} = {v} is not finite")
+        if abs(v) > rules.max_coordinate_m:
+            raise ObstacleError(f"markers[{i}].pose.position.{axis} = {v} is beyond the largest accepted "
+                                f"|coordinate| {rules.max_coordinate_m} m")
+    q = (o.x, o.y, o.z, o.w)
+    norm = math.sqrt(sum(v * v for v in q))
+    if not (math.isfinite(norm) and norm >= 1e-6):
+        raise ObstacleError(f"markers[{i}].pose.orientation = {q} is not a rotation (norm {norm})")
     c = m.color
     color = (c.r, c.g, c.b, c.a if c.a > 0 else 1.0)
-    spec = ObstacleSpec(oid, SHAPES[m.type], (s.x, s.y, s.z), (p.x, p.y, p.z), (o.x, o.y, o.z, o.w), color)
+    spec = ObstacleSpec(oid, SHAPES[m.type], (s.x, s.y, s.z), (p.x, p.y, p.z), tuple(v / norm for v in q), color)
     validate_obstacle(spec)
     return spec
+
+
+def apply_markers(current: dict[str, ObstacleSpec], markers: list[Marker],
+                  rules: MarkerRules) -> dict[str, ObstacleSpec]:
+    """The obstacles after a MarkerArray, atomically (the node's rule): one bad marker raises
+    ObstacleError and nothing changes. DELETEALL clears the marker's namespace (all with ns "")."""
+    if not markers:
+        raise ObstacleError("markers is empty: nothing to add or delete (send a DELETEALL marker to clear)")
+    nxt = dict(current)
+    for i, m in enumerate(markers):
+        oid = f"{m.ns}/{m.id}"
+        if m.action == Marker.ADD:
+            nxt[oid] = marker_to_obstacle(m, rules, i)
+        elif m.action == Marker.DELETE:
+            if nxt.pop(oid, None) is None:
+                raise ObstacleError(f"markers[{i}]: DELETE of unknown obstacle '{oid}'")
+        elif m.action == Marker.DELETEALL:
+            for k in [k for k in nxt if not m.ns or k.startswith(m.ns + "/")]:
+                nxt.pop(k)
+        else:
+            raise ObstacleError(f"markers[{i}].action = {m.action} is not ADD (0), DELETE (2) or DELETEALL (3)")
+        if len(nxt) > rules.max_obstacles:
+            raise ObstacleError(f"markers would hold {len(nxt)} obstacles, more than inputs.max_obstacles = "
+                                f"{rules.max_obstacles}")
+    return nxt
 
 
 def _stamp_to_sec(t: TimeMsg) -> float:
@@ -81,9 +123,10 @@ def _stamp_to_sec(t: TimeMsg) -> float:
 
 class SimBridge(Node):
     def __init__(self, robot_path: str, scenes_path: str, namespace: str = "", scene: str = "empty",
-                 gui: bool = False) -> None:
+                 gui: bool = False, node_config: str | None = None) -> None:
         super().__init__("sim_bridge", namespace=namespace)
         self.cfg = load_robot(robot_path)
+        self.marker_rules = load_marker_rules(node_config)
         self.scenes = load_scenes(scenes_path)
         self.declare_parameter("scene", scene)
         self.declare_parameter("joint_state_hz", self.cfg.joint_state_hz)
@@ -216,33 +259,19 @@ class SimBridge(Node):
                     f"for {traj.joint_names}")
 
     def on_markers(self, msg: MarkerArray) -> None:
-        errors: list[str] = []
-        applied = 0
         with self.lock:
-            for m in msg.markers:
-                oid = f"{m.ns}/{m.id}"
-                try:
-                    if m.action == Marker.DELETEALL:
-                        for k in [k for k in self.markers if not m.ns or k.startswith(m.ns + "/")]:
-                            self.markers.pop(k)
-                            self.live.scene.delete_obstacle(k)
-                    elif m.action == Marker.DELETE:
-                        self.markers.pop(oid, None)
-                        self.live.scene.delete_obstacle(oid)
-                    elif m.action == Marker.ADD:
-                        spec = marker_to_obstacle(m)
-                        self.live.scene.add_obstacle(spec)
-                        self.markers[oid] = spec
-                    else:
-                        raise ObstacleError(f"marker {oid}: action = {m.action} not supported (ADD=0, DELETE=2, DELETEALL=3)")
-                    applied += 1
-                except ObstacleError as e:
-                    errors.append(str(e))
-        if errors:
-            self.status("obstacles", False, "rejected cdmp/obstacles: " + "; ".join(errors),
-                        {"applied": applied, "rejected": len(errors)})
-        else:
-            self.status("obstacles", True, f"applied {applied} markers; {len(self.markers)} obstacles mirrored")
+            try:
+                nxt = apply_markers(self.markers, list(msg.markers), self.marker_rules)
+            except ObstacleError as e:
+                self.status("obstacles", False, f"rejected cdmp/obstacles: {e}", {"applied": 0, "rejected": 1})
+                return
+            for k in [k for k in self.markers if k not in nxt or nxt[k] != self.markers[k]]:
+                self.live.scene.delete_obstacle(k)
+            for k, spec in nxt.items():
+                if self.markers.get(k) != spec:
+                    self.live.scene.add_obstacle(spec)
+            self.markers = nxt
+        self.status("obstacles", True, f"applied {len(msg.markers)} markers; {len(self.markers)} obstacles mirrored")
 
     # -- services ---------------------------------------------------------------------------
     def on_reset(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
@@ -337,6 +366,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", default=str(repo_root() / "config" / "robot.toml"))
     ap.add_argument("--scenes", default=str(repo_root() / "config" / "scenes.toml"))
+    ap.add_argument("--node-config", default=str(repo_root() / "config" / "node.toml"),
+                    help="node config whose [inputs] give the marker rules (the node's own)")
     ap.add_argument("--namespace", default="")
     ap.add_argument("--scene", default="empty", help="scene of the live simulation")
     ap.add_argument("--gui", action="store_true", help="pybullet GUI for the live simulation")
@@ -351,7 +382,7 @@ def main(argv: list[str] | None = None) -> int:
     node: SimBridge | None = None
     ex: MultiThreadedExecutor | None = None
     try:
-        node = SimBridge(a.config, a.scenes, a.namespace, a.scene, a.gui)
+        node = SimBridge(a.config, a.scenes, a.namespace, a.scene, a.gui, a.node_config)
         if a.snapshot:
             from .snapshot import snapshot
 

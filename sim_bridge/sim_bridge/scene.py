@@ -75,11 +75,13 @@ class Scene:
             he = [s / 2 for s in size]
             return (pb.createCollisionShape(pb.GEOM_BOX, halfExtents=he, physicsClientId=c),
                     pb.createVisualShape(pb.GEOM_BOX, halfExtents=he, rgbaColor=color, physicsClientId=c))
+        # the shape rule of cdmp::planning::Shape: a sphere's radius is half its largest scale, a
+        # cylinder's half the larger of its x/y scales, its height the z scale
         if shape == "sphere":
-            r = size[0] / 2
+            r = max(size) / 2
             return (pb.createCollisionShape(pb.GEOM_SPHERE, radius=r, physicsClientId=c),
                     pb.createVisualShape(pb.GEOM_SPHERE, radius=r, rgbaColor=color, physicsClientId=c))
-        r, h = size[0] / 2, size[2]
+        r, h = max(size[0], size[1]) / 2, size[2]
         return (pb.createCollisionShape(pb.GEOM_CYLINDER, radius=r, height=h, physicsClientId=c),
                 pb.createVisualShape(pb.GEOM_CYLINDER, radius=r, length=h, rgbaColor=color, physicsClientId=c))
 

@@ -28,6 +28,7 @@ pub struct NodeConfig {
     /// Node name, namespace and mode.
     pub node: NodeSection,
     /// The active joints and their limits.
+    #[serde(default)]
     pub joints: JointsSection,
     /// Planning parameters.
     pub plan: PlanSection,
@@ -94,15 +95,20 @@ fn default_namespace() -> String {
     "/".into()
 }
 
-/// `[joints]`: the DoFs the node plans for, in trajectory order.
-#[derive(Debug, Clone, Deserialize)]
+/// `[joints]`: the DoFs the node plans for, in trajectory order. With `[kinematics]` the section
+/// may be left out (or any field of it): the names are then the robot config's active joints and
+/// the limits the URDF's (narrowed by the robot config's `[limits]`), by reference.
+#[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointsSection {
     /// Joint names, length `n_dofs`.
+    #[serde(default)]
     pub names: Vec<String>,
     /// Hardware (URDF) lower limits [rad]; every `/cdmp/limits` must lie inside them.
+    #[serde(default)]
     pub lower: Vec<f64>,
     /// Hardware (URDF) upper limits [rad].
+    #[serde(default)]
     pub upper: Vec<f64>,
 }
 
@@ -214,21 +220,63 @@ fn non_negative(key: &str, v: f64) -> Result<()> {
 }
 
 impl NodeConfig {
-    /// Reads and validates a node config file.
+    /// Reads and validates a node config file; `[joints]` left out are taken from the robot
+    /// config of `[kinematics]` (names, and limits of the URDF narrowed by its `[limits]`).
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read node config {}", path.display()))?;
-        let mut cfg = Self::parse(&text)
+        let mut cfg: NodeConfig = toml::from_str(&text)
             .with_context(|| format!("invalid node config {}", path.display()))?;
         if let Some(k) = &mut cfg.kinematics {
             if k.robot.is_relative() {
                 k.robot = path.parent().unwrap_or(Path::new(".")).join(&k.robot);
             }
         }
+        cfg.joints_from_robot()
+            .with_context(|| format!("invalid node config {}", path.display()))?;
+        cfg.validate()
+            .with_context(|| format!("invalid node config {}", path.display()))?;
         Ok(cfg)
     }
 
+    /// Fills what `[joints]` leaves out from the robot config of `[kinematics]`.
+    fn joints_from_robot(&mut self) -> Result<()> {
+        let j = &self.joints;
+        if !(j.names.is_empty() || j.lower.is_empty() || j.upper.is_empty()) {
+            return Ok(());
+        }
+        let Some(k) = &self.kinematics else {
+            bail!("joints.names, joints.lower and joints.upper are required without [kinematics]");
+        };
+        let robot = cdmp::RobotConfig::from_file(&k.robot)
+            .with_context(|| format!("kinematics.robot = {}", k.robot.display()))?;
+        let (_, chain) = robot
+            .load_chain(&crate::paths::repo_root_of(&k.robot))
+            .with_context(|| format!("loading the URDF of {}", k.robot.display()))?;
+        let limits = robot.active_limits(&chain)?;
+        let j = &mut self.joints;
+        if j.names.is_empty() {
+            j.names = robot.robot.active_joints.clone();
+        } else if j.names != robot.robot.active_joints {
+            bail!(
+                "joints.names {:?} differ from the active joints {:?} of {}: give joints.lower and \
+                 joints.upper too, or leave joints.names out",
+                j.names,
+                robot.robot.active_joints,
+                k.robot.display()
+            );
+        }
+        if j.lower.is_empty() {
+            j.lower = limits.lower().to_vec();
+        }
+        if j.upper.is_empty() {
+            j.upper = limits.upper().to_vec();
+        }
+        Ok(())
+    }
+
     /// Parses and validates a node config from TOML text.
+    #[cfg(test)]
     pub fn parse(text: &str) -> Result<Self> {
         let cfg: NodeConfig = toml::from_str(text)?;
         cfg.validate()?;

@@ -615,8 +615,14 @@ pub fn obstacles(
                 }
                 up.deleted.push(id);
             }
+            // ROS semantics: DELETEALL clears the marker's namespace, everything when it is ""
             Marker::DELETEALL => {
-                next.clear();
+                if m.ns.is_empty() {
+                    next.clear();
+                } else {
+                    let prefix = format!("{}/", m.ns);
+                    next.retain(|k, _| !k.starts_with(&prefix));
+                }
                 up.cleared = true;
             }
             a => {

@@ -55,6 +55,8 @@ struct PendingGoal {
     positions: Vec<f64>,
     stamp: Time,
     note: String,
+    /// Whether the goal was pulled inside the limits (the status is then a warning).
+    adjusted: bool,
 }
 
 /// A motion of the online mode: an integrator stepped with the wall clock.
@@ -231,6 +233,7 @@ impl NodeState {
                         input: topics::GOAL,
                         positions: g.positions,
                         stamp: stamp.clone(),
+                        adjusted: !g.adjusted.is_empty(),
                         note,
                     },
                     now,
@@ -285,6 +288,7 @@ impl NodeState {
                 positions: q,
                 stamp: stamp.clone(),
                 note: format!("; IK for ({}, {}, {})", p[0], p[1], p[2]),
+                adjusted: false,
             },
             now,
         )
@@ -369,7 +373,8 @@ impl NodeState {
             ));
         }
         if self.cfg.node.mode == Mode::Online {
-            return self.start_online(&goal, &start, &note, now);
+            let adjusted = goal.adjusted || !adj.is_empty();
+            return self.start_online(&goal, &start, &note, adjusted, now);
         }
         let req = PlanRequest {
             start: &start,
@@ -423,7 +428,7 @@ impl NodeState {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         debug_assert_eq!(end.len(), n);
-        let level = if !note.contains("pulled inside") {
+        let level = if !(goal.adjusted || !adj.is_empty()) {
             Level::Ok
         } else {
             Level::Warn

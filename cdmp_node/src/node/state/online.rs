@@ -29,6 +29,7 @@ impl NodeState {
         goal: &PendingGoal,
         start: &[f64],
         note: &str,
+        adjusted: bool,
         now: Instant,
     ) -> Vec<Output> {
         let reject = |r: Rejected| {
@@ -87,7 +88,7 @@ impl NodeState {
             stamp: goal.stamp.clone(),
             segments: 0,
         });
-        let level = if !note.contains("pulled inside") {
+        let level = if !adjusted {
             Level::Ok
         } else {
             Level::Warn
