@@ -14,7 +14,9 @@ fn the_repository_config_loads_into_a_chain() {
     let (_model, chain) = cfg.load_chain(&root).expect("chain from config");
     assert_eq!(chain.n_dofs(), 7);
     let limits = cfg.active_limits(&chain).unwrap();
-    assert_eq!(limits.lower()[6], 0.2618);
+    // no [limits] entries: exactly the URDF's
+    assert_eq!(limits, chain.urdf_limits().unwrap());
+    assert_eq!(limits.lower()[6], 0.2617993877991494);
     let home = cfg.active_home();
     assert_eq!(home[3], -0.5236);
     assert_eq!(chain.home(), home.as_slice());
@@ -57,12 +59,20 @@ fn bad_configs_name_the_problem() {
         }
     );
     // inverted limits
-    let inverted = base.replace("l_elbow = [0.2618, 1.8500]", "l_elbow = [1.85, 0.2618]");
+    let inverted = base.replace("[limits]", "[limits]\nl_elbow = [1.85, 0.2618]");
     let cfg = RobotConfig::from_toml_str(&inverted, "robot.toml").unwrap();
     let (_m, chain) = cfg.load_chain(&kinematics_support::repo_root()).unwrap();
     match cfg.active_limits(&chain) {
         Err(CdmpError::InvalidLimits { name, .. }) => assert_eq!(name, "l_elbow"),
         other => panic!("{other:?}"),
     }
+    // limits may only narrow the URDF's: wider ones are clipped, narrower ones kept
+    let wider = base.replace("[limits]", "[limits]\nl_elbow = [0.2, 1.9]\ntorso_yaw = [-0.5, 0.5]");
+    let cfg = RobotConfig::from_toml_str(&wider, "robot.toml").unwrap();
+    let (_m, chain) = cfg.load_chain(&kinematics_support::repo_root()).unwrap();
+    let l = cfg.active_limits(&chain).unwrap();
+    let urdf = chain.urdf_limits().unwrap();
+    assert_eq!((l.lower()[6], l.upper()[6]), (urdf.lower()[6], urdf.upper()[6]));
+    assert_eq!((l.lower()[2], l.upper()[2]), (-0.5, 0.5));
     assert!(RobotConfig::from_file("/nonexistent/robot.toml").is_err());
 }
