@@ -23,6 +23,9 @@ def node_config(tmp: Path, **overrides) -> Path:
     """config/node.toml with `key = value` lines replaced (`dt_s=0.001`), written to `tmp`."""
     text = NODE_TOML.read_text()
     for key, value in overrides.items():
+        if key == "joints":  # node.toml has no [joints] (robot.toml by reference): add one
+            text = text.replace("[plan]", f"[joints]\n{value}\n\n[plan]", 1)
+            continue
         text, n = re.subn(rf"(?m)^{key}\s*=.*$", f"{key} = {value}", text)
         assert n == 1, f"no unique key {key} in node.toml"
     text = text.replace('robot = "robot.toml"', f'robot = "{REPO / "config" / "robot.toml"}"')

@@ -4,9 +4,10 @@
 //!    goal strictly inside the limits ([`crate::kinematics::solve_position`], from home).
 //! 2. A CDMP imitates a minimum-jerk joint path from home to that goal; a plain DMP imitates the
 //!    same path.
-//! 3. A board (thin box) is placed at the final pose of the upper-arm link ([`place_board`]) so
-//!    that the upper arm's capsule model penetrates it by `penetration` (paper: 1.37 cm), or a
-//!    given board is used.
+//! 3. A board (thin box, the scene's 12 x 12 x 1 cm) is placed at the final pose of the upper-arm
+//!    link by the project's one placement rule ([`place_board`], shared with the simulator's
+//!    `sim_bridge.scenegen`) so that the upper arm's capsule model penetrates it by `penetration`
+//!    (paper: 1.37 cm), or a given board is used.
 //! 4. Rollouts: without coupling (the final pose collides), with the link coupling of Eq. 12 and
 //!    the constant field (clear, end effector still near the goal), and with the field
 //!    `strong_factor` times stronger for a CDMP and for a plain DMP (only the DMP leaves the
@@ -211,10 +212,22 @@ pub struct PlacedBoard {
     pub normal: Vector3<f64>,
 }
 
-/// Places the reaching board at the final pose `q_goal` of the upper arm's `capsule`: a 30 x 30 x
-/// 0.8 cm board across the arm's path, its normal pointing from the final towards the initial
-/// (`home`) position of the arm's middle (perpendicular to the arm's axis), so that the arm
-/// moves into it and its capsule penetrates it by `penetration` at the end.
+/// Full extents of the reaching board [m]: the board of `[[reaching.obstacles]]` in
+/// `config/scenes.toml` (12 x 12 x 1 cm).
+pub const BOARD_SIZE: [f64; 3] = [0.12, 0.12, 0.01];
+
+/// Places the reaching board at the final pose `q_goal` of the upper arm's `capsule`, by the
+/// project's one placement rule (also `sim_bridge.scenegen.reaching_board`, which applies it to
+/// pybullet's link hull and generates the board of `config/scenes.toml`):
+///
+/// 1. the arm's axis is the capsule's segment at `q_goal`, its middle `mid` (and `mid_home` at
+///    `home`);
+/// 2. the board normal (from the board towards the arm) is the part of `mid_home - mid`
+///    perpendicular to the axis: the arm moves into the board and collides at the end;
+/// 3. the board frame has z along the normal and x along the axis, full extents
+///    [`BOARD_SIZE`], centred on the normal through `mid`;
+/// 4. it is moved along the normal until the link geometry (here the capsule) penetrates it by
+///    `penetration`.
 ///
 /// # Errors
 /// Forward kinematics or box construction errors.
@@ -241,7 +254,7 @@ pub fn place_board(
     } else {
         axis.cross(&Vector3::z()).normalize()
     };
-    let half = Vector3::new(0.15, 0.15, 0.004);
+    let half = Vector3::from(BOARD_SIZE) * 0.5;
     let centre = mid - normal * (capsule.radius - penetration + half.z);
     // board frame: z along the normal, x along the arm axis
     let y_axis = normal.cross(&axis);
