@@ -26,6 +26,7 @@ pub mod config;
 pub mod coupling;
 pub mod dmp;
 mod error;
+pub mod feasible;
 pub mod kinematics;
 pub mod learning;
 pub mod pi2;
@@ -40,4 +41,5 @@ pub use dmp::{
     Space, StepOutput, Trajectory,
 };
 pub use error::{check_finite, check_len, CdmpError, Result};
+pub use feasible::{BoundActivity, KinematicLimits};
 pub use kinematics::{Chain, ChainSpec, LinkId, RobotModel};

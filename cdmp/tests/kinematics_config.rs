@@ -67,12 +67,18 @@ fn bad_configs_name_the_problem() {
         other => panic!("{other:?}"),
     }
     // limits may only narrow the URDF's: wider ones are clipped, narrower ones kept
-    let wider = base.replace("[limits]", "[limits]\nl_elbow = [0.2, 1.9]\ntorso_yaw = [-0.5, 0.5]");
+    let wider = base.replace(
+        "[limits]",
+        "[limits]\nl_elbow = [0.2, 1.9]\ntorso_yaw = [-0.5, 0.5]",
+    );
     let cfg = RobotConfig::from_toml_str(&wider, "robot.toml").unwrap();
     let (_m, chain) = cfg.load_chain(&kinematics_support::repo_root()).unwrap();
     let l = cfg.active_limits(&chain).unwrap();
     let urdf = chain.urdf_limits().unwrap();
-    assert_eq!((l.lower()[6], l.upper()[6]), (urdf.lower()[6], urdf.upper()[6]));
+    assert_eq!(
+        (l.lower()[6], l.upper()[6]),
+        (urdf.lower()[6], urdf.upper()[6])
+    );
     assert_eq!((l.lower()[2], l.upper()[2]), (-0.5, 0.5));
     assert!(RobotConfig::from_file("/nonexistent/robot.toml").is_err());
 }

@@ -8,6 +8,7 @@
 use crate::bounded::{self, Limits, DDXI_MAX, DXI_MAX, XI_MAX};
 use crate::coupling::{Coupling, CouplingInput};
 use crate::error::{check_finite, check_len, CdmpError, Result};
+use crate::feasible::{self, BoundActivity, KinematicLimits};
 
 use super::{Basis, DmpConfig, DofScaling};
 
@@ -89,6 +90,9 @@ pub struct Integrator {
     y: Vec<f64>,
     dy: Vec<f64>,
     ddy: Vec<f64>,
+    // velocity and acceleration limits (crate::feasible) and how often they acted
+    kin: Option<KinematicLimits>,
+    activity: BoundActivity,
 }
 
 impl Integrator {
@@ -144,7 +148,39 @@ impl Integrator {
             y: vec![0.0; n],
             dy: vec![0.0; n],
             ddy: vec![0.0; n],
+            kin: None,
+            activity: BoundActivity::default(),
         }
+    }
+
+    /// Sets (or clears) the velocity and acceleration limits of this CDMP's steps
+    /// ([`crate::feasible`]).
+    ///
+    /// # Errors
+    /// [`CdmpError::SizeMismatch`] for another length, [`CdmpError::InvalidModel`] for a plain
+    /// DMP.
+    pub fn set_kinematic_limits(&mut self, kin: Option<KinematicLimits>) -> Result<()> {
+        if let Some(k) = &kin {
+            check_len("kinematic_limits", k.n_dofs(), self.n)?;
+            if self.limits.is_none() {
+                return Err(CdmpError::InvalidModel {
+                    source_name: "integrator".into(),
+                    reason: "kinematic limits need position limits (a CDMP)".into(),
+                });
+            }
+        }
+        self.kin = kin;
+        Ok(())
+    }
+
+    /// The velocity and acceleration limits, if set.
+    pub fn kinematic_limits(&self) -> Option<&KinematicLimits> {
+        self.kin.as_ref()
+    }
+
+    /// How often the kinematic limits changed a step so far.
+    pub fn bound_activity(&self) -> BoundActivity {
+        self.activity
     }
 
     /// Number of degrees of freedom.
@@ -324,6 +360,12 @@ impl Integrator {
     /// The reference at the current time (evaluating the coupling), without advancing.
     pub fn current<C: Coupling + ?Sized>(&mut self, coupling: &mut C) -> StepOutput<'_> {
         self.evaluate(coupling);
+        if let Some(k) = &self.kin {
+            // no step follows: the reported acceleration is only kept inside its bound
+            for (a, &m) in self.ddy.iter_mut().zip(k.a_max()) {
+                *a = a.clamp(-m, m);
+            }
+        }
         StepOutput {
             t: self.t,
             s: self.s,
@@ -339,7 +381,11 @@ impl Integrator {
     pub fn step<C: Coupling + ?Sized>(&mut self, dt: f64, coupling: &mut C) -> StepOutput<'_> {
         self.evaluate(coupling);
         if dt.is_finite() && dt > 0.0 {
-            self.advance(dt);
+            if self.kin.is_some() {
+                self.advance_limited(dt);
+            } else {
+                self.advance(dt);
+            }
         }
         StepOutput {
             t: self.t - if dt.is_finite() && dt > 0.0 { dt } else { 0.0 },
@@ -380,6 +426,54 @@ impl Integrator {
         }
         self.s *= es;
         self.t += dt;
+    }
+
+    /// [`Self::advance`] with the velocity and acceleration limits (crate::feasible): the step is
+    /// kept per DoF when it already satisfies them, else the DoF's next velocity is projected onto
+    /// the admissible interval, its position integrated with it and the state mapped back.
+    fn advance_limited(&mut self, dt: f64) {
+        let (Some(k), Some(l)) = (self.kin.take(), self.limits.take()) else {
+            self.advance(dt);
+            return;
+        };
+        // the reported state of this step: y, dy, ddy (evaluate ran)
+        self.advance(dt);
+        let mut limited = false;
+        let z_max = DXI_MAX * self.tau;
+        for i in 0..self.n {
+            let (o, d) = (l.centre(i), l.half_range(i));
+            let (lo_lim, hi_lim) = (l.lower()[i], l.upper()[i]);
+            let (y, v, a) = (self.y[i], self.dy[i], self.ddy[i]);
+            let t1 = bounded::tanh_capped(self.x[i]);
+            let y1 = (d * t1 + o).clamp(lo_lim, hi_lim);
+            let v1 = d * (1.0 - t1 * t1) * self.z[i] * self.inv_tau;
+            let (vm, am) = (k.v_max()[i], k.a_max()[i]);
+            if feasible::step_is_feasible((y, v, a), (y1, v1), (lo_lim, hi_lim), vm, am, dt) {
+                continue;
+            }
+            limited = true;
+            let (lo, hi) = feasible::admissible_velocity(y, v, (lo_lim, hi_lim), vm, am, dt);
+            let wanted = v + dt * a.clamp(-am, am);
+            let v_new = if lo <= hi {
+                wanted.clamp(lo, hi)
+            } else {
+                // rounding emptied the interval: decelerate towards rest
+                v - v.signum() * v.abs().min(am * dt * 0.999_999)
+            };
+            let y_new = y + dt * v_new;
+            let x_new = bounded::atanh_capped((y_new - o) / d);
+            let t = bounded::tanh_capped(x_new);
+            let j = (d * (1.0 - t * t)).max(bounded::jacobian_floor(d));
+            self.x[i] = x_new;
+            self.z[i] = (self.tau * v_new / j).clamp(-z_max, z_max);
+            self.ddy[i] = (v_new - v) / dt;
+        }
+        self.activity.steps += 1;
+        if limited {
+            self.activity.limited_steps += 1;
+        }
+        self.kin = Some(k);
+        self.limits = Some(l);
     }
 
     /// Checks that a dt is usable; names the field otherwise.

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 use crate::bounded::Limits;
 use crate::coupling::Coupling;
 use crate::error::{check_finite, check_len, CdmpError, Result};
+use crate::feasible::KinematicLimits;
 
 use super::imitation::{fit_weights, gradient};
 use super::{
@@ -68,6 +69,7 @@ pub struct Primitive {
     weights: Vec<f64>,
     scaling: Vec<DofScaling>,
     report: ImitationReport,
+    kinematic_limits: Option<KinematicLimits>,
 }
 
 /// On-disk form of a primitive (`{"format": "cdmp.primitive", "version": 1, ...}`).
@@ -84,6 +86,8 @@ struct PrimitiveFile {
     scaling: Vec<DofScaling>,
     #[serde(default)]
     report: ImitationReport,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    kinematic_limits: Option<KinematicLimits>,
 }
 
 const FORMAT: &str = "cdmp.primitive";
@@ -101,6 +105,7 @@ impl From<Primitive> for PrimitiveFile {
             weights: p.weights,
             scaling: p.scaling,
             report: p.report,
+            kinematic_limits: p.kinematic_limits,
         }
     }
 }
@@ -152,6 +157,14 @@ impl TryFrom<PrimitiveFile> for Primitive {
             let limits = Limits::new(limits.lower().to_vec(), limits.upper().to_vec())?;
             check_len("primitive.space.limits", limits.n_dofs(), n)?;
         }
+        if let Some(k) = &f.kinematic_limits {
+            // re-validate (serde bypasses the checked constructor)
+            let k = KinematicLimits::new(k.v_max().to_vec(), k.a_max().to_vec())?;
+            check_len("primitive.kinematic_limits", k.n_dofs(), n)?;
+            if !matches!(f.space, Space::Bounded { .. }) {
+                return Err(bad("kinematic limits need position limits (a CDMP)".into()));
+            }
+        }
         let basis = Basis::new(f.config.n_basis, f.config.alpha_s, f.config.width_factor);
         Ok(Self {
             config: f.config,
@@ -163,6 +176,7 @@ impl TryFrom<PrimitiveFile> for Primitive {
             weights: f.weights,
             scaling: f.scaling,
             report: f.report,
+            kinematic_limits: f.kinematic_limits,
         })
     }
 }
@@ -298,6 +312,7 @@ impl Primitive {
             weights,
             scaling,
             report,
+            kinematic_limits: None,
         })
     }
 
@@ -403,6 +418,32 @@ impl Primitive {
             Space::Bounded { limits } => Some(limits),
             Space::Joint => None,
         }
+    }
+
+    /// The velocity and acceleration limits every rollout of this CDMP respects (see
+    /// [`crate::feasible`]), if set.
+    pub fn kinematic_limits(&self) -> Option<&KinematicLimits> {
+        self.kinematic_limits.as_ref()
+    }
+
+    /// This CDMP with velocity and acceleration limits (`None`: positions only). Every
+    /// integrator, rollout and PI² exploration of it then stays inside them.
+    ///
+    /// # Errors
+    /// [`CdmpError::SizeMismatch`] for limits of another length; [`CdmpError::InvalidModel`] for a
+    /// plain DMP (the construction needs position limits).
+    pub fn with_kinematic_limits(mut self, limits: Option<KinematicLimits>) -> Result<Self> {
+        if let Some(k) = &limits {
+            check_len("kinematic_limits", k.n_dofs(), self.n_dofs())?;
+            if self.limits().is_none() {
+                return Err(CdmpError::InvalidModel {
+                    source_name: "primitive".into(),
+                    reason: "kinematic limits need position limits (a CDMP)".into(),
+                });
+            }
+        }
+        self.kinematic_limits = limits;
+        Ok(self)
     }
 
     /// Duration of the demonstration = default `tau` [s].
@@ -511,7 +552,7 @@ impl Primitive {
             }
             Space::Joint => (x_start, x_goal),
         };
-        Ok(Integrator::new(
+        let mut it = Integrator::new(
             &self.config,
             self.basis.clone(),
             self.weights.clone(),
@@ -520,7 +561,9 @@ impl Primitive {
             x_start,
             x_goal,
             tau,
-        ))
+        );
+        it.set_kinematic_limits(self.kinematic_limits.clone())?;
+        Ok(it)
     }
 
     /// Integrates a whole plan from `start` to `goal` (joint space) and samples it every
@@ -601,6 +644,7 @@ impl Primitive {
             positions: Vec::with_capacity((steps + 1) * n),
             velocities: Vec::with_capacity((steps + 1) * n),
             accelerations: Vec::with_capacity((steps + 1) * n),
+            bound_activity: Default::default(),
         };
         for k in 0..=steps {
             {
@@ -621,6 +665,7 @@ impl Primitive {
                 }
             }
         }
+        tr.bound_activity = it.bound_activity();
         Ok(tr)
     }
 

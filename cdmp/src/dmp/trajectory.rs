@@ -18,6 +18,10 @@ pub struct Trajectory {
     pub velocities: Vec<f64>,
     /// Accelerations [rad/s^2].
     pub accelerations: Vec<f64>,
+    /// How the kinematic limits (velocity, acceleration) shaped it; zero when none were set or
+    /// none acted.
+    #[serde(default)]
+    pub bound_activity: crate::feasible::BoundActivity,
 }
 
 impl Trajectory {

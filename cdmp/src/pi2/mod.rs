@@ -409,6 +409,7 @@ impl Pi2 {
             positions: Vec::with_capacity(n_samples * n),
             velocities: Vec::with_capacity(n_samples * n),
             accelerations: Vec::with_capacity(n_samples * n),
+            bound_activity: Default::default(),
         };
         for k in 0..n_samples {
             let idx = (k / steps_per_noise).min(noise.shape.len() - 1);
@@ -423,6 +424,7 @@ impl Pi2 {
             tr.velocities.extend_from_slice(out.dy);
             tr.accelerations.extend_from_slice(out.ddy);
         }
+        tr.bound_activity = it.bound_activity();
         Ok(tr)
     }
 

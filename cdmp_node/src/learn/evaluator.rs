@@ -198,6 +198,7 @@ mod tests {
             positions: vec![0.0, 1.0, 0.1, 1.1, 0.2, 1.2],
             velocities: vec![1.0; 6],
             accelerations: vec![2.0; 6],
+            ..Default::default()
         };
         let m = to_joint_trajectory(&names, &tr);
         assert_eq!(m.joint_names, names);

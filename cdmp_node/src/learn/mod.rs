@@ -522,6 +522,7 @@ pub(crate) mod tests {
                 positions: q.clone(),
                 velocities: vec![0.0; q.len()],
                 accelerations: vec![0.0; q.len()],
+                ..Default::default()
             };
             let (_, ok) = self.task.model_outcome(&tr).expect("model");
             Ok(crate::ros::msgs::ExecuteRolloutResponse {

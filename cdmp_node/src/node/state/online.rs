@@ -88,11 +88,7 @@ impl NodeState {
             stamp: goal.stamp.clone(),
             segments: 0,
         });
-        let level = if !adjusted {
-            Level::Ok
-        } else {
-            Level::Warn
-        };
+        let level = if !adjusted { Level::Ok } else { Level::Warn };
         let st = Status::accepted(
             goal.input,
             level,

@@ -1,0 +1,214 @@
+//! Velocity and acceleration bounds beside the position bound: a CDMP whose every sample is
+//! inside the position limits **and** the robot's velocity and acceleration limits, by
+//! construction.
+//!
+//! # The construction
+//!
+//! The tanh transform (Eq. 19-20) bounds positions whatever the dynamics do in exogenous space,
+//! but nothing bounds `dy = d (1 - tanh^2 xi) dxi` or `ddy`. Velocity and acceleration bounds are
+//! enforced in joint space, per DoF, as a filter on each integration step of length `dt`, with
+//! the joint-space semi-implicit Euler relation `v' = v + dt a`, `y' = y + dt v'`:
+//!
+//! 1. *acceleration*: `|a| <= a_max`, i.e. `v' in [v - a_max dt, v + a_max dt]`;
+//! 2. *velocity*: `|v'| <= v_max`;
+//! 3. *braking* (what the position bound implies under a bounded acceleration): from `(y', v')`
+//!    the joint must be able to stop before the limit with deceleration `a_max`. With full
+//!    braking the remaining travel is `dt sum_{j>=1} max(0, v' - j a dt) <= v'^2 / (2 a)`, so the
+//!    viability condition `I(y, v)`: `v <= sqrt(2 a (u - y))` and `v >= -sqrt(2 a (y - l))`
+//!    suffices. Substituting `y' = y + dt v'` into `v'^2 <= 2 a (u - y')` gives the upper bound
+//!    `v' <= V(u - y) = -a dt + sqrt(a^2 dt^2 + 2 a (u - y))` (and `v' >= -V(y - l)`). The
+//!    admissible velocity shrinks to 0 towards a limit, as it must.
+//!
+//! **The interval is never empty** while `I(y, v)` holds: for `v >= 0` the braking velocity
+//! `v' = max(v - a dt, 0)` satisfies all three (`v - a dt <= S - a dt <= V`, with
+//! `S = sqrt(2 a (u - y))`), and the state it reaches satisfies `I` again; `v <= 0` is
+//! symmetric. A motion that starts at rest strictly inside the limits therefore stays feasible
+//! at every step, for any weights, goal, noise or coupling. In floating point a last fallback
+//! (decelerate towards 0 by at most `a_max dt`) keeps bounds 1 and 2 even if rounding empties the
+//! interval; the tanh transform keeps the positions inside in any case.
+//!
+//! The integrator ([`crate::Integrator`]) steps the CDMP as usual and keeps its step whenever
+//! the step already satisfies all bounds (so with bounds that are never hit the trajectory is
+//! the plain CDMP's, bit for bit); otherwise it projects the DoF's next velocity onto the
+//! admissible interval, integrates the joint position with it and maps the state back to
+//! exogenous space. The DMP's attractor then continues from the state actually reached: a
+//! limited motion is slower and arrives later (planners extend the plan until it has settled and
+//! report the time scaling).
+//!
+//! Guaranteed at every integration step, for every DoF: `|dy| <= v_max`, `|ddy| <= a_max`,
+//! `|y_{k+1} - y_k| <= v_max dt` and `|dy_{k+1} - dy_k| <= a_max dt` (up to a relative rounding
+//! margin of 1e-9), positions inside the limits, every value finite.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{check_finite, check_len, CdmpError, Result};
+
+/// Relative margin by which the admissible interval is shrunk, against rounding in the mapping
+/// back to exogenous space.
+const MARGIN: f64 = 1e-9;
+
+/// Per-joint velocity and acceleration limits (slices of length `n_dofs`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KinematicLimits {
+    v_max: Vec<f64>,
+    a_max: Vec<f64>,
+}
+
+impl KinematicLimits {
+    /// Checked constructor: equal lengths, every value finite and `> 0`.
+    ///
+    /// # Examples
+    /// ```
+    /// let k = cdmp::KinematicLimits::new(vec![2.0, 3.0], vec![10.0, 20.0]).unwrap();
+    /// assert_eq!(k.v_max()[1], 3.0);
+    /// assert!(cdmp::KinematicLimits::new(vec![0.0], vec![1.0]).is_err());
+    /// ```
+    ///
+    /// # Errors
+    /// [`CdmpError::SizeMismatch`], [`CdmpError::NotFinite`] or [`CdmpError::InvalidParameter`]
+    /// naming the field and the joint index.
+    pub fn new(v_max: Vec<f64>, a_max: Vec<f64>) -> Result<Self> {
+        check_len("kinematic_limits.a_max", a_max.len(), v_max.len())?;
+        check_finite("kinematic_limits.v_max", &v_max)?;
+        check_finite("kinematic_limits.a_max", &a_max)?;
+        for (field, v) in [
+            ("kinematic_limits.v_max", &v_max),
+            ("kinematic_limits.a_max", &a_max),
+        ] {
+            if let Some(i) = v.iter().position(|&x| x <= 0.0) {
+                return Err(CdmpError::InvalidParameter {
+                    field: format!("{field}[{i}]"),
+                    value: v[i],
+                    reason: "must be > 0".into(),
+                });
+            }
+        }
+        Ok(Self { v_max, a_max })
+    }
+
+    /// Number of degrees of freedom.
+    pub fn n_dofs(&self) -> usize {
+        self.v_max.len()
+    }
+
+    /// Velocity limits [rad/s], length `n_dofs`.
+    pub fn v_max(&self) -> &[f64] {
+        &self.v_max
+    }
+
+    /// Acceleration limits [rad/s^2], length `n_dofs`.
+    pub fn a_max(&self) -> &[f64] {
+        &self.a_max
+    }
+}
+
+/// The largest velocity with which a joint can still stop within `room >= 0` [rad] after one
+/// semi-implicit step of `dt` under deceleration `a`: `-a dt + sqrt(a^2 dt^2 + 2 a room)`.
+#[inline]
+pub fn braking_velocity(room: f64, a: f64, dt: f64) -> f64 {
+    let ad = a * dt;
+    (-ad + (ad * ad + 2.0 * a * room.max(0.0)).sqrt()).max(0.0)
+}
+
+/// The admissible next velocity `[lo, hi]` of a DoF at position `y` in `[l, u]` moving at `v`,
+/// for one step of `dt` under the limits `v_max`, `a_max` (see the module docs). `lo <= hi`
+/// whenever the state is viable; callers fall back to braking otherwise.
+#[inline]
+pub fn admissible_velocity(
+    y: f64,
+    v: f64,
+    (l, u): (f64, f64),
+    v_max: f64,
+    a_max: f64,
+    dt: f64,
+) -> (f64, f64) {
+    let shrink = 1.0 - MARGIN;
+    let up = braking_velocity(u - y, a_max, dt) * shrink;
+    let down = braking_velocity(y - l, a_max, dt) * shrink;
+    let dv = a_max * dt * shrink;
+    let vm = v_max * shrink;
+    let lo = (v - dv).max(-down).max(-vm);
+    let hi = (v + dv).min(up).min(vm);
+    (lo, hi)
+}
+
+/// Whether the step from `(y, v)` to `(y1, v1)` with reported acceleration `a` satisfies the
+/// bounds and leaves a viable state (the test the integrator applies before keeping a step).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn step_is_feasible(
+    (y, v, a): (f64, f64, f64),
+    (y1, v1): (f64, f64),
+    (l, u): (f64, f64),
+    v_max: f64,
+    a_max: f64,
+    dt: f64,
+) -> bool {
+    let slack = 1.0 - MARGIN;
+    a.abs() <= a_max * slack
+        && v1.abs() <= v_max * slack
+        && (v1 - v).abs() <= a_max * dt * slack
+        && (y1 - y).abs() <= v_max * dt * slack
+        && (v1 <= 0.0 || v1 * v1 <= 2.0 * a_max * (u - y1) * slack)
+        && (v1 >= 0.0 || v1 * v1 <= 2.0 * a_max * (y1 - l) * slack)
+}
+
+/// How the kinematic limits shaped a rollout.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct BoundActivity {
+    /// Integration steps in which at least one DoF was limited.
+    pub limited_steps: u64,
+    /// Integration steps in all.
+    pub steps: u64,
+}
+
+impl BoundActivity {
+    /// True when a bound changed at least one step.
+    pub fn active(&self) -> bool {
+        self.limited_steps > 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn braking_velocity_stops_before_the_room() {
+        for &(room, a, dt) in &[(0.1, 5.0, 1e-3), (1.0, 40.0, 1e-2), (0.0, 1.0, 1e-3)] {
+            let v = braking_velocity(room, a, dt);
+            // one step at v, then full braking: the travel stays within the room
+            let (mut y, mut w) = (v * dt, v);
+            while w > 0.0 {
+                w = (w - a * dt).max(0.0);
+                y += w * dt;
+            }
+            assert!(y <= room + 1e-12, "room {room}: travelled {y}");
+        }
+    }
+
+    #[test]
+    fn the_interval_is_never_empty_for_viable_states() {
+        let (l, u, vm, am) = (-1.0, 1.0, 2.0, 10.0);
+        for i in 0..=200 {
+            let y = l + (u - l) * i as f64 / 200.0;
+            let vmax_here = (2.0 * am * (u - y)).sqrt().min(vm);
+            let vmin_here = -(2.0 * am * (y - l)).sqrt().max(-vm);
+            for k in 0..=20 {
+                let v = vmin_here + (vmax_here - vmin_here) * k as f64 / 20.0;
+                for dt in [1e-4, 1e-3, 1e-2, 0.1] {
+                    let (lo, hi) = admissible_velocity(y, v, (l, u), vm, am, dt);
+                    assert!(lo <= hi + 1e-12, "y {y} v {v} dt {dt}: [{lo}, {hi}]");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn limits_are_checked() {
+        assert!(KinematicLimits::new(vec![1.0], vec![1.0, 2.0]).is_err());
+        let e = KinematicLimits::new(vec![1.0, -2.0], vec![1.0, 2.0]).unwrap_err();
+        assert!(e.to_string().contains("kinematic_limits.v_max[1]"), "{e}");
+        assert!(KinematicLimits::new(vec![f64::NAN], vec![1.0]).is_err());
+    }
+}
