@@ -193,7 +193,7 @@ mod tests {
         for i in 0..=200 {
             let y = l + (u - l) * i as f64 / 200.0;
             let vmax_here = (2.0 * am * (u - y)).sqrt().min(vm);
-            let vmin_here = -(2.0 * am * (y - l)).sqrt().max(-vm);
+            let vmin_here = (-(2.0 * am * (y - l)).sqrt()).max(-vm);
             for k in 0..=20 {
                 let v = vmin_here + (vmax_here - vmin_here) * k as f64 / 20.0;
                 for dt in [1e-4, 1e-3, 1e-2, 0.1] {
