@@ -1,5 +1,6 @@
 //! criterion benchmarks of the core hot paths: one `step` and one whole `rollout`
-//! (7 DoF, 50 basis functions per DoF, 2000 steps of 1 ms), DMP and CDMP, and imitation.
+//! (7 DoF, 50 basis functions per DoF, 2000 steps of 1 ms), DMP, CDMP, CDMP with velocity and
+//! acceleration limits (inactive and active), and imitation.
 
 use cdmp::{Demonstration, DmpConfig, Limits, NoCoupling, Primitive, RolloutOptions};
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -31,6 +32,17 @@ fn benches(c: &mut Criterion) {
     let lim = Limits::new(vec![-1.0; 7], vec![1.5; 7]).unwrap();
     let dmp = Primitive::imitate(&cfg, &d, None).unwrap();
     let cdmp = Primitive::imitate(&cfg, &d, Some(lim)).unwrap();
+    // the same CDMP with velocity and acceleration limits (crate::feasible): loose ones that never
+    // act (the check's cost) and tight ones that act on most steps (the projection's cost)
+    let kin = |v: f64, a: f64| cdmp::KinematicLimits::new(vec![v; 7], vec![a; 7]).unwrap();
+    let cdmp_kin = cdmp
+        .clone()
+        .with_kinematic_limits(Some(kin(100.0, 1e4)))
+        .unwrap();
+    let cdmp_kin_tight = cdmp
+        .clone()
+        .with_kinematic_limits(Some(kin(0.2, 2.0)))
+        .unwrap();
     let start = d.positions[0].clone();
     let goal = d.positions[d.len() - 1].clone();
     let opts = RolloutOptions {
@@ -41,7 +53,12 @@ fn benches(c: &mut Criterion) {
     c.bench_function("imitate_7dof_50basis_1001samples", |b| {
         b.iter(|| Primitive::imitate(&cfg, black_box(&d), None).unwrap())
     });
-    for (name, p) in [("dmp", &dmp), ("cdmp", &cdmp)] {
+    for (name, p) in [
+        ("dmp", &dmp),
+        ("cdmp", &cdmp),
+        ("cdmp_kin_inactive", &cdmp_kin),
+        ("cdmp_kin_active", &cdmp_kin_tight),
+    ] {
         c.bench_function(&format!("rollout_{name}_7dof_50basis_2000steps"), |b| {
             b.iter(|| {
                 p.rollout(black_box(&start), black_box(&goal), &opts, &mut NoCoupling)

@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::bounded::Limits;
 use crate::coupling::{BoardField, DistancePotential, SphereRepulsor};
 use crate::error::{CdmpError, Result};
+use crate::feasible::KinematicLimits;
 use crate::kinematics::{Chain, ChainSpec, RobotModel};
 
 /// The `[robot]` table.
@@ -140,6 +141,40 @@ pub struct RobotConfig {
     /// `[coupling]` (defaults when absent).
     #[serde(default)]
     pub coupling: CouplingConfig,
+    /// `[kinematic_limits]`: velocity and acceleration limits (absent: positions only).
+    #[serde(default)]
+    pub kinematic_limits: Option<KinematicSection>,
+}
+
+/// `[kinematic_limits]` of `config/robot.toml`: the velocity and acceleration limits of the
+/// active joints ([`crate::feasible`]).
+///
+/// Velocity: `velocity.<joint>` if given, else the URDF's `<limit velocity>` when it is below
+/// `urdf_velocity_placeholder` (URDFs often carry placeholders such as the iCub's 50000), else
+/// `default_velocity`. Acceleration: `acceleration.<joint>`, else `default_acceleration`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KinematicSection {
+    /// Velocity limit of joints without a usable URDF value [rad/s].
+    pub default_velocity: f64,
+    /// Acceleration limit of joints without their own [rad/s^2].
+    pub default_acceleration: f64,
+    /// URDF velocity limits at or above this are placeholders, not limits [rad/s].
+    #[serde(default = "default_placeholder")]
+    pub urdf_velocity_placeholder: f64,
+    /// Per-joint velocity limits [rad/s] (override the URDF).
+    #[serde(default)]
+    pub velocity: BTreeMap<String, f64>,
+    /// Per-joint acceleration limits [rad/s^2].
+    #[serde(default)]
+    pub acceleration: BTreeMap<String, f64>,
+    /// Position margin [rad] the braking keeps from the limits (room for tracking error).
+    #[serde(default)]
+    pub position_margin: f64,
+}
+
+fn default_placeholder() -> f64 {
+    1000.0
 }
 
 impl RobotConfig {
@@ -243,6 +278,42 @@ impl RobotConfig {
             upper.push(u);
         }
         Limits::new(lower, upper)
+    }
+
+    /// The velocity and acceleration limits of the active joints of `chain` (see
+    /// [`KinematicSection`]); `None` when the config has no `[kinematic_limits]`.
+    ///
+    /// # Errors
+    /// Non-positive or non-finite values, named by joint.
+    pub fn active_kinematic_limits(&self, chain: &Chain) -> Result<Option<KinematicLimits>> {
+        let Some(k) = &self.kinematic_limits else {
+            return Ok(None);
+        };
+        let urdf = chain.urdf_velocity_limits();
+        let mut v = Vec::with_capacity(self.robot.active_joints.len());
+        let mut a = Vec::with_capacity(self.robot.active_joints.len());
+        for (i, name) in self.robot.active_joints.iter().enumerate() {
+            let from_urdf = urdf
+                .get(i)
+                .copied()
+                .filter(|&u| u < k.urdf_velocity_placeholder);
+            v.push(
+                k.velocity
+                    .get(name)
+                    .copied()
+                    .or(from_urdf)
+                    .unwrap_or(k.default_velocity),
+            );
+            a.push(
+                k.acceleration
+                    .get(name)
+                    .copied()
+                    .unwrap_or(k.default_acceleration),
+            );
+        }
+        KinematicLimits::new(v, a)?
+            .with_position_margin(k.position_margin)
+            .map(Some)
     }
 
     /// Home posture of the active joints [rad] (0 where `[home]` has no entry), length

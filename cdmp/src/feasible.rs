@@ -47,11 +47,20 @@ use crate::{check_finite, check_len, CdmpError, Result};
 /// back to exogenous space.
 const MARGIN: f64 = 1e-9;
 
-/// Per-joint velocity and acceleration limits (slices of length `n_dofs`).
+/// Per-joint velocity and acceleration limits (slices of length `n_dofs`), and an optional
+/// position margin.
+///
+/// The margin `m` [rad] makes the braking condition aim at `[l + m, u - m]` instead of the
+/// limits themselves: a motion that starts inside that band never leaves it (a controller's
+/// tracking error then stays inside the real limits). It is capped at a quarter of each range;
+/// positions closer to a limit than `m` (a start or goal there) are still allowed, the motion
+/// just does not go further towards the limit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct KinematicLimits {
     v_max: Vec<f64>,
     a_max: Vec<f64>,
+    #[serde(default)]
+    position_margin: f64,
 }
 
 impl KinematicLimits {
@@ -83,7 +92,40 @@ impl KinematicLimits {
                 });
             }
         }
-        Ok(Self { v_max, a_max })
+        Ok(Self {
+            v_max,
+            a_max,
+            position_margin: 0.0,
+        })
+    }
+
+    /// These limits with a position margin `m >= 0` [rad] (see the type's docs).
+    ///
+    /// # Errors
+    /// [`CdmpError::InvalidParameter`] for a negative or non-finite margin.
+    pub fn with_position_margin(mut self, m: f64) -> Result<Self> {
+        if !(m.is_finite() && m >= 0.0) {
+            return Err(CdmpError::InvalidParameter {
+                field: "kinematic_limits.position_margin".into(),
+                value: m,
+                reason: "must be finite and >= 0".into(),
+            });
+        }
+        self.position_margin = m;
+        Ok(self)
+    }
+
+    /// The position margin [rad].
+    pub fn position_margin(&self) -> f64 {
+        self.position_margin
+    }
+
+    /// The band `[l + m, u - m]` the braking condition aims at for limits `[l, u]` (the margin
+    /// capped at a quarter of the range).
+    #[inline]
+    pub fn braking_band(&self, l: f64, u: f64) -> (f64, f64) {
+        let m = self.position_margin.min(0.25 * (u - l));
+        (l + m, u - m)
     }
 
     /// Number of degrees of freedom.

@@ -177,6 +177,29 @@ fn a_limited_motion_is_slower_but_arrives() {
 }
 
 #[test]
+fn a_position_margin_keeps_a_pushed_motion_off_the_limits() {
+    let lim = cdmp::Limits::new(vec![-1.0], vec![1.0]).unwrap();
+    let kin = KinematicLimits::new(vec![2.0], vec![20.0])
+        .unwrap()
+        .with_position_margin(0.01)
+        .unwrap();
+    let p = Primitive::min_jerk(&DmpConfig::default(), &[0.0], &[0.9], 1.0, Some(lim))
+        .unwrap()
+        .with_kinematic_limits(Some(kin.clone()))
+        .unwrap();
+    let opts = RolloutOptions {
+        dt: 1e-3,
+        duration: Some(3.0),
+        tau: None,
+    };
+    let mut push = cdmp::coupling::ConstantCoupling::new(vec![1e6]);
+    let tr = p.rollout(&[0.0], &[0.9], &opts, &mut push).unwrap();
+    let top = tr.positions.iter().fold(f64::MIN, |m, &y| m.max(y));
+    assert!(top <= 0.99 + 1e-9 && top > 0.98, "{top}");
+    assert_eq!(kin_violations(&tr, &kin, 1e-3), 0);
+}
+
+#[test]
 fn kinematic_limits_round_trip_and_are_checked() {
     let lim = cdmp::Limits::new(vec![-1.0, 0.0], vec![1.0, 2.0]).unwrap();
     let kin = KinematicLimits::new(vec![1.0, 2.0], vec![3.0, 4.0]).unwrap();

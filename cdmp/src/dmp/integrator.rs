@@ -448,11 +448,12 @@ impl Integrator {
             let y1 = (d * t1 + o).clamp(lo_lim, hi_lim);
             let v1 = d * (1.0 - t1 * t1) * self.z[i] * self.inv_tau;
             let (vm, am) = (k.v_max()[i], k.a_max()[i]);
-            if feasible::step_is_feasible((y, v, a), (y1, v1), (lo_lim, hi_lim), vm, am, dt) {
+            let band = k.braking_band(lo_lim, hi_lim);
+            if feasible::step_is_feasible((y, v, a), (y1, v1), band, vm, am, dt) {
                 continue;
             }
             limited = true;
-            let (lo, hi) = feasible::admissible_velocity(y, v, (lo_lim, hi_lim), vm, am, dt);
+            let (lo, hi) = feasible::admissible_velocity(y, v, band, vm, am, dt);
             let wanted = v + dt * a.clamp(-am, am);
             let v_new = if lo <= hi {
                 wanted.clamp(lo, hi)

@@ -64,6 +64,7 @@ struct ActiveJoint {
     pre: Isometry3<f64>,
     lower: f64,
     upper: f64,
+    velocity: f64,
 }
 
 /// The kinematics of a robot with a set of active joints, every other joint locked.
@@ -176,6 +177,7 @@ impl Chain {
                     pre: offset[p] * jd.origin,
                     lower: jd.lower,
                     upper: jd.upper,
+                    velocity: jd.velocity,
                 });
                 eval_order.push(k);
                 anchor[l] = Some(k);
@@ -250,6 +252,12 @@ impl Chain {
     /// Home posture of the active joints (the spec's `home`, 0 where absent), length `n_dofs`.
     pub fn home(&self) -> &[f64] {
         &self.home
+    }
+
+    /// URDF velocity limits `<limit velocity>` of the active joints [rad/s]; infinite where the
+    /// URDF gives none.
+    pub fn urdf_velocity_limits(&self) -> Vec<f64> {
+        self.active.iter().map(|a| a.velocity).collect()
     }
 
     /// URDF limits of the active joints as a checked [`Limits`].

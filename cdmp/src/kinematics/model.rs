@@ -40,6 +40,8 @@ pub(crate) struct JointData {
     pub(crate) axis: Unit<Vector3<f64>>,
     pub(crate) lower: f64,
     pub(crate) upper: f64,
+    /// `<limit velocity>` [rad/s or m/s]; infinite when the URDF gives none (or 0).
+    pub(crate) velocity: f64,
 }
 
 impl JointData {
@@ -223,6 +225,11 @@ impl RobotModel {
                 axis,
                 lower,
                 upper,
+                velocity: if j.limit.velocity.is_finite() && j.limit.velocity > 0.0 {
+                    j.limit.velocity
+                } else {
+                    f64::INFINITY
+                },
             });
         }
         let roots: Vec<usize> = (0..links.len())

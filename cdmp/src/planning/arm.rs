@@ -10,7 +10,8 @@ use super::obstacles::{obstacle_boxes, Obstacles};
 use crate::coupling::{LinkCapsule, LinkCoupling, LinkDistance, ModelLinkDistances};
 use crate::kinematics::{solve_position, IkOptions};
 use crate::{
-    CdmpError, Chain, Coupling, CouplingConfig, Limits, LinkId, Result, RobotConfig, Trajectory,
+    CdmpError, Chain, Coupling, CouplingConfig, KinematicLimits, Limits, LinkId, Result,
+    RobotConfig, Trajectory,
 };
 
 /// A link modelled as a capsule between the origins of two frames (`[[kinematics.capsules]]`
@@ -90,6 +91,7 @@ pub struct ArmModel {
     coupling: CouplingConfig,
     capsules: Vec<LinkCapsule>,
     field_factor: f64,
+    kinematic: Option<KinematicLimits>,
 }
 
 impl ArmModel {
@@ -116,6 +118,7 @@ impl ArmModel {
             });
         }
         let end_effector = chain.link(&cfg.robot.end_effector)?;
+        let kinematic = cfg.active_kinematic_limits(&chain)?;
         let home = cfg.active_home();
         let capsules = capsules
             .iter()
@@ -135,7 +138,13 @@ impl ArmModel {
             coupling: cfg.coupling,
             capsules,
             field_factor,
+            kinematic,
         })
+    }
+
+    /// The velocity and acceleration limits of the robot config's `[kinematic_limits]`.
+    pub fn kinematic_limits(&self) -> Option<&KinematicLimits> {
+        self.kinematic.as_ref()
     }
 
     /// The chain of the active joints.

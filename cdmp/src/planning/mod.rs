@@ -25,8 +25,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::bounded::{atanh_capped, to_joint};
 use crate::{
-    CdmpError, Coupling, Demonstration, DmpConfig, Integrator, Limits, Primitive, Result,
-    RolloutOptions, Trajectory,
+    CdmpError, Coupling, Demonstration, DmpConfig, Integrator, KinematicLimits, Limits, Primitive,
+    Result, RolloutOptions, Trajectory,
 };
 
 /// One planning problem. Slices have length `n_dofs`; `start` and `goal` lie strictly inside
@@ -45,6 +45,9 @@ pub struct PlanRequest<'a> {
     pub dt_s: f64,
     /// Obstacles currently held (for coupling terms).
     pub obstacles: &'a Obstacles,
+    /// Velocity and acceleration limits every sample must respect (`None`: positions only).
+    /// When they slow the motion, plans are extended until it has settled (see [`roll_out`]).
+    pub kinematic: Option<&'a KinematicLimits>,
 }
 
 impl PlanRequest<'_> {
@@ -161,19 +164,61 @@ pub trait Planner {
     }
 }
 
+/// Plan durations tried, as multiples of the requested one, while kinematic limits slow a motion
+/// that has not settled by its end.
+pub const TIME_SCALINGS: [f64; 5] = [1.0, 1.5, 2.0, 3.0, 4.0];
+
+/// Whether `tr` ends at rest: every final velocity below 1e-3 of its limit (or 1e-3 rad/s).
+fn settled(tr: &Trajectory, kin: Option<&KinematicLimits>) -> bool {
+    let n = tr.n_dofs;
+    if tr.velocities.len() < n {
+        return true;
+    }
+    let last = &tr.velocities[tr.velocities.len() - n..];
+    last.iter().enumerate().all(|(i, v)| {
+        let tol = kin.map_or(1e-3, |k| 1e-3 * k.v_max()[i].min(1.0));
+        v.abs() <= tol
+    })
+}
+
 /// Rolls `prim` out from the request's start to its goal over its duration, sampled at its
-/// period and integrated in [`PlanRequest::substeps`] substeps per sample.
-fn roll_out(
+/// period and integrated in [`PlanRequest::substeps`] substeps per sample. When the kinematic
+/// limits acted and left the motion unsettled at the end while the same motion without them
+/// settles (the limits, not a coupling field, made it late), the plan is extended (same `tau`,
+/// longer duration, [`TIME_SCALINGS`]); the returned trajectory's duration tells by how much.
+pub fn roll_out(
     prim: &Primitive,
     req: &PlanRequest<'_>,
     coupling: &mut dyn Coupling,
 ) -> Result<Trajectory> {
-    let opts = RolloutOptions {
+    let opts = |m: f64| RolloutOptions {
         dt: req.dt_s,
-        duration: Some(req.duration_s),
+        duration: Some(req.duration_s * m),
         tau: Some(req.duration_s),
     };
-    prim.rollout_substeps(req.start, req.goal, &opts, req.substeps(), coupling)
+    let first = prim.rollout_substeps(req.start, req.goal, &opts(1.0), req.substeps(), coupling)?;
+    if !first.bound_activity.active() || settled(&first, req.kinematic) {
+        return Ok(first);
+    }
+    let free = prim.clone().with_kinematic_limits(None)?;
+    let unbounded =
+        free.rollout_substeps(req.start, req.goal, &opts(1.0), req.substeps(), coupling)?;
+    if !settled(&unbounded, None) {
+        return Ok(first);
+    }
+    let mut last = first;
+    for m in &TIME_SCALINGS[1..] {
+        last = prim.rollout_substeps(req.start, req.goal, &opts(*m), req.substeps(), coupling)?;
+        if settled(&last, req.kinematic) {
+            break;
+        }
+    }
+    Ok(last)
+}
+
+/// The time scaling of a plan: its duration over the requested one (1 when not extended).
+pub fn time_scaling(tr: &Trajectory, requested_s: f64) -> f64 {
+    tr.times.last().map_or(1.0, |t| t / requested_s)
 }
 
 fn with_basis(n_basis: usize) -> DmpConfig {
@@ -207,7 +252,8 @@ impl CdmpPlanner {
             req.goal,
             req.duration_s,
             Some(req.limits.clone()),
-        )
+        )?
+        .with_kinematic_limits(req.kinematic.cloned())
     }
 }
 
@@ -237,7 +283,7 @@ impl Planner for CdmpPlanner {
 pub struct CdmpCachedPlanner {
     /// DMP parameters.
     pub dmp: DmpConfig,
-    cache: Option<(Limits, f64, Primitive)>,
+    cache: Option<(Limits, f64, Option<KinematicLimits>, Primitive)>,
 }
 
 impl CdmpCachedPlanner {
@@ -274,16 +320,25 @@ impl CdmpCachedPlanner {
         }
     }
 
-    fn primitive(&mut self, limits: &Limits, duration: f64) -> Result<&Primitive> {
-        let hit = matches!(&self.cache, Some((l, d, _)) if l == limits && *d == duration);
+    fn primitive(
+        &mut self,
+        limits: &Limits,
+        duration: f64,
+        kin: Option<&KinematicLimits>,
+    ) -> Result<&Primitive> {
+        let hit = matches!(&self.cache, Some((l, d, k, _)) if l == limits && *d == duration && k.as_ref() == kin);
         if !hit {
             let demo = self.demonstration(limits, duration);
-            let prim = Primitive::imitate(&self.dmp, &demo, Some(limits.clone()))?;
+            let prim = Primitive::imitate(&self.dmp, &demo, Some(limits.clone()))?
+                .with_kinematic_limits(kin.cloned())?;
             self.cache = None;
-            return Ok(&self.cache.insert((limits.clone(), duration, prim)).2);
+            return Ok(&self
+                .cache
+                .insert((limits.clone(), duration, kin.cloned(), prim))
+                .3);
         }
         match &self.cache {
-            Some((_, _, p)) => Ok(p),
+            Some((_, _, _, p)) => Ok(p),
             None => unreachable!("a cache hit has a primitive"),
         }
     }
@@ -295,15 +350,12 @@ impl Planner for CdmpCachedPlanner {
     }
 
     fn integrator(&mut self, req: &PlanRequest<'_>) -> Result<Integrator> {
-        self.primitive(req.limits, req.duration_s)?.integrator(
-            req.start,
-            req.goal,
-            Some(req.duration_s),
-        )
+        self.primitive(req.limits, req.duration_s, req.kinematic)?
+            .integrator(req.start, req.goal, Some(req.duration_s))
     }
 
     fn plan(&mut self, req: &PlanRequest<'_>, coupling: &mut dyn Coupling) -> Result<Trajectory> {
-        let prim = self.primitive(req.limits, req.duration_s)?;
+        let prim = self.primitive(req.limits, req.duration_s, req.kinematic)?;
         roll_out(prim, req, coupling)
     }
 }
@@ -320,10 +372,48 @@ impl Planner for MinJerkExogenous {
         PlannerKind::MinJerk.name()
     }
 
-    /// Ignores `coupling` (no dynamical system to couple).
+    /// Ignores `coupling` (no dynamical system to couple). With kinematic limits the motion is
+    /// time-scaled (velocities scale with `1/T`, accelerations with `1/T^2`) to the shortest
+    /// duration `>= duration_s` that respects them.
     fn plan(&mut self, req: &PlanRequest<'_>, _coupling: &mut dyn Coupling) -> Result<Trajectory> {
+        let duration = match req.kinematic {
+            Some(k) => self.feasible_duration(req, k),
+            None => req.duration_s,
+        };
+        self.sample(req, duration, req.dt_s)
+    }
+}
+
+impl MinJerkExogenous {
+    /// The shortest duration `>= duration_s` whose motion respects `k` (densely sampled, with a
+    /// 2 % margin for the peaks between samples).
+    fn feasible_duration(&self, req: &PlanRequest<'_>, k: &KinematicLimits) -> f64 {
+        let probe = self
+            .sample(req, req.duration_s, req.duration_s / 2000.0)
+            .unwrap_or_default();
+        let n = probe.n_dofs.max(1);
+        let mut ratio = 1.0f64;
+        for (j, (v, a)) in probe
+            .velocities
+            .iter()
+            .zip(&probe.accelerations)
+            .enumerate()
+        {
+            let i = j % n;
+            ratio = ratio
+                .max(v.abs() / k.v_max()[i])
+                .max((a.abs() / k.a_max()[i]).sqrt());
+        }
+        if ratio > 1.0 {
+            req.duration_s * ratio * 1.02
+        } else {
+            req.duration_s
+        }
+    }
+
+    fn sample(&self, req: &PlanRequest<'_>, duration: f64, dt: f64) -> Result<Trajectory> {
         let n = req.limits.n_dofs();
-        let times = sample_times(req.duration_s, req.dt_s);
+        let times = sample_times(duration, dt);
         let lim = req.limits;
         let xi = |q: &[f64]| -> Vec<f64> {
             (0..n)
@@ -336,7 +426,7 @@ impl Planner for MinJerkExogenous {
             ..Default::default()
         };
         for &t in &times {
-            let (s, ds, dds) = min_jerk_phase(t, req.duration_s);
+            let (s, ds, dds) = min_jerk_phase(t, duration);
             for i in 0..n {
                 let dx = xg[i] - x0[i];
                 let k = to_joint(

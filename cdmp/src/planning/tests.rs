@@ -22,6 +22,7 @@ fn min_jerk_is_bounded_and_ends_at_rest() {
         duration_s: 2.0,
         dt_s: 0.01,
         obstacles: &obstacles,
+        kinematic: None,
     };
     let p = MinJerkExogenous.plan(&req, &mut NoCoupling).expect("plans");
     assert_eq!(p.times.len(), 201);
@@ -46,6 +47,7 @@ fn cdmp_planner_reaches_the_goal_inside_the_limits() {
         duration_s: 2.0,
         dt_s: 0.01,
         obstacles: &obstacles,
+        kinematic: None,
     };
     let p = CdmpPlanner::new(20)
         .plan(&req, &mut NoCoupling)
@@ -77,6 +79,7 @@ fn cached_planner_matches_the_exogenous_min_jerk() {
             duration_s: 2.0,
             dt_s: 0.01,
             obstacles: &obstacles,
+            kinematic: None,
         };
         let a = cached.plan(&req, &mut NoCoupling).expect("plans");
         let b = MinJerkExogenous.plan(&req, &mut NoCoupling).expect("plans");

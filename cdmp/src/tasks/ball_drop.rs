@@ -347,6 +347,9 @@ impl BallDropTask {
             let zeros = vec![0.0; primitive.weights().len()];
             primitive.set_weights(&zeros)?;
         }
+        // every rollout (exploratory ones included) inside the robot's velocity and
+        // acceleration limits too, when the robot config has them
+        let primitive = primitive.with_kinematic_limits(robot.active_kinematic_limits(&chain)?)?;
         let board = match (settings.board_coupling, scene.board()) {
             (true, Some(b)) => {
                 let surface_z = b.position[2] - b.size[2] / 2.0;

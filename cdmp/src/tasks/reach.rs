@@ -24,8 +24,8 @@ use serde::{Deserialize, Serialize};
 use crate::coupling::{DistancePotential, LinkCapsule, LinkCoupling, ModelLinkDistances};
 use crate::kinematics::{solve_position, BoxObstacle, Damping, IkOptions};
 use crate::{
-    CdmpError, Chain, DmpConfig, Limits, LinkId, NoCoupling, Primitive, Result, RobotConfig,
-    RolloutOptions, Trajectory,
+    CdmpError, Chain, DmpConfig, KinematicLimits, Limits, LinkId, NoCoupling, Primitive, Result,
+    RobotConfig, RolloutOptions, Trajectory,
 };
 
 /// The `[reaching]` scene of `config/scenes.toml` as the reaching task reads it.
@@ -174,6 +174,14 @@ pub struct ReachSummary {
     pub strong_field_cdmp_min_margin_rad: f64,
     /// Samples per rollout.
     pub n_samples: usize,
+    /// Largest `|dq| / v_max` of the strong-field CDMP (`None` without kinematic limits; <= 1).
+    pub strong_field_max_velocity_ratio: Option<f64>,
+    /// Largest `|ddq| / a_max` of the strong-field CDMP (`None` without kinematic limits).
+    pub strong_field_max_acceleration_ratio: Option<f64>,
+    /// Integration steps of the strong-field CDMP that the kinematic limits changed.
+    pub strong_field_limited_steps: u64,
+    /// Largest `|dq| / v_max` of the strong-field plain DMP (the unbounded control).
+    pub strong_field_dmp_max_velocity_ratio: Option<f64>,
 }
 
 /// Everything the reaching task computes: the summary, the four rollouts and the distances.
@@ -197,6 +205,19 @@ pub struct ReachOutcome {
     pub distance_with: Vec<f64>,
     /// ... along `strong_cdmp` [m].
     pub distance_strong: Vec<f64>,
+    /// The velocity and acceleration limits of the CDMP, if any.
+    pub kinematic: Option<KinematicLimits>,
+}
+
+/// Largest `|v| / v_max` and `|a| / a_max` along `tr`.
+pub fn kinematic_ratios(tr: &Trajectory, k: &KinematicLimits) -> (f64, f64) {
+    let n = tr.n_dofs.max(1);
+    let (mut rv, mut ra) = (0.0f64, 0.0f64);
+    for (j, (v, a)) in tr.velocities.iter().zip(&tr.accelerations).enumerate() {
+        rv = rv.max(v.abs() / k.v_max()[j % n]);
+        ra = ra.max(a.abs() / k.a_max()[j % n]);
+    }
+    (rv, ra)
 }
 
 /// The board of the reaching task and the upper-arm capsule it is placed against.
@@ -397,8 +418,11 @@ pub fn run(cfg: &RobotConfig, chain: Arc<Chain>, s: &ReachSettings) -> Result<Re
 
     // 2. primitives: the same minimum-jerk demonstration, bounded and plain
     let dmp_cfg = DmpConfig::default();
+    // the CDMP respects the robot's velocity and acceleration limits too (robot config's
+    // [kinematic_limits], if any); the plain DMP is the unbounded control
     let cdmp_prim =
-        Primitive::min_jerk(&dmp_cfg, &home, &q_goal, s.duration, Some(limits.clone()))?;
+        Primitive::min_jerk(&dmp_cfg, &home, &q_goal, s.duration, Some(limits.clone()))?
+            .with_kinematic_limits(cfg.active_kinematic_limits(&chain)?)?;
     let dmp_prim = Primitive::min_jerk(&dmp_cfg, &home, &q_goal, s.duration, None)?;
     let opts = RolloutOptions {
         dt: s.dt,
@@ -477,6 +501,8 @@ fn outcome(
 ) -> Result<ReachOutcome> {
     let ee = chain.link(&cfg.robot.end_effector)?;
     let goal = Point3::from(s.goal);
+    let kin_limits = cfg.active_kinematic_limits(chain)?;
+    let kin = kin_limits.as_ref();
     let distance_without = distances(chain, src, &without)?;
     let distance_with = distances(chain, src, &with)?;
     let distance_strong = distances(chain, src, &strong_cdmp)?;
@@ -520,6 +546,10 @@ fn outcome(
         strong_field_dmp_max_excess_rad: dmp_excess,
         strong_field_cdmp_min_margin_rad: cdmp_margin,
         n_samples: with.len(),
+        strong_field_max_velocity_ratio: kin.map(|k| kinematic_ratios(&strong_cdmp, k).0),
+        strong_field_max_acceleration_ratio: kin.map(|k| kinematic_ratios(&strong_cdmp, k).1),
+        strong_field_limited_steps: strong_cdmp.bound_activity.limited_steps,
+        strong_field_dmp_max_velocity_ratio: kin.map(|k| kinematic_ratios(&strong_dmp, k).0),
     };
     Ok(ReachOutcome {
         summary,
@@ -531,5 +561,6 @@ fn outcome(
         distance_without,
         distance_with,
         distance_strong,
+        kinematic: kin.cloned(),
     })
 }

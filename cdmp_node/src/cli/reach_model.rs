@@ -254,6 +254,8 @@ fn dump(args: &ReachArgs, r: &ReachOutcome) -> Result<()> {
             "joints": summary.joints,
             "lower": limits.lower(),
             "upper": limits.upper(),
+            "v_max": r.kinematic.as_ref().map(|k| k.v_max().to_vec()),
+            "a_max": r.kinematic.as_ref().map(|k| k.a_max().to_vec()),
             "strong_factor": strong_factor,
             "without": dump(without),
             "with": dump(with),

@@ -137,6 +137,14 @@ fn build_state(mut cfg: NodeConfig) -> Result<NodeState> {
     };
     let mut state = NodeState::new(cfg, planner, solver);
     if let Some((a, _)) = arm {
+        if let Some(k) = a.kinematic_limits() {
+            info!(
+                "velocity limits {:?} rad/s, acceleration limits {:?} rad/s^2 on every plan",
+                k.v_max(),
+                k.a_max()
+            );
+        }
+        state.set_kinematic_limits(a.kinematic_limits().cloned());
         state.set_link_coupling(Box::new(a));
     }
     Ok(state)

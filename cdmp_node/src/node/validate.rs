@@ -356,6 +356,46 @@ pub fn check_start_and_hard(
     Ok(())
 }
 
+/// The velocity and acceleration guard of a published trajectory: every point's velocity and
+/// acceleration inside `kin`, and the velocity implied by consecutive positions too.
+pub fn check_kinematic(
+    traj: &JointTrajectory,
+    kin: Option<&cdmp::KinematicLimits>,
+) -> Result<(), String> {
+    let Some(k) = kin else {
+        return Ok(());
+    };
+    let slack = 1.0 + 1e-8;
+    for (i, p) in traj.points.iter().enumerate() {
+        for j in 0..p.positions.len().min(k.n_dofs()) {
+            let (v, a) = (p.velocities[j], p.accelerations[j]);
+            if v.abs() > k.v_max()[j] * slack || a.abs() > k.a_max()[j] * slack {
+                return Err(format!(
+                    "points[{i}] joint {j}: velocity {} / acceleration {} beyond the limits {} / {}",
+                    F(v),
+                    F(a),
+                    F(k.v_max()[j]),
+                    F(k.a_max()[j])
+                ));
+            }
+            if i > 0 {
+                let prev = &traj.points[i - 1];
+                let dt = seconds(&p.time_from_start) - seconds(&prev.time_from_start);
+                let dq = (p.positions[j] - prev.positions[j]).abs();
+                if dq > k.v_max()[j] * dt * slack + 1e-9 {
+                    return Err(format!(
+                        "points[{i}] joint {j} moves {} rad in {} s, faster than {} rad/s",
+                        F(dq),
+                        F(dt),
+                        F(k.v_max()[j])
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Validates a `/cdmp/limits` and returns the new active limits of every joint.
 ///
 /// Joints the message does not name keep their `current` limits. Rejects: no joints, mismatched

@@ -86,6 +86,7 @@ pub struct NodeState {
     last_plan: Option<Instant>,
     planner: Box<dyn Planner + Send>,
     solver: Box<dyn GoalSolver + Send>,
+    kinematic: Option<cdmp::KinematicLimits>,
     /// Count of trajectories published.
     pub trajectories: u64,
 }
@@ -114,6 +115,7 @@ impl NodeState {
             last_plan: None,
             planner,
             solver,
+            kinematic: None,
             trajectories: 0,
         }
     }
@@ -383,6 +385,7 @@ impl NodeState {
             duration_s: self.cfg.plan.duration_s,
             dt_s: self.cfg.plan.dt_s,
             obstacles: &self.obstacles,
+            kinematic: self.kinematic.as_ref(),
         };
         let t_plan = Instant::now();
         let link = self.links.plan_coupling(&self.obstacles);
@@ -410,7 +413,8 @@ impl NodeState {
             .map(|i| 2.0 * validate::start_margin(&self.limits, i, self.cfg.plan.start_policy))
             .collect();
         let checked = validate::check_trajectory(&traj, self.names(), &self.limits)
-            .and_then(|()| validate::check_start_and_hard(&traj, &measured, &tol, &self.hard));
+            .and_then(|()| validate::check_start_and_hard(&traj, &measured, &tol, &self.hard))
+            .and_then(|()| validate::check_kinematic(&traj, self.kinematic.as_ref()));
         if let Err(e) = checked {
             return reject(Rejected {
                 field: "trajectory".into(),
@@ -420,39 +424,69 @@ impl NodeState {
         }
         let plan_us = t_plan.elapsed().as_secs_f64() * 1e6;
         self.trajectories += 1;
-        let n = self.names().len();
+        let adjusted = goal.adjusted || !adj.is_empty();
+        let status = self.planned_status(&goal, &plan, &traj, &note, adjusted, plan_us, coupled);
+        vec![Output::Trajectory(traj), Output::Status(status)]
+    }
+
+    /// The status of a published plan: points, duration and its time scaling by the kinematic
+    /// limits, final error, plan time, coupling, and the arm model's facts.
+    #[allow(clippy::too_many_arguments)]
+    fn planned_status(
+        &mut self,
+        goal: &PendingGoal,
+        plan: &cdmp::Trajectory,
+        traj: &crate::ros::msgs::JointTrajectory,
+        note: &str,
+        adjusted: bool,
+        plan_us: f64,
+        coupled: bool,
+    ) -> Status {
         let end = &traj.points[traj.points.len() - 1].positions;
         let final_error = end
             .iter()
             .zip(&goal.positions)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
-        debug_assert_eq!(end.len(), n);
-        let level = if !(goal.adjusted || !adj.is_empty()) {
-            Level::Ok
-        } else {
-            Level::Warn
-        };
-        let facts = report_values(&self.links.report(&plan, &self.obstacles));
-        let status = Status::accepted(
-            goal.input,
-            level,
-            format!(
-                "planned {} points over {} s with {}{note}",
-                traj.points.len(),
-                self.cfg.plan.duration_s,
-                self.planner.name()
-            ),
-            Some(&goal.stamp),
-        )
-        .with("points", traj.points.len())
-        .with("final_error", format!("{final_error:.3e}"))
-        .with("plan_us", format!("{plan_us:.0}"))
-        .with("link_coupling", if coupled { "on" } else { "off" })
-        .with("goal", format!("{:?}", goal.positions));
-        let mut status = status;
-        status.values.extend(facts);
-        vec![Output::Trajectory(traj), Output::Status(status)]
+        let level = if adjusted { Level::Warn } else { Level::Ok };
+        let scaling = cdmp::planning::time_scaling(plan, self.cfg.plan.duration_s);
+        let limited = plan.bound_activity.limited_steps;
+        let mut what = format!(
+            "planned {} points over {} s with {}{note}",
+            traj.points.len(),
+            F(plan.times.last().copied().unwrap_or(0.0)),
+            self.planner.name()
+        );
+        if limited > 0 || scaling > 1.0 {
+            what.push_str(&format!(
+                "; the velocity/acceleration limits slowed {limited} steps, time scaling x{scaling:.2}"
+            ));
+        }
+        let mut status = Status::accepted(goal.input, level, what, Some(&goal.stamp))
+            .with("points", traj.points.len())
+            .with("final_error", format!("{final_error:.3e}"))
+            .with("plan_us", format!("{plan_us:.0}"))
+            .with("link_coupling", if coupled { "on" } else { "off" })
+            .with("goal", format!("{:?}", goal.positions))
+            .with(
+                "kinematic_limits",
+                if self.kinematic.is_some() {
+                    "on"
+                } else {
+                    "off"
+                },
+            )
+            .with("kinematic_limited_steps", limited)
+            .with("time_scaling", format!("{scaling:.3}"));
+        status
+            .values
+            .extend(report_values(&self.links.report(plan, &self.obstacles)));
+        status
+    }
+
+    /// Sets the velocity and acceleration limits of every plan and online motion.
+    pub fn set_kinematic_limits(&mut self, kin: Option<cdmp::KinematicLimits>) {
+        self.kinematic = kin;
     }
 
     /// `/cdmp/limits`.

@@ -69,6 +69,7 @@ impl NodeState {
             duration_s: self.cfg.plan.duration_s,
             dt_s: self.cfg.plan.dt_s,
             obstacles: &self.obstacles,
+            kinematic: self.kinematic.as_ref(),
         };
         let it = match self.planner.integrator(&req) {
             Ok(it) => it,
@@ -144,7 +145,9 @@ impl NodeState {
         let (input, stamp) = (m.input, m.stamp.clone());
         m.segments += 1;
         let segments = m.segments;
-        if let Err(e) = validate::check_segment(&traj, &names, &self.limits, last) {
+        if let Err(e) = validate::check_segment(&traj, &names, &self.limits, last)
+            .and_then(|()| validate::check_kinematic(&traj, self.kinematic.as_ref()))
+        {
             self.online = None;
             return vec![Output::Status(Status::rejected(
                 input,
