@@ -73,8 +73,8 @@ CASES = [
     ("goal-unknown-joint", "/cdmp/goal", goal(["r_elbow"], [1.0]), "name[0] = 'r_elbow' is not an active joint"),
     ("goal-duplicate-joint", "/cdmp/goal", goal(["l_elbow", "l_elbow"], [1.0, 1.1]), "name[1] = 'l_elbow' appears more than once"),
     ("goal-empty", "/cdmp/goal", goal([], []), "the goal is empty"),
-    ("goal-outside-limits", "/cdmp/goal", goal(["l_elbow"], [2.5]), "position[0] (l_elbow) = 2.5 is not strictly inside the active limits [0.2618, 1.85]"),
-    ("goal-on-limit", "/cdmp/goal", goal(["l_elbow"], [1.85]), "= 1.85 is not strictly inside"),
+    ("goal-outside-limits", "/cdmp/goal", goal(["l_elbow"], [2.5]), "position[0] (l_elbow) = 2.5 is not strictly inside the active limits [0.2617993877991494, 1.8500490071139892]"),
+    ("goal-on-limit", "/cdmp/goal", goal(["l_elbow"], [1.8500490071139892]), "= 1.8500490071139892 is not strictly inside"),
     ("goal-huge", "/cdmp/goal", goal(["torso_pitch"], [1e308]), "position[0] (torso_pitch) = 1e308 is not strictly inside"),
     ("point-nan", "/cdmp/goal_point", point(NAN, 0.1, 0.8), "point.x = NaN is not finite"),
     ("point-frame", "/cdmp/goal_point", point(0.3, 0.1, 0.8, "camera"), "header.frame_id = 'camera' is not an accepted frame"),
@@ -83,7 +83,7 @@ CASES = [
     ("limits-equal", "/cdmp/limits", limits(["torso_yaw"], [0.1], [0.1]), "must be < upper[0] = 0.1"),
     ("limits-nan", "/cdmp/limits", limits(["l_elbow"], [NAN], [1.5]), "lower[0] (l_elbow) = NaN is not finite"),
     ("limits-exclude-state", "/cdmp/limits", limits(["l_elbow"], [1.0], [1.5]), "limits [1, 1.5] of joint 0 (l_elbow) exclude its current position 0.7854"),
-    ("limits-beyond-hardware", "/cdmp/limits", limits(["l_elbow"], [0.3], [1e9]), "upper[0] (l_elbow) = 1e9 is above the hardware limit 1.85"),
+    ("limits-beyond-hardware", "/cdmp/limits", limits(["l_elbow"], [0.3], [1e9]), "upper[0] (l_elbow) = 1e9 is above the hardware limit 1.8500490071139892"),
     ("limits-length-mismatch", "/cdmp/limits", limits(["l_elbow", "torso_yaw"], [0.3], [1.5, 0.5]), "lower has 1 entries but name has 2"),
     ("limits-empty", "/cdmp/limits", limits([], [], []), "the limits are empty"),
     ("limits-unknown-joint", "/cdmp/limits", limits(["neck_pitch"], [0.0], [1.0]), "name[0] = 'neck_pitch' is not an active joint"),
@@ -191,7 +191,7 @@ def _with_state(client, positions, names=None):
 
 
 @pytest.mark.parametrize("elbow, expected", [
-    (2.35, "the measured l_elbow = 2.35 lies outside the active limits [0.2618, 1.85] by"),
+    (2.35, "the measured l_elbow = 2.35 lies outside the active limits [0.2617993877991494, 1.8500490071139892] by"),
     (1e308, "the measured l_elbow = 1e308 lies outside the active limits"),
 ])
 def test_start_far_outside_the_limits_is_refused_not_pulled(rig, elbow, expected):
@@ -219,7 +219,7 @@ def test_start_just_outside_is_pulled_and_the_plan_starts_at_the_robot(rig):
     node, client = rig
     state = list(HOME)
     j = JOINTS.index("l_elbow")
-    state[j] = 1.85 + 1e-4
+    state[j] = UPPER[j] + 1e-4
     restore = _with_state(client, state)
     try:
         n0 = len(client.trajectories)
@@ -227,7 +227,7 @@ def test_start_just_outside_is_pulled_and_the_plan_starts_at_the_robot(rig):
         assert st is not None and st.accepted and "pulled inside" in st.message, st
         wait_for(lambda: len(client.trajectories) > n0, 5.0, "a trajectory")
         first = list(client.trajectories[-1][1].points[0].positions)
-        margin = 0.001 * 0.5 * (1.85 - 0.2618)
+        margin = 0.001 * 0.5 * (UPPER[j] - LOWER[j])
         assert abs(first[j] - state[j]) <= 2 * margin + 1e-9, (first[j], state[j])
     finally:
         restore()
@@ -248,7 +248,8 @@ def test_limits_then_a_state_outside_them_is_refused(rig):
         assert "the measured l_elbow = 0.3 lies outside the active limits [0.5, 1.5]" in st.message, st.message
     finally:
         restore()
-        st = client.wait_status(client.publish_limits(["l_elbow"], [0.2618], [1.85]), timeout=5.0)
+        j = JOINTS.index("l_elbow")
+        st = client.wait_status(client.publish_limits(["l_elbow"], [LOWER[j]], [UPPER[j]]), timeout=5.0)
         assert st is not None and st.accepted, st
 
 
