@@ -8,6 +8,7 @@
 //! thread of its own (`learn::service`); plans take about a millisecond and run inline.
 //! `ROS_DOMAIN_ID` is read here (ros2-client's `Context::new` ignores it).
 
+pub mod checks;
 pub mod config;
 pub mod state;
 pub mod validate;

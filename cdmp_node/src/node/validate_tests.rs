@@ -1,6 +1,7 @@
 //! Unit tests of the message validation.
 
 use super::*;
+use crate::node::checks::check_trajectory;
 use crate::ros::convert::{duration, joint_trajectory};
 use crate::ros::msgs::Duration;
 use crate::ros::msgs::{LinkDistance, Point, Vector3};

@@ -25,6 +25,7 @@ use cdmp::planning::{
     GoalSolver, LinkCouplingSource, NoLinkCoupling, Obstacles, PlanRequest, Planner,
 };
 
+use super::checks;
 use super::validate::{self, Rejected, F};
 use crate::ros::convert;
 
@@ -412,9 +413,9 @@ impl NodeState {
         let tol: Vec<f64> = (0..self.names().len())
             .map(|i| 2.0 * validate::start_margin(&self.limits, i, self.cfg.plan.start_policy))
             .collect();
-        let checked = validate::check_trajectory(&traj, self.names(), &self.limits)
-            .and_then(|()| validate::check_start_and_hard(&traj, &measured, &tol, &self.hard))
-            .and_then(|()| validate::check_kinematic(&traj, self.kinematic.as_ref()));
+        let checked = checks::check_trajectory(&traj, self.names(), &self.limits)
+            .and_then(|()| checks::check_start_and_hard(&traj, &measured, &tol, &self.hard))
+            .and_then(|()| checks::check_kinematic(&traj, self.kinematic.as_ref()));
         if let Err(e) = checked {
             return reject(Rejected {
                 field: "trajectory".into(),

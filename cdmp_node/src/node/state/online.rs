@@ -7,7 +7,8 @@ use cdmp::planning::PlanRequest;
 use cdmp::{Coupling, NoCoupling};
 
 use super::{Level, NodeState, OnlineMotion, Output, PendingGoal, Status};
-use crate::node::validate::{self, Rejected};
+use crate::node::checks;
+use crate::node::validate::Rejected;
 use crate::ros::convert;
 
 impl NodeState {
@@ -145,8 +146,8 @@ impl NodeState {
         let (input, stamp) = (m.input, m.stamp.clone());
         m.segments += 1;
         let segments = m.segments;
-        if let Err(e) = validate::check_segment(&traj, &names, &self.limits, last)
-            .and_then(|()| validate::check_kinematic(&traj, self.kinematic.as_ref()))
+        if let Err(e) = checks::check_segment(&traj, &names, &self.limits, last)
+            .and_then(|()| checks::check_kinematic(&traj, self.kinematic.as_ref()))
         {
             self.online = None;
             return vec![Output::Status(Status::rejected(

@@ -186,10 +186,10 @@ fn online_mode_streams_bounded_segments_and_ends_at_rest() {
     assert!(finished && segs.len() >= 40, "{}", segs.len());
     let lim = n.limits().clone();
     for s in &segs[..segs.len() - 1] {
-        validate::check_segment(s, n.names(), &lim, false).expect("bounded");
+        checks::check_segment(s, n.names(), &lim, false).expect("bounded");
     }
     let last = segs.last().expect("segments");
-    validate::check_trajectory(last, n.names(), &lim).expect("final at rest");
+    checks::check_trajectory(last, n.names(), &lim).expect("final at rest");
     let end = &last.points[last.points.len() - 1].positions;
     assert!(
         (end[0] - 0.9).abs() < 2e-3 && (end[1] - 1.9).abs() < 2e-3,
