@@ -111,8 +111,12 @@ def main() -> int:
     for name, r in res.items():
         print(f"{name:<22}{r['imitate_s'] * 1e3:>14.3f}{r['rollout_s'] * 1e3:>14.3f}{r['final_error']:>20.2e}")
     ours = res["cdmp"]
+    print(f"{'cdmp (bounded CDMP)':<22}{'':>14}{ours['rollout_cdmp_s'] * 1e3:>14.3f}")
+    print(f"{'cdmp (CDMP, step())':<22}{'':>14}{ours['steps_cdmp_s'] * 1e3:>14.3f}")
     ratios = {
         "rollout_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / ours["rollout_s"],
+        "rollout_cdmp_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / ours["rollout_cdmp_s"],
+        "steps_cdmp_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / ours["steps_cdmp_s"],
         "rollout_vs_pydmps": res["pydmps"]["rollout_s"] / ours["rollout_s"],
         "imitate_vs_movement_primitives": res["movement_primitives"]["imitate_s"] / ours["imitate_s"],
         "imitate_vs_pydmps": res["pydmps"]["imitate_s"] / ours["imitate_s"],
@@ -124,6 +128,7 @@ def main() -> int:
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"results": res, "ratios": ratios}, f, indent=2)
+    print(f"ratio_cdmp_vs_movement_primitives: {ratios['rollout_cdmp_vs_movement_primitives']:.1f}")
     print(f"ratio_vs_movement_primitives: {ratios['rollout_vs_movement_primitives']:.1f}")
     return 0
 

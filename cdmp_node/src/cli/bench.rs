@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use cdmp::{Demonstration, DmpConfig, NoCoupling, Primitive, RolloutOptions};
+use cdmp::{Demonstration, DmpConfig, Limits, NoCoupling, Primitive, RolloutOptions};
 
 #[derive(clap::Args)]
 pub struct BenchArgs {
@@ -59,6 +59,36 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         t_rollout.push((t2 - t1).as_secs_f64());
         last = Some(tr);
     }
+    // the bounded rollout (a CDMP with limits 0.5 rad around the demonstration's range) and the
+    // same work one `Integrator::step` at a time (the online path)
+    let n = demo.n_dofs();
+    let (lo, hi): (Vec<f64>, Vec<f64>) = (0..n)
+        .map(|i| {
+            let (mn, mx) = demo
+                .positions
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                    (a.min(p[i]), b.max(p[i]))
+                });
+            (mn - 0.5, mx + 0.5)
+        })
+        .unzip();
+    let cdmp = Primitive::imitate(&cfg, &demo, Some(Limits::new(lo, hi)?))?;
+    let (mut t_cdmp, mut t_step) = (Vec::new(), Vec::new());
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        let tr = cdmp.rollout(&start, &goal, &opts, &mut NoCoupling)?;
+        t_cdmp.push(t0.elapsed().as_secs_f64());
+        std::hint::black_box(&tr);
+        let mut it = cdmp.integrator(&start, &goal, opts.tau)?;
+        let t1 = Instant::now();
+        let mut acc = 0.0;
+        for _ in 0..a.steps {
+            acc += it.step(a.dt, &mut NoCoupling).y[0];
+        }
+        t_step.push(t1.elapsed().as_secs_f64());
+        std::hint::black_box(acc);
+    }
     let out = serde_json::json!({
         "library": "cdmp",
         "n_dofs": demo.n_dofs(),
@@ -67,6 +97,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         "reps": reps,
         "imitate_s": median(t_imitate),
         "rollout_s": median(t_rollout),
+        "rollout_cdmp_s": median(t_cdmp),
+        "steps_cdmp_s": median(t_step),
     });
     if let (Some(path), Some(tr)) = (&a.dump, &last) {
         std::fs::write(path, serde_json::to_string(&tr.positions)?)?;
