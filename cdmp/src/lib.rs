@@ -1,8 +1,11 @@
 //! # cdmp — Constrained Dynamic Movement Primitives
 //!
 //! The core library of cdmp: discrete DMPs in the Ijspeert et al. (2013) form, their bounded
-//! variant (CDMPs, Duan et al.), coupling terms, kinematics and PI² learning. No ROS, no I/O, no
-//! clock: the ROS 2 node and the command-line tool in `src/bin/cdmp` are thin shells around it.
+//! variant (CDMPs, Duan et al.) with velocity and acceleration limits on top ([`feasible`]),
+//! coupling terms, kinematics, planning ([`planning`]: planners, obstacles, IK goals, link
+//! coupling), PI² ([`pi2`]) and its learning session ([`learning`]), and the paper's tasks
+//! ([`tasks`]). No ROS, no CLI, no plotting, no clock, no threads: the ROS 2 node and the
+//! command-line tool (crate `cdmp_node`, binary `cdmp`) are thin shells around it.
 //!
 //! Equation numbers refer to the paper "Constrained DMPs for Feasible Skill Learning on Humanoid
 //! Robots".
@@ -17,6 +20,11 @@
 //! let opts = RolloutOptions::default();
 //! let a = cdmp.rollout(&[0.2], &[0.8], &opts, &mut push).unwrap();
 //! assert_eq!(a.limit_violations(&lim), 0);
+//! // with velocity and acceleration limits too: every sample inside all three bounds
+//! let kin = cdmp::KinematicLimits::new(vec![0.5], vec![5.0]).unwrap();
+//! let bounded = cdmp.clone().with_kinematic_limits(Some(kin)).unwrap();
+//! let b = bounded.rollout(&[0.2], &[0.8], &opts, &mut push).unwrap();
+//! assert!(b.velocities.iter().all(|v| v.abs() <= 0.5) && b.limit_violations(&lim) == 0);
 //! ```
 
 #![warn(missing_docs)]
