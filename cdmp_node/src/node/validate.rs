@@ -123,8 +123,10 @@ fn same_len(field: &str, len: usize, name_field: &str, n: usize) -> Checked<()> 
 /// Other joints in the message are ignored; every active joint must be present and finite.
 pub fn measured_state(msg: &JointState, names: &[String]) -> Checked<Vec<f64>> {
     same_len("position", msg.position.len(), "name", msg.name.len())?;
+    // O(n) even for a hostile message with many names
+    let mut seen = std::collections::HashMap::with_capacity(msg.name.len());
     for (i, n) in msg.name.iter().enumerate() {
-        if let Some(j) = msg.name[..i].iter().position(|m| m == n) {
+        if let Some(j) = seen.insert(n.as_str(), i) {
             return Err(Rejected::new(
                 format!("name[{i}]"),
                 format!("'{n}'"),
