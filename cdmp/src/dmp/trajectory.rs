@@ -71,6 +71,20 @@ impl Trajectory {
             .count()
     }
 
+    /// Number of samples with a velocity or acceleration beyond `k` (a relative slack of 1e-8
+    /// for rounding).
+    pub fn kinematic_violations(&self, k: &crate::feasible::KinematicLimits) -> usize {
+        let n = self.n_dofs;
+        (0..self.len())
+            .filter(|&s| {
+                (0..n.min(k.n_dofs())).any(|i| {
+                    self.velocities[s * n + i].abs() > k.v_max()[i] * (1.0 + 1e-8)
+                        || self.accelerations[s * n + i].abs() > k.a_max()[i] * (1.0 + 1e-8)
+                })
+            })
+            .count()
+    }
+
     /// True when every position, velocity and acceleration is finite.
     pub fn is_finite(&self) -> bool {
         self.positions

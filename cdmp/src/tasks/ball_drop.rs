@@ -446,6 +446,13 @@ impl BallDropTask {
         tr.limit_violations(&self.limits)
     }
 
+    /// Samples of `tr` beyond the task's velocity and acceleration limits (0 without any).
+    pub fn kinematic_violations(&self, tr: &Trajectory) -> usize {
+        self.primitive
+            .kinematic_limits()
+            .map_or(0, |k| tr.kinematic_violations(k))
+    }
+
     /// The cost of Eq. 40-41 from a simulator's report: squared torque and acceleration norms at
     /// `sample_dt`, the final end-effector position, the outcome.
     #[allow(clippy::too_many_arguments)]

@@ -116,9 +116,11 @@ impl<T: Transport> BridgeEvaluator<T> {
         let mut reqs = Vec::with_capacity(rollouts.len());
         for (k, r) in rollouts.iter().enumerate() {
             let v = self.task.limit_violations(&r.trajectory);
-            if v > 0 || !r.trajectory.is_finite() {
+            let kv = self.task.kinematic_violations(&r.trajectory);
+            if v > 0 || kv > 0 || !r.trajectory.is_finite() {
                 bail!(
-                    "rollout {} has {v} samples outside the CDMP limits (or is not finite): not sent",
+                    "rollout {} has {v} samples outside the CDMP limits and {kv} beyond the velocity or \
+                     acceleration limits (or is not finite): not sent",
                     k + 1
                 );
             }
