@@ -152,27 +152,6 @@ impl ArmModel {
         &self.chain
     }
 
-    /// Factor on the link field strength of the robot config.
-    pub fn field_factor(&self) -> f64 {
-        self.field_factor
-    }
-
-    /// Sets the factor on the link field strength (finite and >= 0).
-    ///
-    /// # Errors
-    /// [`CdmpError::InvalidParameter`] otherwise.
-    pub fn set_field_factor(&mut self, factor: f64) -> Result<()> {
-        if !(factor.is_finite() && factor >= 0.0) {
-            return Err(CdmpError::InvalidParameter {
-                field: "kinematics.link_field_factor".into(),
-                value: factor,
-                reason: "must be finite and >= 0".into(),
-            });
-        }
-        self.field_factor = factor;
-        Ok(())
-    }
-
     /// The IK solver of Cartesian goals with a position `tolerance` [m].
     pub fn ik(&self, tolerance: f64) -> IkSolver {
         IkSolver {

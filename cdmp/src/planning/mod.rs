@@ -331,7 +331,6 @@ impl CdmpCachedPlanner {
             let demo = self.demonstration(limits, duration);
             let prim = Primitive::imitate(&self.dmp, &demo, Some(limits.clone()))?
                 .with_kinematic_limits(kin.cloned())?;
-            self.cache = None;
             return Ok(&self
                 .cache
                 .insert((limits.clone(), duration, kin.cloned(), prim))
