@@ -5,8 +5,12 @@
 # failure or Ctrl-C.
 #
 #   launch_scripts/ball_drop.sh [--runs 10] [--out results/ball_drop] [--bridges 2] [--updates 12]
-#       [--rollouts 5] [--seed0 1] [--timeout 30] [--speedup] [--no-snapshots]
+#       [--rollouts 5] [--seed0 1] [--timeout 30] [--speedup] [--no-snapshots] [--no-control]
+#       [--set KEY=VALUE]...
 #
+# The plain-DMP control (same task, noise, seeds and updates with an unbounded DMP) runs after
+# the CDMP runs into DIR/control/ unless --no-control. --set is passed to every `cdmp learn`
+# (e.g. --set ball_drop.pi2.h=5; see `cdmp learn --help`).
 # --speedup: one more learning run (seed0) with 1 bridge and with all bridges, timed
 # (DIR/speedup.json). Requires `cargo build --release` and the venv (launch_scripts/setup.sh).
 set -euo pipefail
@@ -15,7 +19,8 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 source "$here/env.sh"
 
 runs=10 out="$CDMP_ROOT/results/ball_drop" bridges=2 updates=12 rollouts=5 seed0=1 timeout=30
-speedup=0 snapshots=1
+speedup=0 snapshots=1 control=1
+sets=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --runs) runs="$2"; shift 2 ;;
@@ -27,7 +32,9 @@ while [ $# -gt 0 ]; do
     --timeout) timeout="$2"; shift 2 ;;
     --speedup) speedup=1; shift ;;
     --no-snapshots) snapshots=0; shift ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    --no-control) control=0; shift ;;
+    --set) sets+=(--set "$2"); shift 2 ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
     *) echo "ball_drop.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -39,8 +46,8 @@ done
 [ -x "$CDMP_BIN" ] || { echo "ball_drop.sh: $CDMP_BIN missing: run cargo build --release" >&2; exit 2; }
 
 out="$(realpath -m "$out")"
-mkdir -p "$out/runs" "$out/logs"
-rm -f "$out"/runs/skill_*.json
+mkdir -p "$out/runs" "$out/logs" "$out/control/runs"
+rm -f "$out"/runs/skill_*.json "$out"/control/runs/skill_*.json
 # a private domain unless the caller chose one
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$((120 + $$ % 100))}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
@@ -68,9 +75,11 @@ done
 bridge_list="$(IFS=,; echo "${names[*]}")"
 echo "[ball_drop] ROS_DOMAIN_ID=$ROS_DOMAIN_ID, bridges $bridge_list, $runs runs x $updates updates x $rollouts rollouts -> $out"
 
-learn() {  # seed bridges outdir logname
-  "$CDMP_BIN" learn --task ball_drop --updates "$updates" --rollouts "$rollouts" --seed "$1" \
-    --bridges "$2" --timeout "$timeout" --out "$3" 2> >(tee "$out/logs/$4.log" >&2)
+learn() {  # seed bridges outdir logname [more cdmp learn arguments]
+  local seed="$1" br="$2" dir="$3" log="$4"
+  shift 4
+  "$CDMP_BIN" learn --task ball_drop --updates "$updates" --rollouts "$rollouts" --seed "$seed" \
+    --bridges "$br" --timeout "$timeout" --out "$dir" "${sets[@]}" "$@" 2> >(tee "$out/logs/$log.log" >&2)
 }
 
 failed=0
@@ -85,6 +94,20 @@ for r in $(seq 0 $((runs - 1))); do
 done
 t1=$(date +%s.%N)
 echo "[ball_drop] $runs runs in $(echo "$t1 - $t0" | bc) s ($failed failed)"
+
+ctrl_args=()
+if [ "$control" = 1 ]; then
+  for r in $(seq 0 $((runs - 1))); do
+    seed=$((seed0 + r))
+    echo "[ball_drop] plain-DMP control run $((r + 1))/$runs (seed $seed)"
+    if ! learn "$seed" "$bridge_list" "$out/control/runs" "control_seed$seed" \
+        --set ball_drop.policy=dmp >/dev/null; then
+      echo "[ball_drop] control run with seed $seed FAILED (log: $out/logs/control_seed$seed.log)" >&2
+      failed=$((failed + 1))
+    fi
+  done
+  ctrl_args=(--control "$out/control/runs")
+fi
 
 sp_args=()
 if [ "$speedup" = 1 ]; then
@@ -103,6 +126,6 @@ fi
 
 snap_args=()
 [ "$snapshots" = 1 ] || snap_args=(--no-snapshots)
-python "$here/ball_drop.py" --out "$out" "${sp_args[@]}" "${snap_args[@]}"
+python "$here/ball_drop.py" --out "$out" "${sp_args[@]}" "${snap_args[@]}" "${ctrl_args[@]}"
 echo "[ball_drop] summary: $out/summary.json"
 [ "$failed" = 0 ]

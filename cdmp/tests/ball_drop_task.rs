@@ -201,3 +201,150 @@ fn pi2_finds_the_cup_on_the_model() {
     assert!(firsts.iter().filter(|f| f.is_some()).count() >= seeds as usize - 1);
     assert!(finals >= seeds as usize - 1);
 }
+
+#[test]
+fn initial_policy_is_the_imitated_straight_line_per_joint() {
+    let s = BallDropSettings::default();
+    let t = task(&s).unwrap();
+    let mut c = t.coupling().unwrap();
+    let tr = t
+        .primitive
+        .rollout(
+            &t.start,
+            &t.goal,
+            &t.rollout_options(),
+            &mut cdmp::NoCoupling,
+        )
+        .unwrap();
+    // every joint follows its line start + (goal - start) t / T: the DMP starts at rest, so it
+    // lags at first; from a quarter of the movement on it is within 15 % of the joint's travel
+    for i in 0..t.start.len() {
+        let travel = (t.goal[i] - t.start[i]).abs().max(1e-3);
+        for k in 0..tr.len() {
+            let u = tr.times[k] / s.duration;
+            let line = t.start[i] + (t.goal[i] - t.start[i]) * u;
+            let e = (tr.position(k)[i] - line).abs();
+            if u >= 0.25 {
+                assert!(
+                    e < 0.15 * travel,
+                    "{} at t = {}: {e} of {travel}",
+                    t.joint_names[i],
+                    tr.times[k]
+                );
+            }
+        }
+        assert!((tr.position(tr.len() - 1)[i] - t.goal[i]).abs() < 0.02 * travel + 1e-4);
+    }
+    // its parameters are small in state units (the g_N term is then a regulariser, not a wall)
+    let l = t.learner(s.pi2.clone()).unwrap();
+    assert!(l.theta_norm_sq() < 10.0, "{}", l.theta_norm_sq());
+    // with the board coupling it still stays inside the limits
+    let tr = t
+        .primitive
+        .rollout(&t.start, &t.goal, &t.rollout_options(), &mut c)
+        .unwrap();
+    assert_eq!(t.limit_violations(&tr), 0);
+}
+
+#[test]
+fn the_plain_dmp_control_is_unbounded_with_the_same_noise_near_the_start() {
+    use cdmp::tasks::ball_drop::PolicyKind;
+    let s = BallDropSettings {
+        policy: PolicyKind::Dmp,
+        ..Default::default()
+    };
+    let t = task(&s).unwrap();
+    assert!(t.primitive.limits().is_none() && t.primitive.kinematic_limits().is_none());
+    let cfg = t.pi2_config(s.pi2.clone());
+    assert_eq!(cfg.dof_noise_scale.len(), t.start.len());
+    for (i, k) in cfg.dof_noise_scale.iter().enumerate() {
+        // dq/dxi of the CDMP at the start: h (1 - u^2), u the start's place in the range
+        let (c, h) = (t.limits.centre(i), t.limits.half_range(i));
+        let u = (t.start[i] - c) / h;
+        assert!((k - h * (1.0 - u * u)).abs() < 1e-12 && *k > 0.0);
+    }
+    // the CDMP keeps its own units
+    let cdmp_task = task(&BallDropSettings::default()).unwrap();
+    assert!(cdmp_task
+        .pi2_config(s.pi2.clone())
+        .dof_noise_scale
+        .is_empty());
+    // max_excess / samples_outside on hand-made rows
+    let tp = t
+        .joint_names
+        .iter()
+        .position(|n| n == "torso_pitch")
+        .unwrap();
+    let mut row = t.start.clone();
+    row[tp] = -0.30;
+    let mut rows = t.start.clone();
+    rows.extend_from_slice(&row);
+    assert_eq!(t.samples_outside(&rows), 1);
+    assert!((t.max_excess(&rows) - 0.03).abs() < 1e-12);
+}
+
+/// Seeded: PI² exploration with huge per-step and per-rollout noise, every parameter-cost
+/// mode, never leaves the limits (position, velocity, acceleration) with the CDMP, while the
+/// plain-DMP control under the same noise does.
+#[test]
+fn exploration_with_any_noise_stays_inside_the_limits_only_with_the_cdmp() {
+    use cdmp::pi2::NoiseMode;
+    use cdmp::tasks::ball_drop::{ParameterCost, PolicyKind};
+    let mut outside_dmp = 0;
+    for (case, (sigma, goal_sigma, mode, pc)) in [
+        (0.05, 0.1, NoiseMode::PerStep, ParameterCost::ControlCost),
+        (5.0, 3.0, NoiseMode::PerStep, ParameterCost::NoiseFree),
+        (50.0, 0.5, NoiseMode::PerRollout, ParameterCost::Noisy),
+        (1e3, 20.0, NoiseMode::PerStep, ParameterCost::ControlCost),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for policy in [PolicyKind::Cdmp, PolicyKind::Dmp] {
+            let mut s = BallDropSettings {
+                policy,
+                parameter_cost: pc,
+                ..Default::default()
+            };
+            s.pi2.shape_noise_std = sigma;
+            s.pi2.goal_noise_std = goal_sigma;
+            s.pi2.noise_mode = mode;
+            s.pi2.seed = 100 + case as u64;
+            let t = task(&s).unwrap();
+            let mut l = t.learner(s.pi2.clone()).unwrap();
+            let mut c = t.coupling().unwrap();
+            let mut bad = 0;
+            let mut eval = |rs: &[Rollout]| -> cdmp::Result<Vec<RolloutCost>> {
+                rs.iter()
+                    .map(|r| {
+                        let tr = &r.trajectory;
+                        assert!(tr.is_finite(), "case {case}: not finite");
+                        bad += t.limit_violations(tr) + t.kinematic_violations(tr);
+                        let (x, ok) = t.model_outcome(tr)?;
+                        let z = vec![0.0; tr.len()];
+                        Ok(ball_drop_cost(
+                            &s.weights,
+                            &z,
+                            &z,
+                            r.theta_norm_sq,
+                            s.dt,
+                            x,
+                            ok,
+                        ))
+                    })
+                    .collect()
+            };
+            for _ in 0..3 {
+                l.next_iter_coupled(&mut eval, &mut c).unwrap();
+            }
+            match policy {
+                PolicyKind::Cdmp => assert_eq!(bad, 0, "case {case}: CDMP left the limits"),
+                PolicyKind::Dmp => outside_dmp += bad,
+            }
+        }
+    }
+    assert!(
+        outside_dmp > 0,
+        "the unbounded control must leave the limits under this noise"
+    );
+}

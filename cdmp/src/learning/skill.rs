@@ -15,11 +15,25 @@ pub struct RolloutRecord {
     pub cost: f64,
     /// Ball in the cup.
     pub success: bool,
-    /// Samples of the sent trajectory outside the CDMP limits (checked before sending; always 0:
-    /// a rollout with any is not sent).
+    /// Samples of the sent trajectory outside the task's limits (checked before sending: a CDMP
+    /// rollout with any is not sent; the plain-DMP control sends them and counts them).
     pub sent_limit_violations: usize,
-    /// Physics steps where the bridge measured a position outside the CDMP limits.
+    /// Physics steps where the bridge measured a position outside its CDMP limits (the robot
+    /// config's, not the task's narrower torso pitch bound).
     pub bridge_limit_violations: u32,
+    /// Largest excess of the sent trajectory beyond the task's limits [rad] (0 inside).
+    #[serde(default)]
+    pub sent_max_excess_rad: f64,
+    /// Measured samples (the bridge's reply) with a joint outside the task's limits.
+    #[serde(default)]
+    pub measured_limit_violations: usize,
+    /// Largest excess of a measured position beyond the task's limits [rad] (0 inside).
+    #[serde(default)]
+    pub measured_max_excess_rad: f64,
+    /// The sent trajectory's positions, row-major `[sample][joint]` [rad] (Fig. 5 draws the
+    /// exploratory ones; empty in files of older versions).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub positions: Vec<f64>,
     /// Final end-effector position [m].
     pub x_final: [f64; 3],
     /// Final ball position [m].

@@ -13,7 +13,10 @@
 //!   over k per step (uniform when all costs are equal) — [`costs_to_weights`].
 //! * `dTheta_i = sum_k P_ik M_ik eps_ik` (Eq. 35); time average weighted by `(N - i) psi_j,i`
 //!   (Eq. 36); `Theta += dTheta` (Eq. 37); `g += sum_k P_0k eps_g,k` (Eq. 38-39).
-//! * The exploration noise decays by a constant factor after each update.
+//! * The exploration noise may decay by a constant factor after each update (1: none).
+//! * Units ([`ParameterUnits`]): PI² runs on `w / scale` with `scale` per weight (1 for forcing
+//!   units; `a_z b_z / c_j` for state units, times a per-DoF factor), noise, projection,
+//!   control cost and norms included, and maps the update back to the forcing weights.
 //!
 //! The learner is shaped like an argmin solver: a [`RolloutEvaluator`] (the problem: batch cost of
 //! K trajectories, so rollouts may run in parallel on several simulators) and [`Pi2::next_iter`].
@@ -31,6 +34,37 @@ use serde::{Deserialize, Serialize};
 use crate::coupling::{Coupling, NoCoupling};
 use crate::dmp::{Primitive, RolloutOptions, Trajectory};
 use crate::error::{check_finite, CdmpError, Result};
+
+/// The units of the shape parameters in which noise is drawn, norms are taken and the control cost
+/// is charged. PI² runs in these units and maps its update back to the forcing weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ParameterUnits {
+    /// The forcing-term weights as they are.
+    #[default]
+    Forcing,
+    /// DMP-state units: weight `w_j` counts as `w_j c_j / (a_z b_z)`, the displacement of the
+    /// DMP state (`xi` for a CDMP, rad for a plain DMP) that the weight causes, held, where its
+    /// basis is active (`c_j` its centre in phase). A held noise of std 0.1 then moves the
+    /// trajectory by the order of 0.1 (about 0.03-0.05 with independent noise on overlapping
+    /// bases) early and late alike; equal forcing noise acts through the phase `s` and leaves the
+    /// end of the movement unexplored.
+    State,
+}
+
+/// What [`Rollout::theta_norm_sq`] reports for an exploratory rollout (the evaluator may charge
+/// it, as the `g_N Theta^T Theta` term of Eq. 40 does).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ThetaNorm {
+    /// `|Theta + eps|^2` of the rollout's (first) noisy parameters.
+    #[default]
+    Noisy,
+    /// `|Theta|^2` of the noise-free policy: equal for all K rollouts of an update.
+    NoiseFree,
+    /// 0: the parameter cost is charged as the control cost of Eq. 34 instead.
+    Omitted,
+}
 
 /// How exploration noise is drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -63,6 +97,13 @@ pub struct Pi2Config {
     pub control_cost: f64,
     /// Use every k-th time step in the update (1 = all; the cost-to-go still sums all steps).
     pub update_stride: usize,
+    /// Units of the shape noise, of the norms and of the control cost.
+    pub parameter_units: ParameterUnits,
+    /// What the rollouts report as `theta_norm_sq`.
+    pub theta_norm: ThetaNorm,
+    /// Per-DoF factor on the shape and goal noise (empty: 1 for every DoF). The units of that
+    /// DoF's parameters scale with it.
+    pub dof_noise_scale: Vec<f64>,
     /// Learn the shape weights.
     pub learn_shape: bool,
     /// Learn the goal.
@@ -82,6 +123,9 @@ impl Default for Pi2Config {
             h: 10.0,
             control_cost: 0.0,
             update_stride: 1,
+            parameter_units: ParameterUnits::Forcing,
+            theta_norm: ThetaNorm::Noisy,
+            dof_noise_scale: Vec::new(),
             learn_shape: true,
             learn_goal: true,
             seed: 1,
@@ -123,6 +167,15 @@ impl Pi2Config {
         }
         if self.update_stride == 0 {
             return bad("update_stride", 0.0, "must be >= 1");
+        }
+        for (d, &v) in self.dof_noise_scale.iter().enumerate() {
+            if !(v.is_finite() && v > 0.0 && v <= 1e6) {
+                return bad(
+                    &format!("dof_noise_scale[{d}]"),
+                    v,
+                    "must be finite, > 0 and <= 1e6",
+                );
+            }
         }
         Ok(())
     }
@@ -213,6 +266,10 @@ pub struct Pi2 {
     update: usize,
     shape_std: f64,
     goal_std: f64,
+    /// Forcing units per parameter unit, per weight (`n_dofs * n_basis`).
+    scale: Vec<f64>,
+    /// Goal noise factor per DoF.
+    dof_scale: Vec<f64>,
 }
 
 /// Noise of one rollout: per update step (index into the strided steps) or constant.
@@ -235,7 +292,32 @@ impl Pi2 {
         policy.to_dmp_space("start", start)?;
         let goal_x = policy.to_dmp_space("goal", goal)?;
         let rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let (n, nb) = (policy.n_dofs(), policy.n_basis());
+        let dof_scale = if cfg.dof_noise_scale.is_empty() {
+            vec![1.0; n]
+        } else {
+            if cfg.dof_noise_scale.len() != n {
+                return Err(CdmpError::SizeMismatch {
+                    field: "pi2.dof_noise_scale".into(),
+                    actual: cfg.dof_noise_scale.len(),
+                    expected: n,
+                });
+            }
+            cfg.dof_noise_scale.clone()
+        };
+        let per_basis: Vec<f64> = match cfg.parameter_units {
+            ParameterUnits::Forcing => vec![1.0; nb],
+            ParameterUnits::State => {
+                let k = policy.config().alpha_z * policy.config().beta_z;
+                policy.basis().centres().iter().map(|c| k / c).collect()
+            }
+        };
+        let scale = (0..n * nb)
+            .map(|i| dof_scale[i / nb] * per_basis[i % nb])
+            .collect();
         Ok(Self {
+            scale,
+            dof_scale,
             shape_std: cfg.shape_noise_std,
             goal_std: cfg.goal_noise_std,
             cfg,
@@ -290,8 +372,24 @@ impl Pi2 {
         Primitive::run(it, &self.opts, self.policy.tau(), coupling)
     }
 
-    fn theta_norm_sq(&self) -> f64 {
-        self.policy.weights().iter().map(|w| w * w).sum()
+    /// `|Theta|^2` of the current policy in [`Pi2Config::parameter_units`].
+    pub fn theta_norm_sq(&self) -> f64 {
+        self.policy
+            .weights()
+            .iter()
+            .zip(&self.scale)
+            .map(|(w, s)| (w / s) * (w / s))
+            .sum()
+    }
+
+    /// The shape weights of the current policy in [`Pi2Config::parameter_units`].
+    pub fn parameters(&self) -> Vec<f64> {
+        self.policy
+            .weights()
+            .iter()
+            .zip(&self.scale)
+            .map(|(w, s)| w / s)
+            .collect()
     }
 
     /// Runs one rollout with the given noise; `steps` are the stored steps of per-step noise.
@@ -315,9 +413,10 @@ impl Pi2 {
         // Eq. 33: the goal system relaxes towards the noisy goal
         it.set_goal_dmp_space(&goal)?;
         let base = self.policy.weights().to_vec();
+        let scale = &self.scale;
         let set = |it: &mut crate::dmp::Integrator, e: &[f64]| {
-            for ((w, b), e) in it.weights_mut().iter_mut().zip(&base).zip(e) {
-                *w = b + e;
+            for (((w, b), e), s) in it.weights_mut().iter_mut().zip(&base).zip(e).zip(scale) {
+                *w = b + s * e;
             }
         };
         if noise.shape.len() == 1 {
@@ -384,7 +483,9 @@ impl Pi2 {
                         .collect()
                 })
                 .collect();
-            let goal = (0..n).map(|_| goal_std * gaussian(&mut self.rng)).collect();
+            let goal = (0..n)
+                .map(|d| goal_std * self.dof_scale[d] * gaussian(&mut self.rng))
+                .collect();
             noises.push(Noise { shape, goal });
         }
         noises
@@ -431,8 +532,9 @@ impl Pi2 {
             }
         }
         if self.cfg.control_cost > 0.0 {
-            let theta = self.policy.weights().to_vec();
+            let theta = self.parameters();
             let mut m_eps = vec![0.0; nb];
+            let mut g = vec![0.0; nb];
             for (k, noise) in noises.iter().enumerate() {
                 // control cost per stored step, accumulated backwards
                 let mut acc = 0.0;
@@ -441,7 +543,8 @@ impl Pi2 {
                     let e = &noise.shape[si.min(noise.shape.len() - 1)];
                     let mut c = 0.0;
                     for d in 0..n {
-                        project(&psi[si], &e[d * nb..(d + 1) * nb], &mut m_eps);
+                        self.basis_in_units(&psi[si], d, &mut g);
+                        project(&g, &e[d * nb..(d + 1) * nb], &mut m_eps);
                         for j in 0..nb {
                             let v = theta[d * nb + j] + m_eps[j];
                             c += v * v;
@@ -452,6 +555,15 @@ impl Pi2 {
             }
         }
         s_to_go
+    }
+
+    /// The basis vector `g_t` of DoF `d` in parameter units (`f = g^T w = (g * scale)^T (w /
+    /// scale)`), so that the projection `M_t` of Eq. 34 acts on the parameters PI² explores.
+    fn basis_in_units(&self, psi: &[f64], d: usize, out: &mut [f64]) {
+        let nb = out.len();
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = psi[j] * self.scale[d * nb + j];
+        }
     }
 
     /// The shape update: per-step probability-weighted projected noise, time-averaged (Eq. 36).
@@ -466,13 +578,15 @@ impl Pi2 {
         let (n, nb) = (self.policy.n_dofs(), self.policy.n_basis());
         let mut new_w = self.policy.weights().to_vec();
         let mut m_eps = vec![0.0; nb];
+        let mut g = vec![0.0; nb];
         for d in 0..n {
             let mut per_step = Vec::with_capacity(steps.len());
             for si in 0..steps.len() {
                 let mut dtheta = vec![0.0; nb];
+                self.basis_in_units(&psi[si], d, &mut g);
                 for (k, noise) in noises.iter().enumerate() {
                     let e = &noise.shape[si.min(noise.shape.len() - 1)];
-                    project(&psi[si], &e[d * nb..(d + 1) * nb], &mut m_eps);
+                    project(&g, &e[d * nb..(d + 1) * nb], &mut m_eps);
                     for j in 0..nb {
                         dtheta[j] += probs[si][k] * m_eps[j];
                     }
@@ -481,7 +595,7 @@ impl Pi2 {
             }
             let avg = time_average(&per_step, psi, steps, n_samples);
             for j in 0..nb {
-                new_w[d * nb + j] += avg[j];
+                new_w[d * nb + j] += self.scale[d * nb + j] * avg[j];
             }
         }
         self.policy.set_weights(&new_w)
@@ -577,13 +691,16 @@ impl Pi2 {
         let mut rollouts = Vec::with_capacity(k_roll);
         for noise in &noises {
             let trajectory = self.noisy_rollout(noise, stride, coupling)?;
-            let theta: f64 = self
-                .policy
-                .weights()
-                .iter()
-                .zip(&noise.shape[0])
-                .map(|(w, e)| (w + e) * (w + e))
-                .sum();
+            let theta = match self.cfg.theta_norm {
+                ThetaNorm::Noisy => self
+                    .parameters()
+                    .iter()
+                    .zip(&noise.shape[0])
+                    .map(|(w, e)| (w + e) * (w + e))
+                    .sum(),
+                ThetaNorm::NoiseFree => self.theta_norm_sq(),
+                ThetaNorm::Omitted => 0.0,
+            };
             rollouts.push(Rollout {
                 trajectory,
                 theta_norm_sq: theta,
@@ -608,7 +725,8 @@ impl Pi2 {
         self.update += 1;
         let report = UpdateReport {
             update: self.update,
-            rollout_costs: costs.iter().map(RolloutCost::total).collect(),
+            // S_0k of Eq. 34: the evaluator's cost plus the control cost, when charged
+            rollout_costs: s_to_go[0].clone(),
             rollout_success: costs.iter().map(|c| c.success).collect(),
             eval_cost: ec.total(),
             eval_success: ec.success,

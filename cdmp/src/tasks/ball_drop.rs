@@ -3,9 +3,14 @@
 //!
 //! * Start posture: `[ball_drop.start]` of `config/scenes.toml`.
 //! * The cup is really at `[ball_drop.cup].position` (paper: (0.318, 0.113, 0.670) m) but the
-//!   initial straight-line (minimum-jerk) policy aims at a **wrong estimate** of it,
-//!   `cup + cup_estimate_offset`: its goal posture is the IK solution (inside the limits) for the
-//!   point `release_height` above the wrong estimate.
+//!   initial policy aims at a **wrong estimate** of it, `cup + cup_estimate_offset`: its goal
+//!   posture is the IK solution (inside the limits) for the point `release_height` above the
+//!   wrong estimate. The initial policy is, for each joint, the straight line in time from its
+//!   start to its goal position, imitated in exogenous space (the paper's).
+//! * PI² explores per time step (Eq. 32) with the shape noise in the units of `xi`
+//!   ([`crate::pi2::ParameterUnits::State`]) and charges `g_N Theta^T Theta` as the control cost
+//!   of Eq. 34 ([`ParameterCost`]). [`PolicyKind::Dmp`] is the control: the same task with an
+//!   unbounded plain DMP.
 //! * CDMP limits: those of `config/robot.toml` (default: the URDF's) with `torso_pitch` bounded to
 //!   `[-0.27, 0.32]` rad (the paper's bound).
 //! * The end-effector board coupling of Eq. 30-31 for the board of the scene: lower surface
@@ -26,10 +31,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::RobotConfig;
 use crate::coupling::{BoardField, CartesianField, EndEffectorCoupling};
-use crate::dmp::{DmpConfig, Primitive, RolloutOptions, Trajectory};
+use crate::dmp::{Demonstration, DmpConfig, ForcingScaling, Primitive, RolloutOptions, Trajectory};
 use crate::error::{CdmpError, Result};
 use crate::kinematics::{solve_position, Chain, IkOptions};
-use crate::pi2::{ball_drop_cost_resampled, BallDropWeights, Pi2, Pi2Config, RolloutCost};
+use crate::pi2::{
+    ball_drop_cost_resampled, BallDropWeights, ParameterUnits, Pi2, Pi2Config, RolloutCost,
+    ThetaNorm,
+};
 use crate::Limits;
 
 /// `[ball_drop.cup]` of scenes.toml.
@@ -117,6 +125,62 @@ impl BallDropScene {
     }
 }
 
+/// The initial policy of the learner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialPolicy {
+    /// The paper's: for each joint the straight line in time from its start to its goal
+    /// position over the movement's duration, imitated (in exogenous space for a CDMP).
+    #[default]
+    StraightLine,
+    /// The straight joint-space line with a minimum-jerk time profile, imitated.
+    MinJerk,
+    /// Zero shape weights: the DMP's own spring response towards the goal.
+    ZeroWeights,
+}
+
+/// How the `g_N Theta^T Theta` term of Eq. 40 enters the learning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ParameterCost {
+    /// As the control cost of the cost-to-go (Eq. 34) with `R = 2 g_N dt I` on the projected
+    /// noise `Theta + M_t eps_t`: per step `g_N |Theta + M_t eps_t|^2 dt`.
+    #[default]
+    ControlCost,
+    /// On the noise-free `Theta` of the update (equal for all its rollouts).
+    NoiseFree,
+    /// On each rollout's unprojected `Theta + eps` (what the first version did).
+    Noisy,
+}
+
+/// The policy that is learned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyKind {
+    /// The CDMP: every rollout inside the limits.
+    #[default]
+    Cdmp,
+    /// The control: a plain DMP in joint space, unbounded (no position, velocity or
+    /// acceleration bound), with the same exploration in joint space near the start (the noise of
+    /// each DoF scaled by the CDMP's `dq/dxi` at the start posture).
+    Dmp,
+}
+
+impl std::str::FromStr for PolicyKind {
+    type Err = CdmpError;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "cdmp" => Ok(Self::Cdmp),
+            "dmp" => Ok(Self::Dmp),
+            other => Err(CdmpError::UnknownName {
+                kind: "policy (use 'cdmp' or 'dmp')".into(),
+                name: other.into(),
+            }),
+        }
+    }
+}
+
 /// Settings of the task (`[ball_drop]` of config/learn.toml); defaults are the experiment's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -140,9 +204,18 @@ pub struct BallDropSettings {
     pub n_basis: usize,
     /// Use the board coupling of Eq. 30-31 in every rollout.
     pub board_coupling: bool,
-    /// Start from zero shape weights (the DMP's straight line in exogenous space, the paper's
-    /// "straight line" policy) instead of the imitated minimum-jerk line.
-    pub zero_initial_weights: bool,
+    /// The initial policy.
+    pub initial_policy: InitialPolicy,
+    /// Forcing-term scaling of the primitive (`fixed`: the learned shape does not rescale, or
+    /// flip, when the learned goal moves).
+    pub forcing_scaling: ForcingScaling,
+    /// How `g_N Theta^T Theta` enters (with `pi2.parameter_units`: `state` measures Theta in
+    /// the units of the DMP state).
+    pub parameter_cost: ParameterCost,
+    /// CDMP, or the plain-DMP control.
+    pub policy: PolicyKind,
+    /// Added to the scene's start posture, per joint [rad] (sensitivity studies).
+    pub start_offset: BTreeMap<String, f64>,
     /// Weights of Eq. 40-41.
     pub weights: BallDropWeights,
     /// PI² settings (K = `rollouts_per_update`, noise, decay, h, seed).
@@ -161,13 +234,19 @@ impl Default for BallDropSettings {
             sample_stride: 10,
             n_basis: 10,
             board_coupling: true,
-            zero_initial_weights: true,
+            initial_policy: InitialPolicy::StraightLine,
+            forcing_scaling: ForcingScaling::Fixed,
+            parameter_cost: ParameterCost::ControlCost,
+            policy: PolicyKind::Cdmp,
+            start_offset: BTreeMap::new(),
             weights: BallDropWeights::default(),
             pi2: Pi2Config {
                 rollouts_per_update: 5,
-                shape_noise_std: 0.3,
+                shape_noise_std: 0.05,
                 goal_noise_std: 0.1,
-                noise_decay: 0.9,
+                noise_decay: 1.0,
+                noise_mode: crate::pi2::NoiseMode::PerStep,
+                parameter_units: ParameterUnits::State,
                 ..Pi2Config::default()
             },
         }
@@ -222,6 +301,29 @@ impl BallDropSettings {
         if !(1..=200).contains(&self.n_basis) {
             return bad("n_basis", self.n_basis as f64, "must be in 1..=200");
         }
+        for (j, v) in &self.start_offset {
+            if !(v.is_finite() && v.abs() <= 1.0) {
+                return bad(
+                    &format!("start_offset.{j}"),
+                    *v,
+                    "must be finite, |offset| <= 1 rad",
+                );
+            }
+        }
+        if self.pi2.control_cost != 0.0 {
+            return bad(
+                "pi2.control_cost",
+                self.pi2.control_cost,
+                "is set by ball_drop.parameter_cost from weights.gamma_n: leave it 0",
+            );
+        }
+        if !self.pi2.dof_noise_scale.is_empty() {
+            return bad(
+                "pi2.dof_noise_scale",
+                self.pi2.dof_noise_scale.len() as f64,
+                "is set by ball_drop.policy: leave it empty",
+            );
+        }
         self.pi2.validate()
     }
 }
@@ -245,8 +347,8 @@ pub struct BallDropTask {
     pub ball: BallSpec,
     /// End-effector position at `goal` [m] (FK).
     pub goal_ee: [f64; 3],
-    /// The initial policy: the straight line start -> goal, bounded (zero shape weights by
-    /// default, else the imitated minimum-jerk line).
+    /// The initial policy ([`BallDropSettings::initial_policy`]): bounded for the CDMP, a plain
+    /// DMP for the control.
     pub primitive: Primitive,
     /// The board field of Eq. 30-31 (`None`: coupling disabled or no board in the scene).
     pub board: Option<BoardField>,
@@ -254,6 +356,52 @@ pub struct BallDropTask {
     pub settings: BallDropSettings,
     chain: Arc<Chain>,
     end_effector: String,
+}
+
+/// The initial policy from `start` to `goal` over the settings' duration: a CDMP within `limits`,
+/// or for the control a plain DMP (same demonstration, joint space).
+fn initial_policy(
+    settings: &BallDropSettings,
+    start: &[f64],
+    goal: &[f64],
+    limits: &Limits,
+) -> Result<Primitive> {
+    let cfg = DmpConfig {
+        scaling: settings.forcing_scaling,
+        ..DmpConfig::with_basis(settings.n_basis)
+    };
+    let bound = match settings.policy {
+        PolicyKind::Cdmp => Some(limits.clone()),
+        PolicyKind::Dmp => None,
+    };
+    let mut p = match settings.initial_policy {
+        InitialPolicy::MinJerk | InitialPolicy::ZeroWeights => {
+            Primitive::min_jerk(&cfg, start, goal, settings.duration, bound)?
+        }
+        InitialPolicy::StraightLine => {
+            // the line sampled at the policy's period, imitated (in xi for the CDMP)
+            let n = (settings.duration / settings.dt).round() as usize;
+            let times: Vec<f64> = (0..=n)
+                .map(|k| settings.duration * k as f64 / n as f64)
+                .collect();
+            let positions = times
+                .iter()
+                .map(|t| {
+                    let u = t / settings.duration;
+                    start
+                        .iter()
+                        .zip(goal)
+                        .map(|(a, b)| a + (b - a) * u)
+                        .collect()
+                })
+                .collect();
+            Primitive::imitate(&cfg, &Demonstration::new(times, positions), bound)?
+        }
+    };
+    if settings.initial_policy == InitialPolicy::ZeroWeights {
+        p.set_weights(&vec![0.0; p.weights().len()])?;
+    }
+    Ok(p)
 }
 
 /// Index of `name` in `names`, or an error naming it.
@@ -287,12 +435,15 @@ impl BallDropTask {
         lower[tp] = settings.torso_pitch_bounds[0];
         upper[tp] = settings.torso_pitch_bounds[1];
         let limits = Limits::new(lower, upper)?;
+        for j in settings.start_offset.keys() {
+            joint_index(&names, j)?;
+        }
         let mut start = Vec::with_capacity(names.len());
         for (i, n) in names.iter().enumerate() {
             let q = *scene.start.get(n).ok_or_else(|| CdmpError::InvalidModel {
                 source_name: "scenes.toml".into(),
                 reason: format!("[ball_drop.start] has no entry for joint '{n}'"),
-            })?;
+            })? + settings.start_offset.get(n).copied().unwrap_or(0.0);
             if !limits.contains(i, q) {
                 return Err(CdmpError::OutsideLimits {
                     field: "ball_drop.start".into(),
@@ -333,23 +484,15 @@ impl BallDropTask {
             });
         }
         let goal = sol.q;
-        let mut primitive = Primitive::min_jerk(
-            &DmpConfig::with_basis(settings.n_basis),
-            &start,
-            &goal,
-            settings.duration,
-            Some(limits.clone()),
-        )?;
-        if settings.zero_initial_weights {
-            // the DMP's own straight line (in exogenous space): theta = 0, so the g_N theta^T
-            // theta term of Eq. 40 measures the learned deviation from it (the min-jerk
-            // imitation needs |theta|^2 ~ 7e7, which would swamp every other cost)
-            let zeros = vec![0.0; primitive.weights().len()];
-            primitive.set_weights(&zeros)?;
-        }
-        // every rollout (exploratory ones included) inside the robot's velocity and
-        // acceleration limits too, when the robot config has them
-        let primitive = primitive.with_kinematic_limits(robot.active_kinematic_limits(&chain)?)?;
+        let primitive = initial_policy(settings, &start, &goal, &limits)?;
+        // every rollout of the CDMP (exploratory ones included) inside the robot's velocity and
+        // acceleration limits too, when the robot config has them; the control has no bound
+        let primitive = match settings.policy {
+            PolicyKind::Cdmp => {
+                primitive.with_kinematic_limits(robot.active_kinematic_limits(&chain)?)?
+            }
+            PolicyKind::Dmp => primitive,
+        };
         let board = match (settings.board_coupling, scene.board()) {
             (true, Some(b)) => {
                 let surface_z = b.position[2] - b.size[2] / 2.0;
@@ -416,7 +559,7 @@ impl BallDropTask {
     /// Invalid `cfg` (named).
     pub fn learner(&self, cfg: Pi2Config) -> Result<Pi2> {
         Pi2::new(
-            cfg,
+            self.pi2_config(cfg),
             self.primitive.clone(),
             &self.start,
             &self.goal,
@@ -438,12 +581,71 @@ impl BallDropTask {
             });
         }
         let goal = policy.goal().to_vec();
-        Pi2::new(cfg, policy, &self.start, &goal, self.rollout_options())
+        Pi2::new(
+            self.pi2_config(cfg),
+            policy,
+            &self.start,
+            &goal,
+            self.rollout_options(),
+        )
+    }
+
+    /// `cfg` with what the task decides: the parameter cost (`control_cost`, `theta_norm`) from
+    /// `parameter_cost` and `g_N`, and for the plain-DMP control the noise of each DoF scaled by
+    /// the CDMP's `dq/dxi` at the start, so that both explore alike in joint space there.
+    pub fn pi2_config(&self, mut cfg: Pi2Config) -> Pi2Config {
+        let g_n = self.settings.weights.gamma_n;
+        (cfg.control_cost, cfg.theta_norm) = match self.settings.parameter_cost {
+            ParameterCost::ControlCost => (2.0 * g_n * self.settings.dt, ThetaNorm::Omitted),
+            ParameterCost::NoiseFree => (0.0, ThetaNorm::NoiseFree),
+            ParameterCost::Noisy => (0.0, ThetaNorm::Noisy),
+        };
+        cfg.dof_noise_scale = match self.settings.policy {
+            PolicyKind::Cdmp => Vec::new(),
+            PolicyKind::Dmp => (0..self.start.len())
+                .map(|i| {
+                    let (c, h) = (self.limits.centre(i), self.limits.half_range(i));
+                    let u = (self.start[i] - c) / h;
+                    h * (1.0 - u * u)
+                })
+                .collect(),
+        };
+        cfg
     }
 
     /// Samples (of `tr`) outside the task's limits; 0 for every CDMP rollout.
     pub fn limit_violations(&self, tr: &Trajectory) -> usize {
         tr.limit_violations(&self.limits)
+    }
+
+    /// The largest excess [rad] of any sample of `positions` (row-major, one row per sample, the
+    /// task's joints) beyond the task's limits; 0 inside.
+    pub fn max_excess(&self, positions: &[f64]) -> f64 {
+        let n = self.limits.n_dofs();
+        positions
+            .chunks(n)
+            .flat_map(|row| {
+                row.iter().enumerate().map(|(i, &q)| {
+                    (self.limits.lower()[i] - q)
+                        .max(q - self.limits.upper()[i])
+                        .max(0.0)
+                })
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Samples of `positions` (row-major, the task's joints) with a joint outside the task's
+    /// limits.
+    pub fn samples_outside(&self, positions: &[f64]) -> usize {
+        let n = self.limits.n_dofs();
+        positions
+            .chunks(n)
+            .filter(|row| {
+                row.iter()
+                    .enumerate()
+                    .any(|(i, &q)| !self.limits.contains(i, q))
+            })
+            .count()
     }
 
     /// Samples of `tr` beyond the task's velocity and acceleration limits (0 without any).

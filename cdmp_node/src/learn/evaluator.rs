@@ -9,7 +9,7 @@ use std::time::Duration;
 use anyhow::{anyhow, bail, Result};
 use cdmp::learning::{RolloutRecord, SessionEvaluator};
 use cdmp::pi2::{Rollout, RolloutCost, RolloutEvaluator};
-use cdmp::tasks::ball_drop::BallDropTask;
+use cdmp::tasks::ball_drop::{BallDropTask, PolicyKind};
 use cdmp::{CdmpError, Trajectory};
 
 use super::transport::{dispatch, Attempt, Transport};
@@ -112,12 +112,47 @@ impl<T: Transport> BridgeEvaluator<T> {
         }
     }
 
+    /// The reply's measured positions, row-major in the task's joint order (empty when the reply
+    /// has none).
+    fn measured_in_task_order(&self, resp: &ExecuteRolloutResponse) -> Result<Vec<f64>> {
+        let m = resp.joint_names.len();
+        if m == 0 || resp.positions.is_empty() {
+            return Ok(Vec::new());
+        }
+        if resp.positions.len() % m != 0 {
+            bail!(
+                "ExecuteRollout reply: positions has {} values, not a multiple of its {m} joint_names",
+                resp.positions.len()
+            );
+        }
+        let idx = self
+            .task
+            .joint_names
+            .iter()
+            .map(|n| {
+                resp.joint_names.iter().position(|j| j == n).ok_or_else(|| {
+                    anyhow!(
+                        "ExecuteRollout reply: joint_names {:?} lacks '{n}'",
+                        resp.joint_names
+                    )
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(resp
+            .positions
+            .chunks(m)
+            .flat_map(|row| idx.iter().map(move |&i| row[i]))
+            .collect())
+    }
+
     fn evaluate_batch(&mut self, rollouts: &[Rollout]) -> Result<Vec<RolloutCost>> {
         let mut reqs = Vec::with_capacity(rollouts.len());
+        // the plain-DMP control is sent as it is (the simulator's hard stops hold the joints)
+        let control = self.task.settings.policy == PolicyKind::Dmp;
         for (k, r) in rollouts.iter().enumerate() {
             let v = self.task.limit_violations(&r.trajectory);
             let kv = self.task.kinematic_violations(&r.trajectory);
-            if v > 0 || kv > 0 || !r.trajectory.is_finite() {
+            if !r.trajectory.is_finite() || (!control && (v > 0 || kv > 0)) {
                 bail!(
                     "rollout {} has {v} samples outside the CDMP limits and {kv} beyond the velocity or \
                      acceleration limits (or is not finite): not sent",
@@ -143,12 +178,17 @@ impl<T: Transport> BridgeEvaluator<T> {
                 .last()
                 .map(|p| [p.x, p.y, p.z])
                 .unwrap_or([f64::NAN; 3]);
+            let measured = self.measured_in_task_order(resp)?;
             self.records.push(RolloutRecord {
                 exploratory,
                 cost: c.total(),
                 success: c.success,
-                sent_limit_violations: 0,
+                sent_limit_violations: self.task.samples_outside(&r.trajectory.positions),
                 bridge_limit_violations: resp.limit_violations,
+                sent_max_excess_rad: self.task.max_excess(&r.trajectory.positions),
+                measured_limit_violations: self.task.samples_outside(&measured),
+                measured_max_excess_rad: self.task.max_excess(&measured),
+                positions: r.trajectory.positions.clone(),
                 x_final: x,
                 ball_final: [b.x, b.y, b.z],
                 wall_time: resp.wall_time,

@@ -78,10 +78,29 @@ impl LearnConfig {
     /// # Errors
     /// Unreadable file, unknown keys, bad values (named).
     pub fn load(path: &Path) -> Result<Self> {
+        Self::load_with(path, &[])
+    }
+
+    /// As [`LearnConfig::load`], with `overrides` (`KEY=VALUE`, `KEY` a dotted path such as
+    /// `ball_drop.pi2.h`, `VALUE` a TOML value; a bare word is a string) applied before
+    /// validation.
+    ///
+    /// # Errors
+    /// As `load`; an override that is not `KEY=VALUE` or whose path crosses a non-table.
+    pub fn load_with(path: &Path, overrides: &[String]) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read the learning config {}", path.display()))?;
-        let c: LearnConfig =
+        let mut table: toml::Table =
             toml::from_str(&text).with_context(|| format!("learning config {}", path.display()))?;
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        let c: LearnConfig = table.try_into().with_context(|| {
+            format!(
+                "learning config {} (with --set {overrides:?})",
+                path.display()
+            )
+        })?;
         c.validate()
             .with_context(|| format!("learning config {}", path.display()))?;
         Ok(c)
@@ -103,6 +122,33 @@ impl LearnConfig {
         self.ball_drop.validate()?;
         Ok(())
     }
+}
+
+/// Sets `KEY=VALUE` (dotted `KEY`) in `table`.
+fn apply_override(table: &mut toml::Table, o: &str) -> Result<()> {
+    let (key, value) = o
+        .split_once('=')
+        .ok_or_else(|| anyhow!("--set '{o}': expected KEY=VALUE, e.g. ball_drop.pi2.h=5"))?;
+    let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| toml::Value::String(value.into())),
+        Err(_) => toml::Value::String(value.into()),
+    };
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        bail!("--set '{o}': the key '{key}' has an empty part");
+    }
+    let mut t = table;
+    for p in &parts[..parts.len() - 1] {
+        t = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .ok_or_else(|| anyhow!("--set '{o}': '{p}' is not a table"))?;
+    }
+    t.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
 }
 
 /// The task named `name`, or an error naming the field, the value and the known tasks.
@@ -340,6 +386,11 @@ pub struct LearnArgs {
     /// Error of the cup estimate [m] (default: `[ball_drop] cup_estimate_offset`).
     #[arg(long, num_args = 3, value_names = ["DX", "DY", "DZ"], allow_negative_numbers = true)]
     pub cup_offset: Option<Vec<f64>>,
+    /// Override one value of the learning config, `KEY=VALUE` with a dotted key (repeatable):
+    /// `--set ball_drop.policy=dmp` (the plain-DMP control), `--set ball_drop.pi2.h=5`,
+    /// `--set ball_drop.start_offset.torso_pitch=0.1`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
 }
 
 /// The skill file of `task` and `seed` in `dir`.
@@ -364,7 +415,7 @@ pub fn run(args: &LearnArgs) -> Result<()> {
         .config
         .clone()
         .unwrap_or_else(|| crate::paths::default_config("learn.toml"));
-    let mut cfg = LearnConfig::load(&config_path)?;
+    let mut cfg = LearnConfig::load_with(&config_path, &args.overrides)?;
     if let Some(o) = &args.cup_offset {
         if o.len() != 3 {
             bail!("--cup-offset takes 3 numbers, got {}", o.len());
