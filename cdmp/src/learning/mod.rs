@@ -328,9 +328,10 @@ pub fn run_session<E: SessionEvaluator>(
         None => {
             let cfg = req.pi2_config(&task.settings.pi2, 0)?;
             let l = task.learner(cfg.clone())?;
+            // |Theta|^2 in the learner's parameter units, as every later evaluation
             let r0 = Rollout {
                 trajectory: initial.clone(),
-                theta_norm_sq: task.primitive.weights().iter().map(|w| w * w).sum(),
+                theta_norm_sq: l.theta_norm_sq(),
             };
             eval.evaluate(std::slice::from_ref(&r0))
                 .map_err(|e| CdmpError::Evaluation {

@@ -634,9 +634,20 @@ pub(crate) mod tests {
         let saved = skill::load(&path).unwrap();
         assert_eq!(saved.updates_done, 1);
         assert_eq!(saved.rollout_costs.len(), 3);
-        assert!(saved.initial_eval.is_some());
-        // every exploratory trajectory was inside the limits (checked before sending)
-        assert!(saved.records.iter().all(|r| r.sent_limit_violations == 0));
+        // the initial policy is charged like every later one (Theta in the learner's units):
+        // its cost is of the size of the updates' noise-free costs, not g_N |w|^2 of raw weights
+        let init = saved.initial_eval.as_ref().expect("initial eval");
+        assert!(
+            (init.cost - saved.eval_costs[0]).abs() < 200.0,
+            "{} vs {}",
+            init.cost,
+            saved.eval_costs[0]
+        );
+        // every exploratory trajectory was inside the limits (checked before sending) and is
+        // kept in the record (Fig. 5)
+        assert!(saved.records.iter().all(|r| r.sent_limit_violations == 0
+            && r.sent_max_excess_rad == 0.0
+            && r.positions.len() == task.n_samples() * task.start.len()));
         // resumed with a live bridge: the history is kept and the run completes
         let mut eval = model_eval(&task, usize::MAX);
         let done = learn(
@@ -683,5 +694,48 @@ pub(crate) mod tests {
             .unwrap_err()
             .to_string()
             .contains("learn.timeout_s = -1"));
+    }
+
+    #[test]
+    fn set_overrides_apply_before_validation_and_name_bad_values() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let path = root.join("config/learn.toml");
+        let c = LearnConfig::load_with(
+            &path,
+            &[
+                "ball_drop.policy=dmp".into(),
+                "ball_drop.pi2.h=5".into(),
+                "ball_drop.start_offset.torso_pitch=0.05".into(),
+                "ball_drop.parameter_cost=\"noise_free\"".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(c.ball_drop.policy, cdmp::tasks::ball_drop::PolicyKind::Dmp);
+        assert_eq!(c.ball_drop.pi2.h, 5.0);
+        assert_eq!(c.ball_drop.start_offset.get("torso_pitch"), Some(&0.05));
+        assert_eq!(
+            c.ball_drop.parameter_cost,
+            cdmp::tasks::ball_drop::ParameterCost::NoiseFree
+        );
+        let e = |o: &str| {
+            format!(
+                "{:#}",
+                LearnConfig::load_with(&path, &[o.to_string()]).unwrap_err()
+            )
+        };
+        assert!(
+            e("ball_drop.pi2.h=-1").contains("pi2.h"),
+            "{}",
+            e("ball_drop.pi2.h=-1")
+        );
+        assert!(e("no_equals_sign").contains("expected KEY=VALUE"));
+        assert!(e("ball_drop.policy=plain").contains("plain"));
+        assert!(e("ball_drop.pi2.h.x=1").contains("'h' is not a table"));
+        assert!(e("ball_drop.nonsense=1").contains("nonsense"));
+        let bad_joint = e("ball_drop.start_offset.torso_pitch=2");
+        assert!(
+            bad_joint.contains("start_offset.torso_pitch"),
+            "{bad_joint}"
+        );
     }
 }
