@@ -348,3 +348,132 @@ fn exploration_with_any_noise_stays_inside_the_limits_only_with_the_cdmp() {
         "the unbounded control must leave the limits under this noise"
     );
 }
+
+/// The session overlaps each update's noise-free evaluation with the next update's exploration:
+/// K + 1 rollouts per batch after the first, and exactly the same learning as evaluating after
+/// every update (same costs, same evaluations, same learned weights).
+#[test]
+fn overlapped_evaluations_learn_exactly_the_same() {
+    use cdmp::learning::{
+        run_session, Checkpoint, LearnRequest, Observer, Progress, RolloutRecord, SessionEvaluator,
+        Skill, TaskKind,
+    };
+    use cdmp::pi2::RolloutEvaluator;
+
+    struct Model<'a> {
+        t: &'a BallDropTask,
+        records: Vec<RolloutRecord>,
+        batches: Vec<usize>,
+    }
+    impl RolloutEvaluator for Model<'_> {
+        fn evaluate(&mut self, rs: &[Rollout]) -> cdmp::Result<Vec<RolloutCost>> {
+            self.batches.push(rs.len());
+            rs.iter()
+                .map(|r| {
+                    let tr = &r.trajectory;
+                    let (x, ok) = self.t.model_outcome(tr)?;
+                    let nd = tr.n_dofs;
+                    let qdd: Vec<f64> = (0..tr.len())
+                        .map(|k| {
+                            tr.accelerations[k * nd..(k + 1) * nd]
+                                .iter()
+                                .map(|a| a * a)
+                                .sum()
+                        })
+                        .collect();
+                    let z = vec![0.0; tr.len()];
+                    let w = &self.t.settings.weights;
+                    let c = ball_drop_cost(w, &z, &qdd, r.theta_norm_sq, self.t.settings.dt, x, ok);
+                    self.records.push(RolloutRecord {
+                        exploratory: r.exploratory,
+                        cost: c.total(),
+                        success: ok,
+                        sent_limit_violations: 0,
+                        bridge_limit_violations: 0,
+                        sent_max_excess_rad: 0.0,
+                        measured_limit_violations: 0,
+                        measured_max_excess_rad: 0.0,
+                        positions: Vec::new(),
+                        x_final: x,
+                        ball_final: x,
+                        wall_time: 0.0,
+                    });
+                    Ok(c)
+                })
+                .collect()
+        }
+    }
+    impl SessionEvaluator for Model<'_> {
+        fn records(&self) -> &[RolloutRecord] {
+            &self.records
+        }
+        fn set_records(&mut self, r: Vec<RolloutRecord>) {
+            self.records = r;
+        }
+        fn pop_record(&mut self) -> Option<RolloutRecord> {
+            self.records.pop()
+        }
+    }
+    struct Keep(Vec<Skill>);
+    impl Checkpoint for Keep {
+        fn save(&mut self, s: &mut Skill) -> cdmp::Result<()> {
+            self.0.push(s.clone());
+            Ok(())
+        }
+    }
+    struct Seen(Vec<Progress>);
+    impl Observer for Seen {
+        fn on_update(&mut self, p: &Progress) {
+            self.0.push(p.clone());
+        }
+    }
+    let s = BallDropSettings::default();
+    let t = task(&s).unwrap();
+    let req = LearnRequest {
+        task: TaskKind::BallDrop,
+        updates: 4,
+        rollouts: 5,
+        noise_std: None,
+        noise_decay: None,
+        noise_mode: None,
+        seed: 7,
+    };
+    let mut m = Model {
+        t: &t,
+        records: Vec::new(),
+        batches: Vec::new(),
+    };
+    let (mut keep, mut seen) = (Keep(Vec::new()), Seen(Vec::new()));
+    let skill = run_session(&t, &mut m, &req, None, &mut keep, &mut seen).unwrap();
+    // initial policy, update 1 alone, then eval + exploration together, the last eval alone
+    assert_eq!(m.batches, [1, 5, 6, 6, 6, 1]);
+    assert_eq!(skill.eval_costs.len(), 4);
+    assert_eq!(
+        seen.0.iter().map(|p| p.update).collect::<Vec<_>>(),
+        [1, 2, 3, 4]
+    );
+    // every checkpoint is loadable: its evaluation complete or one pending
+    for k in &keep.0 {
+        Skill::from_json(&k.to_json().unwrap(), "checkpoint").unwrap();
+    }
+    // the same run, evaluated after every update
+    let cfg = req.pi2_config(&t.settings.pi2, 0).unwrap();
+    let mut l = t.learner(cfg).unwrap();
+    let mut c = t.coupling().unwrap();
+    let mut m2 = Model {
+        t: &t,
+        records: Vec::new(),
+        batches: Vec::new(),
+    };
+    let mut costs = Vec::new();
+    let mut evals = Vec::new();
+    for _ in 0..4 {
+        let rep = l.next_iter_coupled(&mut m2, &mut c).unwrap();
+        costs.extend(rep.rollout_costs);
+        evals.push(rep.eval_cost);
+    }
+    assert_eq!(skill.rollout_costs, costs);
+    assert_eq!(skill.eval_costs, evals);
+    assert_eq!(skill.primitive.weights(), l.policy().weights());
+    assert_eq!(skill.goal, l.goal());
+}

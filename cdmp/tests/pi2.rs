@@ -70,6 +70,7 @@ fn learn(seed: u64, mode: NoiseMode, k: usize, updates: usize) -> (Vec<f64>, f64
     let miss = t.miss(&Rollout {
         trajectory: tr,
         theta_norm_sq: 0.0,
+        exploratory: false,
     });
     (history, miss, violations)
 }

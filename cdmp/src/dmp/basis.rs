@@ -129,7 +129,8 @@ impl Basis {
         }
         let mut sum = 0.0;
         for v in &mut out[lo..hi] {
-            let p = (e_min - *v).exp();
+            // e_min - v in [-CUTOFF, 0]
+            let p = crate::fastmath::exp(e_min - *v);
             *v = p;
             sum += p;
         }

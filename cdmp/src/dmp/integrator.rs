@@ -10,6 +10,9 @@ use crate::coupling::{Coupling, CouplingInput};
 use crate::error::{check_finite, check_len, CdmpError, Result};
 use crate::feasible::{self, BoundActivity, KinematicLimits};
 
+use std::sync::Arc;
+
+use super::phase::{PhaseCache, PhaseTable};
 use super::{Basis, DmpConfig, DofScaling};
 
 /// Dot product with four independent accumulators (the window is short, so a single
@@ -93,6 +96,12 @@ pub struct Integrator {
     // velocity and acceleration limits (crate::feasible) and how often they acted
     kin: Option<KinematicLimits>,
     activity: BoundActivity,
+    // the activations of a fixed grid: used while every step so far had the table's dt
+    phase_cache: Option<PhaseCache>,
+    table: Option<Arc<PhaseTable>>,
+    step_k: usize,
+    // th holds tanh(x) of the current state already (advance_limited computed it)
+    th_current: bool,
 }
 
 impl Integrator {
@@ -150,7 +159,68 @@ impl Integrator {
             ddy: vec![0.0; n],
             kin: None,
             activity: BoundActivity::default(),
+            phase_cache: None,
+            table: None,
+            step_k: 0,
+            th_current: false,
         }
+    }
+
+    /// The primitive's activation cache (set by the primitive that builds this integrator).
+    pub(crate) fn set_phase_cache(&mut self, cache: PhaseCache) {
+        self.phase_cache = Some(cache);
+    }
+
+    /// Declares that the next `n_steps` steps all take `dt`: from the start of the integration,
+    /// the basis activations are then read from the primitive's [`PhaseTable`] of this grid
+    /// (built on first use and shared by every later rollout on it) instead of being evaluated;
+    /// the values are the same bit for bit. Has no effect after the first step, for grids above
+    /// [`super::MAX_TABLE_STEPS`] steps, or for an integrator not made by a primitive. A step
+    /// with another `dt` ends the use of the table.
+    pub fn prepare_grid(&mut self, dt: f64, n_steps: usize) {
+        if self.step_k != 0 || self.t != 0.0 {
+            return;
+        }
+        if let Some(c) = &self.phase_cache {
+            self.table = c.get(&self.basis, self.alpha_s, self.tau, dt, n_steps);
+        }
+    }
+
+    /// Uses `table` for the activations from the start (a table of another grid is ignored).
+    pub fn set_phase_table(&mut self, table: Arc<PhaseTable>) {
+        if self.step_k == 0
+            && self.t == 0.0
+            && table.serves(self.n_basis, self.alpha_s, self.tau, table.dt(), 0)
+        {
+            self.table = Some(table);
+        }
+    }
+
+    /// The normalised activations at the current phase into `phi`; returns the window.
+    #[inline]
+    fn activations(&mut self) -> (usize, usize) {
+        if let Some(tab) = &self.table {
+            if self.step_k < tab.len() {
+                let (lo, hi, v) = tab.row(self.step_k);
+                let (plo, phi_) = self.window;
+                // zeros outside the window, as Basis::normalized writes them
+                for j in plo..phi_.min(self.n_basis) {
+                    if j < lo || j >= hi {
+                        self.phi[j] = 0.0;
+                    }
+                }
+                if plo == 0 && phi_ == 0 {
+                    self.phi.fill(0.0);
+                }
+                self.phi[lo..hi].copy_from_slice(v);
+                self.window = (lo, hi);
+                return (lo, hi);
+            }
+        }
+        let hint = (self.window.0 + self.window.1) / 2;
+        let (lo, hi) = self.basis.normalized_from(self.s, hint, &mut self.phi);
+        self.window = (lo, hi);
+        (lo, hi)
     }
 
     /// Sets (or clears) the velocity and acceleration limits of this CDMP's steps
@@ -279,10 +349,15 @@ impl Integrator {
         // joint-space position and velocity for the coupling term
         match &self.limits {
             Some(l) => {
+                if !self.th_current {
+                    for i in 0..self.n {
+                        self.th[i] = bounded::tanh_capped(self.x[i]);
+                    }
+                }
+                self.th_current = false;
                 for i in 0..self.n {
                     let (o, d) = (l.centre(i), l.half_range(i));
-                    let t = bounded::tanh_capped(self.x[i]);
-                    self.th[i] = t;
+                    let t = self.th[i];
                     self.y[i] = (d * t + o).clamp(l.lower()[i], l.upper()[i]);
                     self.dy[i] = d * (1.0 - t * t) * (self.z[i] * inv_tau);
                 }
@@ -294,9 +369,7 @@ impl Integrator {
                 }
             }
         }
-        let hint = (self.window.0 + self.window.1) / 2;
-        let (lo, hi) = self.basis.normalized_from(self.s, hint, &mut self.phi);
-        self.window = (lo, hi);
+        let (lo, hi) = self.activations();
         {
             let input = CouplingInput {
                 t: self.t,
@@ -426,6 +499,14 @@ impl Integrator {
         }
         self.s *= es;
         self.t += dt;
+        if let Some(tab) = &self.table {
+            if dt == tab.dt() {
+                self.step_k += 1;
+            } else {
+                // off the grid from here on
+                self.table = None;
+            }
+        }
     }
 
     /// [`Self::advance`] with the velocity and acceleration limits (crate::feasible): the step is
@@ -450,6 +531,8 @@ impl Integrator {
             let (vm, am) = (k.v_max()[i], k.a_max()[i]);
             let band = k.braking_band(lo_lim, hi_lim);
             if feasible::step_is_feasible((y, v, a), (y1, v1), band, vm, am, dt) {
+                // the next evaluation's tanh(x)
+                self.th[i] = t1;
                 continue;
             }
             limited = true;
@@ -466,9 +549,11 @@ impl Integrator {
             let t = bounded::tanh_capped(x_new);
             let j = (d * (1.0 - t * t)).max(bounded::jacobian_floor(d));
             self.x[i] = x_new;
+            self.th[i] = t;
             self.z[i] = (self.tau * v_new / j).clamp(-z_max, z_max);
             self.ddy[i] = (v_new - v) / dt;
         }
+        self.th_current = true;
         self.activity.steps += 1;
         if limited {
             self.activity.limited_steps += 1;

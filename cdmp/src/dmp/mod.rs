@@ -20,12 +20,14 @@
 mod basis;
 mod imitation;
 mod integrator;
+mod phase;
 mod primitive;
 mod trajectory;
 
 pub use basis::Basis;
 pub use imitation::{Demonstration, ImitationReport, Regression};
 pub use integrator::{Integrator, StepOutput};
+pub use phase::{PhaseTable, MAX_TABLE_STEPS};
 pub use primitive::{Primitive, RolloutOptions, Space};
 pub use trajectory::Trajectory;
 

@@ -8,6 +8,7 @@ use crate::error::{check_finite, check_len, CdmpError, Result};
 use crate::feasible::KinematicLimits;
 
 use super::imitation::{fit_weights, gradient};
+use super::phase::PhaseCache;
 use super::{
     Basis, Demonstration, DmpConfig, DofScaling, ForcingScaling, ImitationReport, Integrator,
     Trajectory,
@@ -70,6 +71,8 @@ pub struct Primitive {
     scaling: Vec<DofScaling>,
     report: ImitationReport,
     kinematic_limits: Option<KinematicLimits>,
+    /// Activations of the last rollout grid (not part of the value; shared by clones).
+    phase_cache: PhaseCache,
 }
 
 /// On-disk form of a primitive (`{"format": "cdmp.primitive", "version": 1, ...}`).
@@ -177,6 +180,7 @@ impl TryFrom<PrimitiveFile> for Primitive {
             scaling: f.scaling,
             report: f.report,
             kinematic_limits: f.kinematic_limits,
+            phase_cache: PhaseCache::default(),
         })
     }
 }
@@ -313,6 +317,7 @@ impl Primitive {
             scaling,
             report,
             kinematic_limits: None,
+            phase_cache: PhaseCache::default(),
         })
     }
 
@@ -563,6 +568,7 @@ impl Primitive {
             tau,
         );
         it.set_kinematic_limits(self.kinematic_limits.clone())?;
+        it.set_phase_cache(self.phase_cache.clone());
         Ok(it)
     }
 
@@ -637,6 +643,8 @@ impl Primitive {
                 reason: "more than 1e7 samples".into(),
             });
         }
+        // every rollout on this grid reads the activations from one table
+        it.prepare_grid(h, steps * substeps);
         let n = it.n_dofs();
         let mut tr = Trajectory {
             n_dofs: n,

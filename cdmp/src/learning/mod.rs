@@ -332,6 +332,7 @@ pub fn run_session<E: SessionEvaluator>(
             let r0 = Rollout {
                 trajectory: initial.clone(),
                 theta_norm_sq: l.theta_norm_sq(),
+                exploratory: false,
             };
             eval.evaluate(std::slice::from_ref(&r0))
                 .map_err(|e| CdmpError::Evaluation {
@@ -345,8 +346,26 @@ pub fn run_session<E: SessionEvaluator>(
     };
     skill.updates_total = req.updates;
     let decay = req.decay(task);
+    // The noise-free evaluation of update u runs in the batch of update u + 1 (it does not feed
+    // it), so each update takes ceil((K + 1) / N) rollout slots on N simulators instead of
+    // ceil(K / N) + 1. The skill saved after update u has its evaluation pending; it is filled in
+    // at the next checkpoint (a resumed skill gets it in its first batch).
+    let mut pending = skill.eval_costs.len() < skill.updates_done;
+    let mut pending_noise = skill.next_noise_std[1] / decay;
     while skill.updates_done < req.updates {
         if observer.stop_requested() {
+            if pending {
+                let ev = learner.evaluate_current(eval, &mut coupling)?;
+                record_evaluation(
+                    &mut skill,
+                    eval,
+                    &ev,
+                    pending_noise,
+                    req,
+                    observer,
+                    checkpoint,
+                )?;
+            }
             return Err(CdmpError::Unsupported {
                 what: format!(
                     "continuing after {} of {} updates",
@@ -355,7 +374,20 @@ pub fn run_session<E: SessionEvaluator>(
                 reason: "learning was stopped (the skill is saved)".into(),
             });
         }
-        let rep = learner.next_iter_coupled(eval, &mut coupling)?;
+        let batch = learner.explore(&mut coupling, pending)?;
+        let costs = eval.evaluate(batch.rollouts())?;
+        let (rep, ev) = learner.apply(batch, costs)?;
+        if let Some(ev) = ev {
+            record_evaluation(
+                &mut skill,
+                eval,
+                &ev,
+                pending_noise,
+                req,
+                observer,
+                checkpoint,
+            )?;
+        }
         for ok in &rep.rollout_success {
             if *ok && skill.first_success_rollout.is_none() {
                 skill.first_success_rollout = Some(skill.rollout_costs.len() + 1);
@@ -365,8 +397,6 @@ pub fn run_session<E: SessionEvaluator>(
         let n0 = skill.rollout_costs.len() - rep.rollout_costs.len();
         skill.rollout_costs[n0..].copy_from_slice(&rep.rollout_costs);
         skill.rollout_success.extend(&rep.rollout_success);
-        skill.eval_costs.push(rep.eval_cost);
-        skill.eval_success.push(rep.eval_success);
         skill.updates_done += 1;
         let tr = learner.current_trajectory(&mut coupling)?;
         skill.primitive = learner.learned_primitive()?;
@@ -377,26 +407,67 @@ pub fn run_session<E: SessionEvaluator>(
         skill.records = eval.records().to_vec();
         skill.next_noise_std = [rep.shape_noise_std * decay, rep.goal_noise_std * decay];
         checkpoint.save(&mut skill)?;
-        let (m, s) = mean_std(&rep.rollout_costs);
-        observer.on_update(&Progress {
-            update: skill.updates_done,
-            updates_total: req.updates,
-            rollouts_done: skill.rollout_costs.len(),
-            cost_mean: m,
-            cost_std: s,
-            cost_min: rep
-                .rollout_costs
-                .iter()
-                .copied()
-                .fold(f64::INFINITY, f64::min),
-            eval_cost: rep.eval_cost,
-            eval_success: rep.eval_success,
-            noise_std: rep.goal_noise_std,
-            successes: rep.rollout_success.iter().filter(|&&b| b).count(),
-            first_success: skill.first_success_rollout,
-        });
+        pending = true;
+        pending_noise = rep.goal_noise_std;
+    }
+    if pending {
+        let ev = learner.evaluate_current(eval, &mut coupling)?;
+        record_evaluation(
+            &mut skill,
+            eval,
+            &ev,
+            pending_noise,
+            req,
+            observer,
+            checkpoint,
+        )?;
     }
     Ok(skill)
+}
+
+/// Completes the last update of `skill` with its noise-free evaluation `ev`, saves the skill and
+/// reports the update's progress.
+fn record_evaluation<E: SessionEvaluator>(
+    skill: &mut Skill,
+    eval: &E,
+    ev: &crate::pi2::RolloutCost,
+    noise_std: f64,
+    req: &LearnRequest,
+    observer: &mut dyn Observer,
+    checkpoint: &mut dyn Checkpoint,
+) -> Result<()> {
+    skill.eval_costs.push(ev.total());
+    skill.eval_success.push(ev.success);
+    // the evaluation record is kept, the exploratory rollouts of a batch in flight are not yet
+    let k = skill.rollouts_per_update;
+    let u = skill.eval_costs.len();
+    let records = eval.records();
+    let done = records
+        .iter()
+        .rposition(|r| !r.exploratory)
+        .map_or(records.len(), |i| i + 1);
+    skill.records = records[..done].to_vec();
+    checkpoint.save(skill)?;
+    let costs = &skill.rollout_costs[(u - 1) * k..(u * k).min(skill.rollout_costs.len())];
+    let successes = skill.rollout_success[(u - 1) * k..(u * k).min(skill.rollout_success.len())]
+        .iter()
+        .filter(|&&b| b)
+        .count();
+    let (m, s) = mean_std(costs);
+    observer.on_update(&Progress {
+        update: u,
+        updates_total: req.updates,
+        rollouts_done: u * k,
+        cost_mean: m,
+        cost_std: s,
+        cost_min: costs.iter().copied().fold(f64::INFINITY, f64::min),
+        eval_cost: ev.total(),
+        eval_success: ev.success,
+        noise_std,
+        successes,
+        first_success: skill.first_success_rollout,
+    });
+    Ok(())
 }
 
 #[cfg(test)]

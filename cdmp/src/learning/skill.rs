@@ -131,13 +131,20 @@ impl Skill {
                 )));
             }
         }
-        if s.rollout_costs.len() != s.rollout_success.len() || s.eval_costs.len() != s.updates_done
+        // the last update's evaluation may be pending (it runs in the next update's batch)
+        let evals_ok =
+            s.eval_costs.len() == s.updates_done || s.eval_costs.len() + 1 == s.updates_done;
+        if s.rollout_costs.len() != s.rollout_success.len()
+            || !evals_ok
+            || s.eval_success.len() != s.eval_costs.len()
         {
             return Err(bad(format!(
-                "histories disagree ({} rollout costs, {} outcomes, {} eval costs for {} updates)",
+                "histories disagree ({} rollout costs, {} outcomes, {} eval costs and {} eval \
+                 outcomes for {} updates)",
                 s.rollout_costs.len(),
                 s.rollout_success.len(),
                 s.eval_costs.len(),
+                s.eval_success.len(),
                 s.updates_done
             )));
         }

@@ -188,6 +188,8 @@ pub struct Rollout {
     pub trajectory: Trajectory,
     /// Squared norm of the shape parameters used (`Theta^T Theta`, for Eq. 40's `g_N` term).
     pub theta_norm_sq: f64,
+    /// An exploratory rollout (noisy), or the noise-free evaluation of the policy.
+    pub exploratory: bool,
 }
 
 /// What the evaluator returns for one rollout.
@@ -426,6 +428,7 @@ impl Pi2 {
         // per-step noise: a new sample every `steps_per_noise` steps
         crate::dmp::Integrator::check_dt(self.opts.dt)?;
         let n_samples = self.n_samples();
+        it.prepare_grid(self.opts.dt, n_samples.saturating_sub(1));
         let n = it.n_dofs();
         let mut tr = Trajectory {
             n_dofs: n,
@@ -651,6 +654,7 @@ impl Pi2 {
         let eval = Rollout {
             trajectory: self.current_trajectory(coupling)?,
             theta_norm_sq: self.theta_norm_sq(),
+            exploratory: false,
         };
         let ec = evaluator.evaluate(std::slice::from_ref(&eval))?;
         ec.into_iter()
@@ -668,6 +672,28 @@ impl Pi2 {
         evaluator: &mut E,
         coupling: &mut C,
     ) -> Result<UpdateReport> {
+        let batch = self.explore(coupling, false)?;
+        let costs = evaluator.evaluate(batch.rollouts())?;
+        let (mut report, _) = self.apply(batch, costs)?;
+        let ec = self.evaluate_policy(evaluator, coupling)?;
+        report.eval_cost = ec.total();
+        report.eval_success = ec.success;
+        Ok(report)
+    }
+
+    /// The rollouts of the next update: K exploratory ones with fresh noise and, when
+    /// `with_evaluation`, first the noise-free rollout of the current policy (the evaluation of
+    /// the previous update, which does not feed this one). Evaluate [`Batch::rollouts`] in one
+    /// call (they may run in parallel), then [`Pi2::apply`] the costs. Draws the same noise as
+    /// [`Pi2::next_iter`]: a run with overlapped evaluations learns exactly the same.
+    ///
+    /// # Errors
+    /// A rollout that fails (bad state).
+    pub fn explore<C: Coupling + ?Sized>(
+        &mut self,
+        coupling: &mut C,
+        with_evaluation: bool,
+    ) -> Result<Batch> {
         let k_roll = self.cfg.rollouts_per_update;
         let n_samples = self.n_samples();
         let stride = self.cfg.update_stride;
@@ -688,7 +714,14 @@ impl Pi2 {
             0.0
         };
         let noises = self.draw_noises(n_noise, shape_std, goal_std);
-        let mut rollouts = Vec::with_capacity(k_roll);
+        let mut rollouts = Vec::with_capacity(k_roll + 1);
+        if with_evaluation {
+            rollouts.push(Rollout {
+                trajectory: self.current_trajectory(coupling)?,
+                theta_norm_sq: self.theta_norm_sq(),
+                exploratory: false,
+            });
+        }
         for noise in &noises {
             let trajectory = self.noisy_rollout(noise, stride, coupling)?;
             let theta = match self.cfg.theta_norm {
@@ -704,10 +737,52 @@ impl Pi2 {
             rollouts.push(Rollout {
                 trajectory,
                 theta_norm_sq: theta,
+                exploratory: true,
             });
         }
-        let costs = evaluator.evaluate(&rollouts)?;
+        Ok(Batch {
+            noises,
+            rollouts,
+            with_evaluation,
+            shape_std,
+            goal_std,
+            update: self.update,
+        })
+    }
+
+    /// Applies one update from the costs of `batch`'s rollouts (in order). Returns the update's
+    /// report (its `eval_cost` is NaN and `eval_success` false: the updated policy is evaluated
+    /// later) and the cost of the batch's noise-free rollout, if it had one.
+    ///
+    /// # Errors
+    /// A batch of another update, costs of the wrong number or length, or not finite.
+    pub fn apply(
+        &mut self,
+        batch: Batch,
+        mut costs: Vec<RolloutCost>,
+    ) -> Result<(UpdateReport, Option<RolloutCost>)> {
+        if batch.update != self.update {
+            return Err(CdmpError::InvalidModel {
+                source_name: "PI² batch".into(),
+                reason: format!(
+                    "drawn for update {} but the learner is at update {}",
+                    batch.update + 1,
+                    self.update + 1
+                ),
+            });
+        }
+        let k_roll = self.cfg.rollouts_per_update;
+        let n_samples = self.n_samples();
+        Self::check_costs(&costs, batch.rollouts.len(), n_samples)?;
+        let eval = if batch.with_evaluation {
+            Some(costs.remove(0))
+        } else {
+            None
+        };
         Self::check_costs(&costs, k_roll, n_samples)?;
+        let noises = batch.noises;
+        let stride = self.cfg.update_stride;
+        let steps: Vec<usize> = (0..n_samples).step_by(stride).collect();
         let psi = self.activations(&steps);
         let s_to_go = self.cost_to_go(&costs, &noises, &psi, &steps, n_samples);
         // probabilities per step (Eq. 35's P), parameter update per step, time average (Eq. 36)
@@ -721,21 +796,50 @@ impl Pi2 {
         if self.cfg.learn_goal {
             self.update_goal(&noises, &probs[0]);
         }
-        let ec = self.evaluate_policy(evaluator, coupling)?;
         self.update += 1;
         let report = UpdateReport {
             update: self.update,
             // S_0k of Eq. 34: the evaluator's cost plus the control cost, when charged
             rollout_costs: s_to_go[0].clone(),
             rollout_success: costs.iter().map(|c| c.success).collect(),
-            eval_cost: ec.total(),
-            eval_success: ec.success,
-            shape_noise_std: shape_std,
-            goal_noise_std: goal_std,
+            eval_cost: f64::NAN,
+            eval_success: false,
+            shape_noise_std: batch.shape_std,
+            goal_noise_std: batch.goal_std,
         };
         self.shape_std *= self.cfg.noise_decay;
         self.goal_std *= self.cfg.noise_decay;
-        Ok(report)
+        Ok((report, eval))
+    }
+
+    /// The noise-free rollout of the current policy scored alone (the evaluation of the last
+    /// update when evaluations are overlapped).
+    ///
+    /// # Errors
+    /// The evaluator's.
+    pub fn evaluate_current<E: RolloutEvaluator + ?Sized, C: Coupling + ?Sized>(
+        &self,
+        evaluator: &mut E,
+        coupling: &mut C,
+    ) -> Result<RolloutCost> {
+        self.evaluate_policy(evaluator, coupling)
+    }
+}
+
+/// The rollouts of one update, drawn by [`Pi2::explore`], to be scored and [`Pi2::apply`]-ed.
+pub struct Batch {
+    noises: Vec<Noise>,
+    rollouts: Vec<Rollout>,
+    with_evaluation: bool,
+    shape_std: f64,
+    goal_std: f64,
+    update: usize,
+}
+
+impl Batch {
+    /// The rollouts to score, in order: the noise-free one first when the batch has it.
+    pub fn rollouts(&self) -> &[Rollout] {
+        &self.rollouts
     }
 }
 

@@ -168,7 +168,6 @@ impl<T: Transport> BridgeEvaluator<T> {
             self.timeout,
             &mut self.attempts,
         ))?;
-        let exploratory = rollouts.len() > 1;
         let mut costs = Vec::with_capacity(replies.len());
         for (r, resp) in rollouts.iter().zip(&replies) {
             let c = reply_to_cost(&self.task, resp, r.theta_norm_sq)?;
@@ -180,7 +179,7 @@ impl<T: Transport> BridgeEvaluator<T> {
                 .unwrap_or([f64::NAN; 3]);
             let measured = self.measured_in_task_order(resp)?;
             self.records.push(RolloutRecord {
-                exploratory,
+                exploratory: r.exploratory,
                 cost: c.total(),
                 success: c.success,
                 sent_limit_violations: self.task.samples_outside(&r.trajectory.positions),

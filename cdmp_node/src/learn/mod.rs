@@ -617,23 +617,26 @@ pub(crate) mod tests {
         };
         let stop = AtomicBool::new(false);
         let mut seen = Vec::new();
-        // the initial policy (1 call) + one update (3 + 1 calls), then the bridge dies
-        let mut eval = model_eval(&task, 5);
+        // the initial policy (1 call), update 1 (3 calls), update 2 with the evaluation of
+        // update 1 in its batch (1 + 3 calls), then the bridge dies in update 3's batch
+        let mut eval = model_eval(&task, 9);
         let e = learn(&task, &mut eval, &req, &path, None, &stop, &mut |p| {
             seen.push(p.progress.update)
         })
         .unwrap_err();
         let msg = format!("{e:#}");
-        assert!(msg.contains("update 2 of 3 failed"), "{msg}");
-        assert!(msg.contains("holds update 1"), "{msg}");
+        assert!(msg.contains("update 3 of 3 failed"), "{msg}");
+        assert!(msg.contains("holds update 2"), "{msg}");
         assert!(
             msg.contains("no live sim bridge left") && msg.contains("bridge gone"),
             "{msg}"
         );
+        // progress is reported with the evaluation: update 2's was pending
         assert_eq!(seen, [1]);
         let saved = skill::load(&path).unwrap();
-        assert_eq!(saved.updates_done, 1);
-        assert_eq!(saved.rollout_costs.len(), 3);
+        assert_eq!(saved.updates_done, 2);
+        assert_eq!(saved.rollout_costs.len(), 6);
+        assert_eq!(saved.eval_costs.len(), 1);
         // the initial policy is charged like every later one (Theta in the learner's units):
         // its cost is of the size of the updates' noise-free costs, not g_N |w|^2 of raw weights
         let init = saved.initial_eval.as_ref().expect("initial eval");
@@ -661,7 +664,8 @@ pub(crate) mod tests {
         )
         .unwrap();
         assert_eq!(done.updates_done, 3);
-        assert_eq!(done.rollout_costs[..3], saved.rollout_costs[..]);
+        assert_eq!(done.eval_costs.len(), 3);
+        assert_eq!(done.rollout_costs[..6], saved.rollout_costs[..]);
         assert_eq!(skill::load(&path).unwrap().updates_done, 3);
         // a stop request ends the run between updates, the skill saved
         stop.store(true, Ordering::Relaxed);

@@ -140,7 +140,13 @@ mod tests {
         let e = load(&path).unwrap_err().to_string();
         assert!(e.contains("format = 'other'"), "{e}");
         let mut s = skill(2);
+        // one pending evaluation is allowed, two missing are not
         s.eval_costs.pop();
+        s.eval_success.pop();
+        save(&s, &path).unwrap();
+        assert!(load(&path).is_ok());
+        s.eval_costs.pop();
+        s.eval_success.pop();
         save(&s, &path).unwrap();
         let e = load(&path).unwrap_err().to_string();
         assert!(e.contains("histories disagree"), "{e}");
