@@ -69,7 +69,7 @@ names=()
 for i in $(seq 0 $((bridges - 1))); do
   ns="bd$i"
   names+=("$ns")
-  python -m sim_bridge.node --scene ball_drop --namespace "$ns" >"$out/logs/bridge_$ns.log" 2>&1 &
+  python -m sim_bridge.node --scene ball_drop --namespace "$ns" --rollouts-only >"$out/logs/bridge_$ns.log" 2>&1 &
   pids+=($!)
 done
 bridge_list="$(IFS=,; echo "${names[*]}")"

@@ -168,10 +168,12 @@ impl Limits {
 }
 
 /// `tanh(xi)` with `xi` capped to `[-XI_MAX, XI_MAX]`, computed as `expm1(2 xi) / (expm1(2 xi) + 2)`
-/// with a branch-free `expm1` (within 2 ulp of `f64::tanh`, absolute; loops over DoFs vectorise).
+/// (one `expm1`, accurate to a few ulp, faster than `f64::tanh` on glibc; a branch-free polynomial
+/// `expm1` measured slower than glibc's table-driven one here).
 #[inline]
 pub fn tanh_capped(xi: f64) -> f64 {
-    crate::fastmath::tanh(xi.clamp(-XI_MAX, XI_MAX))
+    let e = (2.0 * xi.clamp(-XI_MAX, XI_MAX)).exp_m1();
+    e / (e + 2.0)
 }
 
 /// `atanh` with the result capped to `[-XI_MAX, XI_MAX]`.

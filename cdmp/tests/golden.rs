@@ -1,6 +1,6 @@
 //! Today's outputs stay today's: rollouts of a DMP, a CDMP and a CDMP with active velocity and
 //! acceleration limits (7 DoF, 50 basis functions, 2000 steps), and the first step of the online
-//! integrator, compared with a fixture written before the speed work (fast `exp`/`tanh`, phase
+//! integrator, compared with a fixture written before the speed work (phase
 //! tables). `CDMP_WRITE_GOLDEN=1 cargo test --release -p cdmp --test golden` rewrites it.
 
 use cdmp::{

@@ -123,7 +123,7 @@ def _stamp_to_sec(t: TimeMsg) -> float:
 
 class SimBridge(Node):
     def __init__(self, robot_path: str, scenes_path: str, namespace: str = "", scene: str = "empty",
-                 gui: bool = False, node_config: str | None = None) -> None:
+                 gui: bool = False, node_config: str | None = None, live: bool = True) -> None:
         super().__init__("sim_bridge", namespace=namespace)
         self.cfg = load_robot(robot_path)
         self.marker_rules = load_marker_rules(node_config)
@@ -164,10 +164,15 @@ class SimBridge(Node):
         self.create_service(Trigger, "sim/release_ball", self.on_release_ball, callback_group=live_group)
         js_hz = float(self.get_parameter("joint_state_hz").value)
         ld_hz = float(self.get_parameter("link_distance_hz").value)
-        self.create_timer(0.005, self.on_physics, callback_group=live_group)   # 5 physics steps a tick
-        self.create_timer(1.0 / js_hz, self.publish_joint_states, callback_group=live_group)
-        self.create_timer(1.0 / ld_hz, self.publish_link_distances, callback_group=live_group)
+        self.live_running = live
+        if live:
+            self.create_timer(0.005, self.on_physics, callback_group=live_group)   # 5 physics steps a tick
+            self.create_timer(1.0 / js_hz, self.publish_joint_states, callback_group=live_group)
+            self.create_timer(1.0 / ld_hz, self.publish_link_distances, callback_group=live_group)
         self.wall0 = time.monotonic()   # real time starts now (the worker took a while to start)
+        if not live:
+            self.get_logger().info("rollouts only (--rollouts-only): no live simulation, no joint_states, "
+                                   "no link distances; sim/execute_rollout serves at the simulator's own pace")
         self.get_logger().info(
             f"sim_bridge up: scene {scene!r}, {len(self.active)} active joints, physics "
             f"{self.cfg.physics_hz:.0f} Hz, joint_states {js_hz:g} Hz, link_distances {ld_hz:g} Hz; "
@@ -245,6 +250,10 @@ class SimBridge(Node):
             self.active)
 
     def on_trajectory(self, msg: JointTrajectory) -> None:
+        if not self.live_running:
+            self.status("trajectory", False, "cdmp/trajectory ignored: this bridge serves rollouts only "
+                        "(started with --rollouts-only)")
+            return
         try:
             traj = self._parse_trajectory(msg)
         except TrajectoryError as e:
@@ -372,6 +381,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scene", default="empty", help="scene of the live simulation")
     ap.add_argument("--gui", action="store_true", help="pybullet GUI for the live simulation")
     ap.add_argument("--snapshot", default=None, metavar="PATH", help="write a PNG of the live scene at start-up")
+    ap.add_argument("--rollouts-only", action="store_true",
+                    help="serve sim/execute_rollout only: no live simulation, /joint_states or link distances "
+                         "(a learning bridge: the live loop would take about 40 %% of a core)")
     a, ros_args = ap.parse_known_args(argv)
     # our own SIGINT/SIGTERM handling: set a flag, leave the spin loop, shut down in order
     # (rclpy's handlers shut the context down under a spinning executor, which can raise)
@@ -382,7 +394,7 @@ def main(argv: list[str] | None = None) -> int:
     node: SimBridge | None = None
     ex: MultiThreadedExecutor | None = None
     try:
-        node = SimBridge(a.config, a.scenes, a.namespace, a.scene, a.gui, a.node_config)
+        node = SimBridge(a.config, a.scenes, a.namespace, a.scene, a.gui, a.node_config, live=not a.rollouts_only)
         if a.snapshot:
             from .snapshot import snapshot
 

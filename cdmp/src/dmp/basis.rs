@@ -129,8 +129,7 @@ impl Basis {
         }
         let mut sum = 0.0;
         for v in &mut out[lo..hi] {
-            // e_min - v in [-CUTOFF, 0]
-            let p = crate::fastmath::exp(e_min - *v);
+            let p = (e_min - *v).exp();
             *v = p;
             sum += p;
         }

@@ -88,13 +88,21 @@ impl PhaseTable {
     }
 }
 
+/// The grid a rollout asked for, and the table once a grid is asked for twice in a row.
+#[derive(Debug, Default)]
+struct Slot {
+    last: Option<(usize, u64, u64, u64, usize)>,
+    table: Option<Arc<PhaseTable>>,
+}
+
 /// The primitive's last table, shared by its clones (and their integrators).
 #[derive(Debug, Clone, Default)]
-pub struct PhaseCache(Arc<Mutex<Option<Arc<PhaseTable>>>>);
+pub struct PhaseCache(Arc<Mutex<Slot>>);
 
 impl PhaseCache {
-    /// The table for this grid: the cached one if it serves it, else a new one (then cached).
-    /// `None` for grids longer than [`MAX_TABLE_STEPS`].
+    /// The table for this grid: the cached one if it serves it; a new one (then cached) when
+    /// the previous request was for the same grid (a one-off rollout does not pay for a table);
+    /// else `None`. Always `None` for grids longer than [`MAX_TABLE_STEPS`].
     pub fn get(
         &self,
         basis: &Basis,
@@ -107,13 +115,24 @@ impl PhaseCache {
             return None;
         }
         let mut slot = self.0.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(t) = slot.as_ref() {
+        if let Some(t) = slot.table.as_ref() {
             if t.serves(basis.len(), alpha_s, tau, dt, n_steps) {
                 return Some(t.clone());
             }
         }
+        let key = (
+            basis.len(),
+            alpha_s.to_bits(),
+            tau.to_bits(),
+            dt.to_bits(),
+            n_steps,
+        );
+        if slot.last != Some(key) {
+            slot.last = Some(key);
+            return None;
+        }
         let t = Arc::new(PhaseTable::new(basis, alpha_s, tau, dt, n_steps));
-        *slot = Some(t.clone());
+        slot.table = Some(t.clone());
         Some(t)
     }
 }
