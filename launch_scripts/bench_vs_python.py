@@ -3,7 +3,12 @@
 
 Work: imitate one 7-DoF demonstration (2 s, sampled at 1 kHz) with 50 basis functions per DoF, then
 roll out 2000 steps of 1 ms. Each library is timed over the same number of repetitions; medians are
-compared. The last line is `ratio_vs_movement_primitives: X` (their rollout time over ours).
+compared. The last line is `ratio_vs_movement_primitives: X` (their rollout time over ours: the first
+rollout of a freshly imitated DMP, as the peers do it), the one before
+`ratio_cdmp_vs_movement_primitives: X` (the bounded CDMP rolled out again on the same grid, as PI² and
+the cached planner do: its basis activations come from the primitive's phase table). Also printed:
+the DMP rolled out repeatedly (`rollout_repeated_vs_...`), the first rollout of a fresh CDMP
+(`rollout_cdmp_first_vs_...`) and the CDMP one `Integrator::step` at a time (`steps_cdmp_vs_...`).
 """
 from __future__ import annotations
 
@@ -111,11 +116,16 @@ def main() -> int:
     for name, r in res.items():
         print(f"{name:<22}{r['imitate_s'] * 1e3:>14.3f}{r['rollout_s'] * 1e3:>14.3f}{r['final_error']:>20.2e}")
     ours = res["cdmp"]
+    print(f"{'cdmp, DMP repeated':<22}{'':>14}{ours['rollout_repeated_s'] * 1e3:>14.3f}")
     print(f"{'cdmp (bounded CDMP)':<22}{'':>14}{ours['rollout_cdmp_s'] * 1e3:>14.3f}")
+    print(f"{'cdmp, CDMP first':<22}{'':>14}{ours['rollout_cdmp_first_s'] * 1e3:>14.3f}")
     print(f"{'cdmp (CDMP, step())':<22}{'':>14}{ours['steps_cdmp_s'] * 1e3:>14.3f}")
     ratios = {
         "rollout_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / ours["rollout_s"],
+        "rollout_repeated_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / ours["rollout_repeated_s"],
         "rollout_cdmp_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / ours["rollout_cdmp_s"],
+        "rollout_cdmp_first_vs_movement_primitives":
+            res["movement_primitives"]["rollout_s"] / ours["rollout_cdmp_first_s"],
         "steps_cdmp_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / ours["steps_cdmp_s"],
         "rollout_vs_pydmps": res["pydmps"]["rollout_s"] / ours["rollout_s"],
         "imitate_vs_movement_primitives": res["movement_primitives"]["imitate_s"] / ours["imitate_s"],

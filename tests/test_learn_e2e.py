@@ -24,9 +24,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 
-def start_bridge(processes, ns: str):
+def start_bridge(processes, ns: str, rollouts_only: bool = False):
     return processes.start(f"bridge_{ns}", ["python", "-m", "sim_bridge.node", "--scene", "ball_drop",
-                                            "--namespace", ns])
+                                            "--namespace", ns] + (["--rollouts-only"] if rollouts_only else []))
 
 
 def wait_bridge_up(bridge, timeout: float = 60.0) -> None:
@@ -96,8 +96,10 @@ class Client:
 
 
 def test_cli_learns_two_updates_and_resumes(processes, cdmp_bin, tmp_path, domain_id):
-    b = start_bridge(processes, "le")
+    # a learning bridge: rollouts only, no live simulation
+    b = start_bridge(processes, "le", rollouts_only=True)
     wait_bridge_up(b)
+    assert "rollouts only" in b.output()
     out = tmp_path / "out"
     argv = [cdmp_bin, "learn", "--task", "ball_drop", "--updates", "2", "--rollouts", "3", "--seed", "4",
             "--bridges", "le", "--out", out, "--timeout", "20"]
@@ -112,7 +114,9 @@ def test_cli_learns_two_updates_and_resumes(processes, cdmp_bin, tmp_path, domai
     assert len(skill["rollout_costs"]) == 6 and len(skill["eval_costs"]) == 2
     assert skill["initial_eval"] is not None and not skill["initial_eval"]["success"]  # the wrong estimate misses
     assert all(r["sent_limit_violations"] == 0 and r["bridge_limit_violations"] == 0 for r in skill["records"])
+    # 2 x 3 exploratory rollouts and 2 evaluations (the first travelled in update 2's batch)
     assert len(skill["records"]) == 2 * 4
+    assert [r["exploratory"] for r in skill["records"]] == [True] * 3 + [False] + [True] * 3 + [False]
     # resume to 3 updates: the history of the first two is kept
     p = processes.start("learn_resume", argv[:5] + ["3"] + argv[6:] + ["--resume"])
     wait_for(lambda: not p.alive(), 40.0, "cdmp learn --resume to finish")

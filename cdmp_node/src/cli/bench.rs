@@ -73,7 +73,28 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             (mn - 0.5, mx + 0.5)
         })
         .unzip();
-    let cdmp = Primitive::imitate(&cfg, &demo, Some(Limits::new(lo, hi)?))?;
+    let limits = Limits::new(lo, hi)?;
+    let cdmp = Primitive::imitate(&cfg, &demo, Some(limits.clone()))?;
+    // repeated rollouts on one grid (PI², the cached planner): the basis activations come from
+    // the primitive's phase table from the third rollout on; the first rollout of a fresh
+    // primitive computes them
+    let dmp_warm = Primitive::imitate(&cfg, &demo, None)?;
+    for _ in 0..2 {
+        dmp_warm.rollout(&start, &goal, &opts, &mut NoCoupling)?;
+        cdmp.rollout(&start, &goal, &opts, &mut NoCoupling)?;
+    }
+    let (mut t_dmp_rep, mut t_cdmp_first) = (Vec::new(), Vec::new());
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        let tr = dmp_warm.rollout(&start, &goal, &opts, &mut NoCoupling)?;
+        t_dmp_rep.push(t0.elapsed().as_secs_f64());
+        std::hint::black_box(&tr);
+        let fresh = Primitive::imitate(&cfg, &demo, Some(limits.clone()))?;
+        let t0 = Instant::now();
+        let tr = fresh.rollout(&start, &goal, &opts, &mut NoCoupling)?;
+        t_cdmp_first.push(t0.elapsed().as_secs_f64());
+        std::hint::black_box(&tr);
+    }
     let (mut t_cdmp, mut t_step) = (Vec::new(), Vec::new());
     for _ in 0..reps {
         let t0 = Instant::now();
@@ -97,7 +118,9 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         "reps": reps,
         "imitate_s": median(t_imitate),
         "rollout_s": median(t_rollout),
+        "rollout_repeated_s": median(t_dmp_rep),
         "rollout_cdmp_s": median(t_cdmp),
+        "rollout_cdmp_first_s": median(t_cdmp_first),
         "steps_cdmp_s": median(t_step),
     });
     if let (Some(path), Some(tr)) = (&a.dump, &last) {
