@@ -208,7 +208,8 @@ def test_bridge_hang_fails_clearly_then_retry_resumes(processes, cdmp_bin, tmp_p
         skill_file = tmp_path / "skills" / "skill_ball_drop_seed8.json"
         s = json.loads(skill_file.read_text())  # intact JSON
         done = s["updates_done"]
-        assert 1 <= done < 6 and len(s["eval_costs"]) == done
+        # the evaluation of the last saved update may be pending (it travels in the next batch)
+        assert 1 <= done < 6 and done - 1 <= len(s["eval_costs"]) <= done
         assert node.alive()
         b.popen.send_signal(signal.SIGCONT)  # the bridge is back
         time.sleep(1.0)
