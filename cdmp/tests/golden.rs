@@ -138,3 +138,22 @@ fn the_phase_table_changes_nothing() {
     let odd = |k: usize| if k < 1000 { 1e-3 } else { 7e-4 };
     assert_eq!(by_hand(&odd, true), by_hand(&odd, false));
 }
+
+/// A table of other kernels is refused by an integrator: it would give wrong activations.
+#[test]
+fn a_table_of_other_kernels_is_refused() {
+    use cdmp::dmp::{Basis, PhaseTable};
+    use std::sync::Arc;
+    let d = demo();
+    let p = Primitive::imitate(&DmpConfig::with_basis(50), &d, None).unwrap();
+    let start = d.positions[0].clone();
+    let goal = d.positions[d.len() - 1].clone();
+    let a_s = p.config().alpha_s;
+    let other = Basis::new(50, a_s, 2.0); // same size, other widths
+    let mut it = p.integrator(&start, &goal, Some(2.0)).unwrap();
+    assert!(!it.set_phase_table(Arc::new(PhaseTable::new(&other, a_s, 2.0, 1e-3, 10))));
+    assert!(it.set_phase_table(Arc::new(PhaseTable::new(p.basis(), a_s, 2.0, 1e-3, 10))));
+    let mut it = p.integrator(&start, &goal, Some(2.0)).unwrap();
+    it.step(1e-3, &mut NoCoupling);
+    assert!(!it.set_phase_table(Arc::new(PhaseTable::new(p.basis(), a_s, 2.0, 1e-3, 10))));
+}

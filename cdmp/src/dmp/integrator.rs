@@ -186,14 +186,16 @@ impl Integrator {
         }
     }
 
-    /// Uses `table` for the activations from the start (a table of another grid is ignored).
-    pub fn set_phase_table(&mut self, table: Arc<PhaseTable>) {
-        if self.step_k == 0
+    /// Uses `table` for the activations from the start. A table of other kernels, `a_s` or
+    /// `tau` is ignored (returns false), as is any table after the first step.
+    pub fn set_phase_table(&mut self, table: Arc<PhaseTable>) -> bool {
+        let ok = self.step_k == 0
             && self.t == 0.0
-            && table.serves(self.n_basis, self.alpha_s, self.tau, table.dt(), 0)
-        {
+            && table.serves(&self.basis, self.alpha_s, self.tau, table.dt(), 0);
+        if ok {
             self.table = Some(table);
         }
+        ok
     }
 
     /// The normalised activations at the current phase into `phi`; returns the window.

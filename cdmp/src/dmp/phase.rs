@@ -20,7 +20,7 @@ pub struct PhaseTable {
     dt: f64,
     tau: f64,
     alpha_s: f64,
-    n_basis: usize,
+    basis: Basis,
     /// Per step: `(lo, hi, offset)`; the row's values are `vals[offset..offset + hi - lo]`.
     rows: Vec<(u32, u32, u32)>,
     vals: Vec<f64>,
@@ -48,7 +48,7 @@ impl PhaseTable {
             dt,
             tau,
             alpha_s,
-            n_basis: nb,
+            basis: basis.clone(),
             rows,
             vals,
         }
@@ -70,9 +70,9 @@ impl PhaseTable {
     }
 
     /// True when this table serves a grid of `n_steps` steps of `dt` at `tau` and `alpha_s`
-    /// for `n_basis` kernels.
-    pub fn serves(&self, n_basis: usize, alpha_s: f64, tau: f64, dt: f64, n_steps: usize) -> bool {
-        self.n_basis == n_basis
+    /// for exactly these kernels (centres and widths).
+    pub fn serves(&self, basis: &Basis, alpha_s: f64, tau: f64, dt: f64, n_steps: usize) -> bool {
+        self.basis == *basis
             && self.alpha_s == alpha_s
             && self.tau == tau
             && self.dt == dt
@@ -116,7 +116,7 @@ impl PhaseCache {
         }
         let mut slot = self.0.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(t) = slot.table.as_ref() {
-            if t.serves(basis.len(), alpha_s, tau, dt, n_steps) {
+            if t.serves(basis, alpha_s, tau, dt, n_steps) {
                 return Some(t.clone());
             }
         }
