@@ -40,7 +40,7 @@ def load_runs(paths: list[str]) -> list[dict]:
             s = json.load(f)
         s["_path"] = p
         runs.append(s)
-    return runs
+    return sorted(runs, key=lambda s: s["seed"])
 
 
 def torso_pitch(s: dict, key: str = "learned_positions") -> np.ndarray:
