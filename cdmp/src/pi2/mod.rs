@@ -645,8 +645,12 @@ impl Pi2 {
         Ok(())
     }
 
-    /// The noise-free rollout of the current policy, scored by `evaluator`.
-    fn evaluate_policy<E: RolloutEvaluator + ?Sized, C: Coupling + ?Sized>(
+    /// The noise-free rollout of the current policy scored alone by `evaluator` (also the
+    /// evaluation of the last update when evaluations are overlapped).
+    ///
+    /// # Errors
+    /// The evaluator's.
+    pub fn evaluate_current<E: RolloutEvaluator + ?Sized, C: Coupling + ?Sized>(
         &self,
         evaluator: &mut E,
         coupling: &mut C,
@@ -675,7 +679,7 @@ impl Pi2 {
         let batch = self.explore(coupling, false)?;
         let costs = evaluator.evaluate(batch.rollouts())?;
         let (mut report, _) = self.apply(batch, costs)?;
-        let ec = self.evaluate_policy(evaluator, coupling)?;
+        let ec = self.evaluate_current(evaluator, coupling)?;
         report.eval_cost = ec.total();
         report.eval_success = ec.success;
         Ok(report)
@@ -810,19 +814,6 @@ impl Pi2 {
         self.shape_std *= self.cfg.noise_decay;
         self.goal_std *= self.cfg.noise_decay;
         Ok((report, eval))
-    }
-
-    /// The noise-free rollout of the current policy scored alone (the evaluation of the last
-    /// update when evaluations are overlapped).
-    ///
-    /// # Errors
-    /// The evaluator's.
-    pub fn evaluate_current<E: RolloutEvaluator + ?Sized, C: Coupling + ?Sized>(
-        &self,
-        evaluator: &mut E,
-        coupling: &mut C,
-    ) -> Result<RolloutCost> {
-        self.evaluate_policy(evaluator, coupling)
     }
 }
 
