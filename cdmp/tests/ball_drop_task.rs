@@ -18,6 +18,25 @@ fn task(settings: &BallDropSettings) -> cdmp::Result<BallDropTask> {
     BallDropTask::build(&cfg, Arc::new(chain), &scene, settings)
 }
 
+/// Eq. 40-41 on the kinematic stand-in: joint accelerations as measured, no torques, the
+/// outcome of [`BallDropTask::model_outcome`].
+fn model_cost(t: &BallDropTask, r: &Rollout) -> cdmp::Result<RolloutCost> {
+    let tr = &r.trajectory;
+    let (x, ok) = t.model_outcome(tr)?;
+    let nd = tr.n_dofs;
+    let qdd: Vec<f64> = (0..tr.len())
+        .map(|k| {
+            tr.accelerations[k * nd..(k + 1) * nd]
+                .iter()
+                .map(|a| a * a)
+                .sum()
+        })
+        .collect();
+    let zeros = vec![0.0; tr.len()];
+    let (w, dt) = (&t.settings.weights, t.settings.dt);
+    Ok(ball_drop_cost(w, &zeros, &qdd, r.theta_norm_sq, dt, x, ok))
+}
+
 #[test]
 fn limits_wrong_estimate_and_policy_inside_limits() {
     let s = BallDropSettings::default();
@@ -153,27 +172,7 @@ fn pi2_finds_the_cup_on_the_model() {
             rs.iter()
                 .map(|r| {
                     assert_eq!(t.limit_violations(&r.trajectory), 0);
-                    let (x, ok) = t.model_outcome(&r.trajectory)?;
-                    let tr = &r.trajectory;
-                    let nd = tr.n_dofs;
-                    let qdd: Vec<f64> = (0..tr.len())
-                        .map(|k| {
-                            tr.accelerations[k * nd..(k + 1) * nd]
-                                .iter()
-                                .map(|a| a * a)
-                                .sum()
-                        })
-                        .collect();
-                    let zeros = vec![0.0; tr.len()];
-                    Ok(ball_drop_cost(
-                        &s.weights,
-                        &zeros,
-                        &qdd,
-                        r.theta_norm_sq,
-                        s.dt,
-                        x,
-                        ok,
-                    ))
+                    model_cost(&t, r)
                 })
                 .collect()
         };
@@ -370,24 +369,13 @@ fn overlapped_evaluations_learn_exactly_the_same() {
             self.batches.push(rs.len());
             rs.iter()
                 .map(|r| {
-                    let tr = &r.trajectory;
-                    let (x, ok) = self.t.model_outcome(tr)?;
-                    let nd = tr.n_dofs;
-                    let qdd: Vec<f64> = (0..tr.len())
-                        .map(|k| {
-                            tr.accelerations[k * nd..(k + 1) * nd]
-                                .iter()
-                                .map(|a| a * a)
-                                .sum()
-                        })
-                        .collect();
-                    let z = vec![0.0; tr.len()];
-                    let w = &self.t.settings.weights;
-                    let c = ball_drop_cost(w, &z, &qdd, r.theta_norm_sq, self.t.settings.dt, x, ok);
+                    let c = model_cost(self.t, r)?;
+                    // the final end-effector position, for the record
+                    let x = self.t.model_outcome(&r.trajectory)?.0;
                     self.records.push(RolloutRecord {
                         exploratory: r.exploratory,
                         cost: c.total(),
-                        success: ok,
+                        success: c.success,
                         sent_limit_violations: 0,
                         bridge_limit_violations: 0,
                         sent_max_excess_rad: 0.0,
