@@ -552,3 +552,88 @@ fn absurd_field_strengths_keep_the_cdmp_inside_the_limits() {
         assert_eq!(tr.limit_violations(&limits), 0, "strength {strength}");
     }
 }
+
+/// Latency compensation: distances measured at `q_m` and carried to `q` to first order track the
+/// true distance at `q` (here the capsule model's) with a second-order error, far better than the
+/// stale measurement; a model-to-world offset of the measured point cancels when the measured
+/// joint positions are known.
+#[test]
+fn predicted_distances_carry_a_measurement_to_first_order() {
+    use cdmp::coupling::{LinkDistanceSource, PredictedLinkDistances};
+    let (_m, chain) = kinematics_support::icub_chain();
+    let q_m = chain.home().to_vec();
+    let capsule = LinkCapsule::between_frames(
+        &chain,
+        &q_m,
+        "l_upper_arm",
+        "l_shoulder_3",
+        "l_elbow_1",
+        0.03,
+    )
+    .unwrap();
+    let frames_m = chain.forward(&q_m).unwrap();
+    let mid = chain.link_pose(&frames_m, capsule.link)
+        * Point3::from((capsule.a.coords + capsule.b.coords) * 0.5);
+    let obstacle = BoxObstacle::new(
+        Isometry3::new(
+            Vector3::new(mid.x + 0.02, mid.y - 0.01, mid.z - 0.06),
+            Vector3::new(0.2, -0.1, 0.3),
+        ),
+        Vector3::new(0.2, 0.2, 0.005),
+    )
+    .unwrap();
+    let mut truth = ModelLinkDistances {
+        capsules: vec![capsule],
+        obstacles: vec![("board/0".into(), obstacle)],
+    };
+    let mut measured = Vec::new();
+    truth.link_distances(&chain, &frames_m, &mut measured);
+    // the simulator's world point, off by 3 mm from the model's (model-to-world offset)
+    let mut biased = measured.clone();
+    biased[0].point_on_link[0] += 0.003;
+    let mut matched = PredictedLinkDistances::new(&chain, biased.clone(), Some(&q_m));
+    let mut world = PredictedLinkDistances::new(&chain, biased, None);
+    let (mut worst_ratio, mut max_stale) = (0.0f64, 0.0f64);
+    let (mut out, mut want) = (Vec::new(), Vec::new());
+    for k in 0..200 {
+        let f = k as f64;
+        let eps = 0.004 * (1.0 + (f * 0.61).sin()); // up to 8 mrad per joint
+        let q: Vec<f64> = q_m
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v + eps * ((i as f64 + 1.0) * (f * 0.37 + 0.2)).sin())
+            .collect();
+        let frames = chain.forward(&q).unwrap();
+        truth.link_distances(&chain, &frames, &mut want);
+        matched.link_distances(&chain, &frames, &mut out);
+        let stale = (measured[0].distance - want[0].distance).abs();
+        let err = (out[0].distance - want[0].distance).abs();
+        let dq2: f64 = q.iter().zip(&q_m).map(|(a, b)| (a - b) * (a - b)).sum();
+        // second order in the joint displacement (the normal and the closest point turn)
+        assert!(
+            err <= 0.5 * dq2 + 1e-12,
+            "{k}: error {err} for |dq|^2 {dq2}"
+        );
+        max_stale = max_stale.max(stale);
+        if stale > 1e-4 {
+            worst_ratio = worst_ratio.max(err / stale);
+        }
+        // anchored at the biased world point, the 3 mm offset enters along the normal
+        world.link_distances(&chain, &frames, &mut out);
+        let n = Vector3::from(measured[0].normal);
+        let offset = -n.dot(&Vector3::new(0.003, 0.0, 0.0));
+        let e_world = out[0].distance - want[0].distance;
+        assert!(
+            (e_world - offset).abs() <= 0.5 * dq2 + 1e-12,
+            "{k}: {e_world} vs {offset}"
+        );
+    }
+    assert!(
+        max_stale > 1e-3,
+        "the motions must move the link: {max_stale}"
+    );
+    assert!(
+        worst_ratio < 0.2,
+        "prediction error / stale error = {worst_ratio}"
+    );
+}

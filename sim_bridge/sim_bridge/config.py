@@ -49,7 +49,7 @@ class RobotConfig:
     physics_hz: float = 1000.0
     joint_stop_margin: float = 0.5     # [rad] plant hard stops = CDMP limits widened by this
     joint_state_hz: float = 100.0
-    link_distance_hz: float = 50.0
+    link_distance_hz: float = 100.0
     distance_max: float = 0.5          # [m] getClosestPoints search radius for published distances
     root: Path = field(default_factory=repo_root)
 
@@ -133,7 +133,7 @@ def load_robot(path: str | Path) -> RobotConfig:
         physics_hz=float(c.get("physics_hz", 1000.0)),
         joint_stop_margin=float(c.get("joint_stop_margin", 0.5)),
         joint_state_hz=float(b.get("joint_state_hz", 100.0)),
-        link_distance_hz=float(b.get("link_distance_hz", 50.0)),
+        link_distance_hz=float(b.get("link_distance_hz", 100.0)),
         distance_max=float(b.get("distance_max", 0.5)),
         root=root,
     )

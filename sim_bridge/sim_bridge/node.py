@@ -31,6 +31,7 @@ import numpy as np
 
 from .config import MarkerRules, ObstacleSpec, load_marker_rules, load_robot, load_scenes, repo_root
 from .control import JointTrajectoryData, TrajectoryError, validate_trajectory
+from .live import LiveLoop, LiveSample, SampleQueue
 from .rollout import RolloutResult, Simulation
 from .scene import ObstacleError, validate_obstacle
 from .worker import RolloutJob, RolloutWorker
@@ -42,8 +43,7 @@ from cdmp_msgs.msg import JointLimits, LinkDistanceArray  # noqa: E402
 from cdmp_msgs.srv import ExecuteRollout  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from geometry_msgs.msg import Point, Vector3  # noqa: E402
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup  # noqa: E402
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
@@ -121,6 +121,10 @@ def _stamp_to_sec(t: TimeMsg) -> float:
     return t.sec + t.nanosec * 1e-9
 
 
+def _stamp_msg(ns: int) -> TimeMsg:
+    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
 class SimBridge(Node):
     def __init__(self, robot_path: str, scenes_path: str, namespace: str = "", scene: str = "empty",
                  gui: bool = False, node_config: str | None = None, live: bool = True) -> None:
@@ -137,13 +141,18 @@ class SimBridge(Node):
         self.lock = threading.Lock()               # guards the live simulation and the markers
         self.live = Simulation(self.cfg, self.scenes, gui=gui)
         self.markers: dict[str, ObstacleSpec] = {}  # mirrored from cdmp/obstacles
+        self.loop: LiveLoop | None = None
         self._reset_live(scene)
         self.worker = RolloutWorker(str(Path(robot_path).resolve()), str(Path(scenes_path).resolve()))
         self.active = list(self.cfg.active_joints)
         self.link_ids = [self.live.plant.link_index[n] for n in self.cfg.monitored_links]
 
-        live_group = MutuallyExclusiveCallbackGroup()
-        srv_group = MutuallyExclusiveCallbackGroup()
+        # two single-threaded executors (see main()): this node's inputs and services in one, the
+        # long sim/execute_rollout calls on a node of their own in the other. (rclpy's
+        # MultiThreadedExecutor busy-waits while a mutually exclusive callback runs: measured here
+        # holding the GIL ~25 % of the time and delaying the physics and publisher threads by up
+        # to 0.3 s.)
+        self.rollout_node = Node("sim_bridge_rollouts", namespace=namespace)
         self.pub_js = self.create_publisher(JointState, "joint_states", 10)
         self.pub_ld = self.create_publisher(LinkDistanceArray, "cdmp/link_distances", 10)
         self.pub_status = self.create_publisher(DiagnosticArray, "sim/status", 10)
@@ -155,21 +164,28 @@ class SimBridge(Node):
         stops.lower = [float(s.stop_lower) for s in self.live.plant.joint_stops]
         stops.upper = [float(s.stop_upper) for s in self.live.plant.joint_stops]
         self.pub_stops.publish(stops)
-        self.create_subscription(JointTrajectory, "cdmp/trajectory", self.on_trajectory, 10,
-                                 callback_group=live_group)
-        self.create_subscription(MarkerArray, "cdmp/obstacles", self.on_markers, 10, callback_group=live_group)
-        self.create_service(ExecuteRollout, "sim/execute_rollout", self.on_execute_rollout, callback_group=srv_group)
-        self.create_service(Trigger, "sim/reset", self.on_reset, callback_group=live_group)
-        self.create_service(Trigger, "sim/snapshot", self.on_snapshot, callback_group=live_group)
-        self.create_service(Trigger, "sim/release_ball", self.on_release_ball, callback_group=live_group)
+        self.create_subscription(JointTrajectory, "cdmp/trajectory", self.on_trajectory, 10)
+        self.create_subscription(MarkerArray, "cdmp/obstacles", self.on_markers, 10)
+        self.rollout_node.create_service(ExecuteRollout, "sim/execute_rollout", self.on_execute_rollout)
+        self.create_service(Trigger, "sim/reset", self.on_reset)
+        self.create_service(Trigger, "sim/snapshot", self.on_snapshot)
+        self.create_service(Trigger, "sim/release_ball", self.on_release_ball)
         js_hz = float(self.get_parameter("joint_state_hz").value)
         ld_hz = float(self.get_parameter("link_distance_hz").value)
         self.live_running = live
+        self.samples = SampleQueue()
+        self.publisher: threading.Thread | None = None
         if live:
-            self.create_timer(0.005, self.on_physics, callback_group=live_group)   # 5 physics steps a tick
-            self.create_timer(1.0 / js_hz, self.publish_joint_states, callback_group=live_group)
-            self.create_timer(1.0 / ld_hz, self.publish_link_distances, callback_group=live_group)
-        self.wall0 = time.monotonic()   # real time starts now (the worker took a while to start)
+            # physics in a thread of its own against the clock; samples published from another
+            # thread, stamped with the instant of their simulated time (sim_bridge.live)
+            self.loop = LiveLoop(self.live, self.lock, self.samples.put, self.cfg.monitored_links,
+                                 self.cfg.distance_max, physics_hz=self.cfg.physics_hz,
+                                 joint_state_hz=js_hz, distance_hz=ld_hz)
+            self.loop.on_lag = self._on_lag
+            self.loop.start()
+            self.publisher = threading.Thread(target=self._publish_samples, name="sim_bridge_publish",
+                                              daemon=True)
+            self.publisher.start()
         if not live:
             self.get_logger().info("rollouts only (--rollouts-only): no live simulation, no joint_states, "
                                    "no link distances; sim/execute_rollout serves at the simulator's own pace")
@@ -181,37 +197,46 @@ class SimBridge(Node):
 
     # -- live simulation --------------------------------------------------------------------
     def _reset_live(self, scene: str) -> None:
+        """Reset the live simulation (call with the lock held, or before the loop starts)."""
         self.live.reset(scene, extra_obstacles=list(self.markers.values()))
-        self.wall0 = time.monotonic()
+        if self.loop is not None:
+            self.loop.restart_clock()
         self.lag_warned = False
 
-    def on_physics(self) -> None:
-        """Advance the live simulation to the wall clock (at most 50 ms of catch-up per tick)."""
-        with self.lock:
-            due = int((time.monotonic() - self.wall0) * self.cfg.physics_hz) - self.live.steps
-            if due > 50:
-                if not self.lag_warned:
-                    self.get_logger().warning(f"live simulation {due} steps behind real time: dropping time")
-                    self.lag_warned = True
-                self.wall0 += (due - 50) / self.cfg.physics_hz
-                due = 50
-            for _ in range(max(due, 0)):
-                self.live.step()
+    def _on_lag(self, steps: int) -> None:
+        if not self.lag_warned:
+            self.get_logger().warning(f"live simulation {steps} steps behind real time: dropping time "
+                                      "(warned once per reset)")
+            self.lag_warned = True
 
-    def publish_joint_states(self) -> None:
-        with self.lock:
-            q, dq, tau = self.live.q.tolist(), self.live.dq.tolist(), self.live.ctrl.last_tau.tolist()
+    def _publish_samples(self) -> None:
+        """The publisher thread: every sample of the physics thread, in order."""
+        while not self.samples.closed:
+            s = self.samples.get(0.2)
+            if s is None:
+                continue
+            try:
+                if s.q is not None:
+                    self.publish_joint_state(s)
+                if s.distances is not None:
+                    self.publish_link_distances(s)
+            except Exception as e:  # noqa: BLE001 - a failed publish (shutdown) must not kill the thread
+                if self.samples.closed:
+                    return
+                self.get_logger().error(f"publishing a live sample failed: {e}")
+
+    def publish_joint_state(self, s: LiveSample) -> None:
+        assert s.q is not None and s.dq is not None and s.tau is not None
         msg = JointState()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = _stamp_msg(s.stamp_ns)
         msg.name = self.live.plant.movable_names
-        msg.position, msg.velocity, msg.effort = q, dq, tau
+        msg.position, msg.velocity, msg.effort = s.q.tolist(), s.dq.tolist(), s.tau.tolist()
         self.pub_js.publish(msg)
 
-    def publish_link_distances(self) -> None:
-        with self.lock:
-            ds = self.live.scene.link_distances(self.cfg.monitored_links, self.cfg.distance_max)
+    def publish_link_distances(self, s: LiveSample) -> None:
+        ds = s.distances or []
         msg = LinkDistanceArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = _stamp_msg(s.stamp_ns)
         msg.header.frame_id = "world"
         for d in ds:
             m = LinkDistanceMsg()
@@ -225,8 +250,13 @@ class SimBridge(Node):
             msg.distances.append(m)
         self.pub_ld.publish(msg)
 
-    def status(self, name: str, ok: bool, message: str, values: dict[str, Any] | None = None) -> None:
-        if ok:
+    def status(self, name: str, ok: bool, message: str, values: dict[str, Any] | None = None,
+               quiet: bool = False) -> None:
+        """Publish a status on sim/status and log it (an accepted ``quiet`` one at debug level only:
+        rclpy's logging costs about a millisecond a call, too much for 100 Hz streams)."""
+        if ok and quiet:
+            self.get_logger().debug(f"{name}: {message}")
+        elif ok:
             self.get_logger().info(f"{name}: {message}")
         else:
             self.get_logger().error(f"{name}: {message}")
@@ -265,7 +295,7 @@ class SimBridge(Node):
             t_start = self.live.t if stamp == 0.0 else self.live.t + (stamp - now)
             self.live.ctrl.set_trajectory(traj, t_start, self.live.t)
         self.status("trajectory", True, f"tracking {len(traj.times)} points over {traj.times[-1]:.3f} s "
-                    f"for {traj.joint_names}")
+                    f"for {traj.joint_names}", quiet=True)
 
     def on_markers(self, msg: MarkerArray) -> None:
         with self.lock:
@@ -309,10 +339,9 @@ class SimBridge(Node):
         ns = self.get_namespace().strip("/").replace("/", "_") or "root"
         path = d / f"sim_{ns}_{time.strftime('%Y%m%d_%H%M%S')}_{int(time.time() * 1000) % 1000:03d}.png"
         try:
-            with self.lock:
-                t0 = time.monotonic()
+            # the live simulation pauses while rendering (not counted as lag)
+            with self.loop.paused() if self.loop is not None else self.lock:
                 snapshot(self.live, path)
-                self.wall0 += time.monotonic() - t0   # the live simulation pauses while rendering
             res.success, res.message = True, str(path)
         except Exception as e:  # noqa: BLE001 - reported in the reply
             res.success, res.message = False, f"snapshot failed: {e}"
@@ -367,8 +396,14 @@ class SimBridge(Node):
         return res
 
     def close(self) -> None:
+        if self.loop is not None:
+            self.loop.stop()
+        self.samples.close()
+        if self.publisher is not None:
+            self.publisher.join(2.0)
         self.worker.close()
-        self.live.close()
+        with self.lock:
+            self.live.close()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -392,28 +427,33 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     rclpy.init(args=[sys.argv[0], *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node: SimBridge | None = None
-    ex: MultiThreadedExecutor | None = None
+    executors: list[SingleThreadedExecutor] = []
     try:
         node = SimBridge(a.config, a.scenes, a.namespace, a.scene, a.gui, a.node_config, live=not a.rollouts_only)
         if a.snapshot:
             from .snapshot import snapshot
 
-            node.get_logger().info(f"snapshot written to {snapshot(node.live, a.snapshot)}")
-            node.wall0 = time.monotonic() - node.live.steps / node.cfg.physics_hz   # not a lag
-        ex = MultiThreadedExecutor(num_threads=3)
-        ex.add_node(node)
-        spinner = threading.Thread(target=ex.spin, name="sim_bridge_spin", daemon=True)
-        spinner.start()
-        while not stop.wait(0.2) and spinner.is_alive():
+            with node.loop.paused() if node.loop is not None else node.lock:
+                path = snapshot(node.live, a.snapshot)
+            node.get_logger().info(f"snapshot written to {path}")
+        spinners = []
+        for n, name in ((node, "sim_bridge_spin"), (node.rollout_node, "sim_bridge_rollouts_spin")):
+            ex = SingleThreadedExecutor()
+            ex.add_node(n)
+            executors.append(ex)
+            spinners.append(threading.Thread(target=ex.spin, name=name, daemon=True))
+            spinners[-1].start()
+        while not stop.wait(0.2) and all(t.is_alive() for t in spinners):
             pass
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if ex is not None:
+        for ex in executors:
             ex.shutdown(timeout_sec=5.0)
         if node is not None:
             node.get_logger().info("sim_bridge stopping")
             node.close()
+            node.rollout_node.destroy_node()
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

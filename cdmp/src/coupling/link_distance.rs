@@ -170,3 +170,109 @@ impl LinkDistanceSource for ModelLinkDistances {
         }
     }
 }
+
+/// Measured distances carried from the configuration they were measured at to the
+/// configuration being integrated, to first order: `d(q) = d_m + n . (p(q) - p_m)`, `p(q)` the
+/// world position of the measured closest point (`point_on_link_local`, fixed on its link) at
+/// `q` and `p_m` the same point at the measured configuration.
+///
+/// This is the latency compensation of the online loop: a measurement describes the robot as
+/// it was a few tens of milliseconds ago (sampling, transport, tracking lag), while the
+/// integrator is ahead of it. The measured distance, normal and point stay the simulator's
+/// (a link's real geometry, not a model); only their change over that interval comes from the
+/// kinematic chain. `p_m` is the chain's own position of the point at the measured joint
+/// positions when they are known (so that a model-to-world offset cancels), else the
+/// measured world point.
+///
+/// # Examples
+/// ```
+/// use cdmp::coupling::{LinkDistance, LinkDistanceSource, PredictedLinkDistances};
+/// use cdmp::kinematics::{Chain, ChainSpec, RobotModel};
+/// let urdf = r#"<robot name="arm">
+///   <link name="root_link"/><link name="a"/><link name="b"/>
+///   <joint name="j1" type="revolute"><parent link="root_link"/><child link="a"/>
+///     <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+///   <joint name="j2" type="revolute"><origin xyz="0.3 0 0"/><parent link="a"/><child link="b"/>
+///     <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+/// </robot>"#;
+/// let model = RobotModel::from_urdf_str(urdf, "arm").unwrap();
+/// let names = ["j1", "j2"].map(String::from).to_vec();
+/// let chain = Chain::new(&model, &ChainSpec::new(names, Default::default(), [0.0; 3], 0.0)).unwrap();
+/// // measured at q = 0: a wall 2 cm beyond the point 0.2 m along link b, normal towards -y
+/// let q_measured = [0.0, 0.0];
+/// let measured = vec![LinkDistance {
+///     link_name: "b".into(),
+///     distance: 0.02,
+///     point_on_link: [0.5, 0.0, 0.0],
+///     point_on_link_local: [0.2, 0.0, 0.0],
+///     normal: [0.0, -1.0, 0.0],
+///     ..Default::default()
+/// }];
+/// let mut source = PredictedLinkDistances::new(&chain, measured, Some(&q_measured));
+/// let mut out = Vec::new();
+/// // at the measured configuration the prediction is the measurement
+/// source.link_distances(&chain, &chain.forward(&q_measured).unwrap(), &mut out);
+/// assert!((out[0].distance - 0.02).abs() < 1e-12);
+/// // j2 turned by 0.05 rad: the point moved 0.2 * sin(0.05) m towards the wall
+/// source.link_distances(&chain, &chain.forward(&[0.0, 0.05]).unwrap(), &mut out);
+/// assert!((out[0].distance - (0.02 - 0.2 * 0.05f64.sin())).abs() < 1e-12);
+/// ```
+#[derive(Debug, Clone, Default)]
+pub struct PredictedLinkDistances {
+    measured: Vec<LinkDistance>,
+    /// Per measurement: its link and the world position of its point at the measured state
+    /// (`None`: unknown link, skipped).
+    anchors: Vec<Option<(LinkId, Point3<f64>)>>,
+}
+
+impl PredictedLinkDistances {
+    /// The measurements `measured`, taken at joint positions `q_measured` (`None` or a wrong
+    /// length: anchored at the measured world points). Entries naming links outside `chain`
+    /// are passed through unchanged.
+    pub fn new(chain: &Chain, measured: Vec<LinkDistance>, q_measured: Option<&[f64]>) -> Self {
+        let frames = q_measured.and_then(|q| {
+            if q.len() == chain.n_dofs() && q.iter().all(|v| v.is_finite()) {
+                chain.forward(q).ok()
+            } else {
+                None
+            }
+        });
+        let anchors = measured
+            .iter()
+            .map(|d| {
+                let link = chain.link(&d.link_name).ok()?;
+                let local = Point3::from(d.point_on_link_local);
+                let p = match &frames {
+                    Some(f) => chain.point_position(f, link, &local),
+                    None => Point3::from(d.point_on_link),
+                };
+                p.coords.iter().all(|v| v.is_finite()).then_some((link, p))
+            })
+            .collect();
+        Self { measured, anchors }
+    }
+
+    /// The measurements as received.
+    pub fn measured(&self) -> &[LinkDistance] {
+        &self.measured
+    }
+}
+
+impl LinkDistanceSource for PredictedLinkDistances {
+    fn link_distances(&mut self, chain: &Chain, frames: &Frames, out: &mut Vec<LinkDistance>) {
+        out.clone_from(&self.measured);
+        for (d, anchor) in out.iter_mut().zip(&self.anchors) {
+            let Some((link, p_m)) = anchor else {
+                continue;
+            };
+            let local = Point3::from(d.point_on_link_local);
+            let p = chain.point_position(frames, *link, &local);
+            let n = nalgebra::Vector3::from(d.normal);
+            let moved = n.dot(&(p - p_m));
+            if moved.is_finite() {
+                d.distance += moved;
+                d.point_on_link = p.coords.into();
+            }
+        }
+    }
+}

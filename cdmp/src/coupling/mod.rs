@@ -76,7 +76,8 @@ mod obstacle;
 mod potentials;
 
 pub use link_distance::{
-    LinkCapsule, LinkDistance, LinkDistanceSource, ModelLinkDistances, SharedLinkDistances,
+    LinkCapsule, LinkDistance, LinkDistanceSource, ModelLinkDistances, PredictedLinkDistances,
+    SharedLinkDistances,
 };
 pub use obstacle::{end_effector_term, link_term, EndEffectorCoupling, LinkCoupling, SumCoupling};
 pub use potentials::{

@@ -7,7 +7,9 @@ use nalgebra::Point3;
 use serde::Deserialize;
 
 use super::obstacles::{obstacle_boxes, Obstacles};
-use crate::coupling::{LinkCapsule, LinkCoupling, LinkDistance, ModelLinkDistances};
+use crate::coupling::{
+    LinkCapsule, LinkCoupling, LinkDistance, ModelLinkDistances, PredictedLinkDistances,
+};
 use crate::kinematics::{solve_position, IkOptions};
 use crate::{
     CdmpError, Chain, Coupling, CouplingConfig, KinematicLimits, Limits, LinkId, Result,
@@ -35,11 +37,24 @@ pub trait GoalSolver {
     fn solve(&mut self, point: [f64; 3], start: &[f64], limits: &Limits) -> Result<Vec<f64>>;
 }
 
+/// Measured link distances (a simulator's or a sensor's) and what is known of the state they
+/// were measured at.
+#[derive(Debug, Clone, Copy)]
+pub struct MeasuredDistances<'a> {
+    /// The measurements.
+    pub distances: &'a [LinkDistance],
+    /// The joint positions at the instant of the measurement, when known (same stamp).
+    pub joint_positions: Option<&'a [f64]>,
+    /// Carry the distances to the integrated configuration to first order
+    /// ([`PredictedLinkDistances`]); `false`: use them as measured (stale by the loop's latency).
+    pub predict: bool,
+}
+
 /// Builds link coupling terms (Eq. 8-12).
 pub trait LinkCouplingSource {
-    /// The coupling for measured `distances` (e.g. a simulator's), or `None` when this source
-    /// has no kinematics to map them.
-    fn coupling(&mut self, distances: &[LinkDistance]) -> Option<Box<dyn Coupling + Send>>;
+    /// The coupling for `measured` distances, or `None` when this source has no kinematics to
+    /// map them.
+    fn coupling(&mut self, measured: MeasuredDistances<'_>) -> Option<Box<dyn Coupling + Send>>;
 
     /// The link coupling of plan mode, from distances of a link model to `obstacles`
     /// (`None`: no model, or no obstacles).
@@ -76,7 +91,7 @@ pub struct PlanReport {
 pub struct NoLinkCoupling;
 
 impl LinkCouplingSource for NoLinkCoupling {
-    fn coupling(&mut self, _: &[LinkDistance]) -> Option<Box<dyn Coupling + Send>> {
+    fn coupling(&mut self, _: MeasuredDistances<'_>) -> Option<Box<dyn Coupling + Send>> {
         None
     }
 }
@@ -189,12 +204,22 @@ impl ArmModel {
     }
 }
 
-/// The link coupling of Eq. 8-12 from measured link distances (a simulator's), or from the
+/// The link coupling of Eq. 8-12 from measured link distances (a simulator's, carried to the
+/// integrated configuration when asked), or from the
 /// capsule model against the obstacles, with the constant field of `[coupling]` in the robot
 /// config.
 impl LinkCouplingSource for ArmModel {
-    fn coupling(&mut self, distances: &[LinkDistance]) -> Option<Box<dyn Coupling + Send>> {
-        self.link_coupling(distances.to_vec())
+    fn coupling(&mut self, measured: MeasuredDistances<'_>) -> Option<Box<dyn Coupling + Send>> {
+        if measured.predict {
+            let source = PredictedLinkDistances::new(
+                &self.chain,
+                measured.distances.to_vec(),
+                measured.joint_positions,
+            );
+            self.link_coupling(source)
+        } else {
+            self.link_coupling(measured.distances.to_vec())
+        }
     }
 
     fn has_link_model(&self) -> bool {

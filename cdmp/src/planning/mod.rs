@@ -17,7 +17,8 @@ mod arm;
 mod obstacles;
 
 pub use arm::{
-    ArmModel, CapsuleSpec, GoalSolver, IkSolver, LinkCouplingSource, NoLinkCoupling, PlanReport,
+    ArmModel, CapsuleSpec, GoalSolver, IkSolver, LinkCouplingSource, MeasuredDistances,
+    NoLinkCoupling, PlanReport,
 };
 pub use obstacles::{obstacle_boxes, Obstacle, Obstacles, Shape};
 

@@ -190,10 +190,18 @@ impl Default for InputsSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OnlineSection {
-    /// Period of the online loop [s].
+    /// Period of the online loop [s]: the longest interval between two streamed segments.
     pub period_s: f64,
     /// Length of each streamed trajectory [s].
     pub horizon_s: f64,
+    /// Stream a segment at once when a fresh `link_distances` sample arrives (the loop then
+    /// runs at the measurement rate), not only on the period.
+    pub react_to_distances: bool,
+    /// Carry measured link distances from the measured configuration to the integrated one
+    /// (first order, `cdmp::coupling::PredictedLinkDistances`): the latency compensation of
+    /// the loop. `false` couples to the distances as measured (the contrast case: the loop's
+    /// latency then makes the constant link field chatter).
+    pub latency_compensation: bool,
 }
 
 impl Default for OnlineSection {
@@ -201,6 +209,8 @@ impl Default for OnlineSection {
         Self {
             period_s: 0.02,
             horizon_s: 0.1,
+            react_to_distances: true,
+            latency_compensation: true,
         }
     }
 }

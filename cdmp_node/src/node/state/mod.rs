@@ -68,6 +68,28 @@ struct OnlineMotion {
     input: &'static str,
     stamp: Time,
     segments: u64,
+    /// When the last segment was streamed.
+    last_segment: Option<Instant>,
+    /// Times the link coupling switched off (distances stale) during this motion.
+    stale_events: u64,
+    /// Segments computed from distances matched to the joint state of their instant.
+    matched_segments: u64,
+}
+
+/// The latest valid `/cdmp/link_distances` sample.
+struct DistanceSample {
+    distances: Vec<LinkDistance>,
+    received: Instant,
+    /// The measured joint positions with the sample's stamp (from `/joint_states`), if any.
+    joint_positions: Option<Vec<f64>>,
+}
+
+/// Joint states kept to match link-distance samples by stamp (0.5 s at 100 Hz).
+const STATE_HISTORY: usize = 50;
+
+/// Nanoseconds of a stamp (0 for the zero stamp).
+fn stamp_ns(t: &Time) -> i64 {
+    i64::from(t.sec) * 1_000_000_000 + i64::from(t.nanosec)
 }
 
 /// The node's state and logic.
@@ -79,9 +101,13 @@ pub struct NodeState {
     hard: Limits,
     limits: Limits,
     state: Option<(Vec<f64>, Instant)>,
+    /// Recent measured states by stamp (nonzero stamps only), newest last.
+    state_history: std::collections::VecDeque<(i64, Vec<f64>)>,
     last_state_error: Option<(String, Instant)>,
     obstacles: Obstacles,
-    distances: Option<(Vec<LinkDistance>, Instant)>,
+    distances: Option<DistanceSample>,
+    /// Times the link coupling switched off because distances went stale (online mode).
+    pub stale_events: u64,
     coupling_on: bool,
     pending: Option<PendingGoal>,
     last_plan: Option<Instant>,
@@ -108,9 +134,11 @@ impl NodeState {
             hard,
             cfg,
             state: None,
+            state_history: std::collections::VecDeque::with_capacity(STATE_HISTORY),
             last_state_error: None,
             obstacles: Obstacles::new(),
             distances: None,
+            stale_events: 0,
             coupling_on: false,
             pending: None,
             last_plan: None,
@@ -154,6 +182,13 @@ impl NodeState {
     pub fn on_joint_state(&mut self, msg: &JointState, now: Instant) -> Vec<Output> {
         match validate::measured_state(msg, self.names()) {
             Ok(q) => {
+                let key = stamp_ns(&msg.header.stamp);
+                if key != 0 {
+                    if self.state_history.len() == STATE_HISTORY {
+                        self.state_history.pop_front();
+                    }
+                    self.state_history.push_back((key, q.clone()));
+                }
                 self.state = Some((q, now));
                 self.last_state_error = None;
                 Vec::new()
@@ -332,7 +367,16 @@ impl NodeState {
             Vec::new()
         };
         if self.cfg.node.mode == Mode::Online {
-            out.extend(self.step_online(now));
+            // distance samples stream segments as they come; the tick keeps the stream going
+            // without them (at most `period_s` between two segments)
+            let period = self.cfg.online.period_s;
+            let due = self.online.as_ref().is_some_and(|m| {
+                m.last_segment
+                    .is_none_or(|t| now.duration_since(t).as_secs_f64() >= 0.75 * period)
+            });
+            if due {
+                out.extend(self.step_online(now));
+            }
         }
         out
     }
@@ -581,8 +625,27 @@ impl NodeState {
     pub fn on_link_distances(&mut self, msg: &LinkDistanceArray, now: Instant) -> Vec<Output> {
         match validate::link_distances(msg, self.cfg.inputs.max_coordinate_m) {
             Ok(d) => {
-                self.distances = Some((d, now));
-                self.update_coupling(now)
+                let key = stamp_ns(&msg.header.stamp);
+                let joint_positions = (key != 0)
+                    .then(|| {
+                        self.state_history
+                            .iter()
+                            .rev()
+                            .find(|(k, _)| *k == key)
+                            .map(|(_, q)| q.clone())
+                    })
+                    .flatten();
+                self.distances = Some(DistanceSample {
+                    distances: d,
+                    received: now,
+                    joint_positions,
+                });
+                let mut out = self.update_coupling(now);
+                if self.cfg.online.react_to_distances && self.online.is_some() {
+                    // the loop runs at the measurement rate: react to the sample at once
+                    out.extend(self.step_online(now));
+                }
+                out
             }
             Err(r) => vec![Output::Status(Status::rejected(
                 topics::LINK_DISTANCES,
@@ -598,11 +661,17 @@ impl NodeState {
         let fresh = self
             .distances
             .as_ref()
-            .is_some_and(|(_, t)| now.duration_since(*t).as_secs_f64() <= max);
+            .is_some_and(|d| now.duration_since(d.received).as_secs_f64() <= max);
         if fresh == self.coupling_on {
             return Vec::new();
         }
         self.coupling_on = fresh;
+        if !fresh && self.cfg.node.mode == Mode::Online {
+            self.stale_events += 1;
+            if let Some(m) = &mut self.online {
+                m.stale_events += 1;
+            }
+        }
         if self.cfg.node.mode == Mode::Plan {
             // plan mode couples to /cdmp/obstacles, not to measured distances: nothing to say
             return Vec::new();

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use cdmp::planning::PlanRequest;
+use cdmp::planning::{MeasuredDistances, PlanRequest};
 use cdmp::{Coupling, NoCoupling};
 
 use super::{Level, NodeState, OnlineMotion, Output, PendingGoal, Status};
@@ -14,15 +14,21 @@ use crate::ros::convert;
 impl NodeState {
     /// The coupling of the online mode: the link term when distances are fresh and the build
     /// can compute it, else none.
-    pub(super) fn online_coupling(&mut self) -> Box<dyn Coupling + Send> {
+    /// Also says whether the distances were matched to the joint state of their instant.
+    pub(super) fn online_coupling(&mut self) -> (Box<dyn Coupling + Send>, bool) {
         if self.coupling_on {
-            if let Some((d, _)) = &self.distances {
-                if let Some(c) = self.links.coupling(d) {
-                    return c;
+            if let Some(d) = &self.distances {
+                let measured = MeasuredDistances {
+                    distances: &d.distances,
+                    joint_positions: d.joint_positions.as_deref(),
+                    predict: self.cfg.online.latency_compensation,
+                };
+                if let Some(c) = self.links.coupling(measured) {
+                    return (c, d.joint_positions.is_some());
                 }
             }
         }
-        Box::new(NoCoupling)
+        (Box::new(NoCoupling), false)
     }
     /// Starts (or retargets) the online motion towards `goal`.
     pub(super) fn start_online(
@@ -89,6 +95,9 @@ impl NodeState {
             input: goal.input,
             stamp: goal.stamp.clone(),
             segments: 0,
+            last_segment: None,
+            stale_events: 0,
+            matched_segments: 0,
         });
         let level = if !adjusted { Level::Ok } else { Level::Warn };
         let st = Status::accepted(
@@ -107,7 +116,7 @@ impl NodeState {
     }
     /// Advances the online motion to `now` and streams the next segment (the last one at rest).
     pub(super) fn step_online(&mut self, now: Instant) -> Vec<Output> {
-        let mut coupling = self.online_coupling();
+        let (mut coupling, matched) = self.online_coupling();
         let names = self.cfg.joints.names.clone();
         let dt = self.cfg.plan.dt_s;
         let horizon = self.cfg.online.horizon_s;
@@ -145,7 +154,9 @@ impl NodeState {
         let traj = convert::trajectory_segment(&names, &times, &pos, &vel, &acc, last);
         let (input, stamp) = (m.input, m.stamp.clone());
         m.segments += 1;
-        let segments = m.segments;
+        m.matched_segments += u64::from(matched);
+        m.last_segment = Some(now);
+        let (segments, stale, matched_segments) = (m.segments, m.stale_events, m.matched_segments);
         if let Err(e) = checks::check_segment(&traj, &names, &self.limits, last)
             .and_then(|()| checks::check_kinematic(&traj, self.kinematic.as_ref()))
         {
@@ -172,7 +183,9 @@ impl NodeState {
                     Some(&stamp),
                 )
                 .with("online", "finished")
-                .with("segments", segments),
+                .with("segments", segments)
+                .with("stale_events", stale)
+                .with("segments_matched_to_joint_states", matched_segments),
             ));
         }
         out

@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::node::config::tests::SMALL;
-use cdmp::planning::{CdmpPlanner, MinJerkExogenous};
+use cdmp::planning::{CdmpPlanner, MeasuredDistances, MinJerkExogenous};
 
 fn node(extra: &str) -> NodeState {
     let cfg = NodeConfig::parse(&format!("{SMALL}{extra}")).expect("valid");
@@ -200,7 +200,7 @@ fn online_mode_streams_bounded_segments_and_ends_at_rest() {
 /// A link coupling source pushing joint 0 down hard (stands in for the kinematic model).
 struct Push;
 impl LinkCouplingSource for Push {
-    fn coupling(&mut self, _: &[LinkDistance]) -> Option<Box<dyn Coupling + Send>> {
+    fn coupling(&mut self, _: MeasuredDistances<'_>) -> Option<Box<dyn Coupling + Send>> {
         Some(Box::new(cdmp::coupling::ConstantCoupling::new(vec![
             -1e4, 0.0,
         ])))
@@ -229,10 +229,13 @@ fn online_end(fresh: bool) -> (f64, bool) {
     let mut inside = true;
     for k in 1..=200 {
         let now = t0 + Duration::from_millis(20 * k);
-        if fresh {
-            n.on_link_distances(&LinkDistanceArray::default(), now);
-        }
-        let mut out = n.update_coupling(now);
+        // a fresh sample streams a segment at once (react_to_distances); the tick then waits
+        let mut out = if fresh {
+            n.on_link_distances(&LinkDistanceArray::default(), now)
+        } else {
+            Vec::new()
+        };
+        out.extend(n.update_coupling(now));
         out.extend(n.on_tick(now));
         for o in &out {
             if let Output::Trajectory(t) = o {
@@ -268,4 +271,116 @@ fn goal_point_refused_without_kinematics() {
     m.point.x = 0.3;
     let out = n.on_goal_point(&m, t0);
     assert!(statuses(&out)[0].message.contains("kinematics"), "{out:?}");
+}
+
+fn stamped(mut m: JointState, ns: i64) -> JointState {
+    m.header.stamp = Time {
+        sec: (ns / 1_000_000_000) as i32,
+        nanosec: (ns % 1_000_000_000) as u32,
+    };
+    m
+}
+
+fn distances_at(ns: i64) -> LinkDistanceArray {
+    let mut m = LinkDistanceArray::default();
+    m.header.stamp = Time {
+        sec: (ns / 1_000_000_000) as i32,
+        nanosec: (ns % 1_000_000_000) as u32,
+    };
+    m
+}
+
+/// Records what the link coupling source was given.
+struct Record(std::sync::Arc<std::sync::Mutex<Vec<(Option<Vec<f64>>, bool)>>>);
+impl LinkCouplingSource for Record {
+    fn coupling(&mut self, m: MeasuredDistances<'_>) -> Option<Box<dyn Coupling + Send>> {
+        self.0
+            .lock()
+            .unwrap()
+            .push((m.joint_positions.map(<[f64]>::to_vec), m.predict));
+        Some(Box::new(NoCoupling))
+    }
+}
+
+/// Distances are paired with the joint state of the same stamp (the bridge samples both at one
+/// physics step); each fresh sample streams one segment at once and the tick adds none; a stale
+/// spell is counted and reported when the motion finishes.
+#[test]
+fn online_loop_pairs_stamps_reacts_to_samples_and_counts_stale_spells() {
+    let mut n = online_node();
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    n.set_link_coupling(Box::new(Record(seen.clone())));
+    let t0 = Instant::now();
+    let base = 1_000_000_000_000i64;
+    n.on_joint_state(&stamped(js(&["a", "b"], &[0.0, 1.0]), base), t0);
+    n.on_goal(&js(&["a"], &[0.5]), t0);
+    let mut finished = None;
+    let (mut reacted, mut ticked) = (0, 0);
+    for k in 1..=400i64 {
+        let now = t0 + Duration::from_millis(10 * k as u64);
+        let ns = base + k * 10_000_000;
+        // distances stop between 0.3 s and 0.6 s (a stale spell of 0.3 s > 0.2 s; the motion
+        // lasts 1 s)
+        let live = !(30..60).contains(&k);
+        n.on_joint_state(&stamped(js(&["a", "b"], &[0.0, 1.0]), ns), now);
+        let mut out = Vec::new();
+        if live {
+            let o = n.on_link_distances(&distances_at(ns), now);
+            reacted += o
+                .iter()
+                .filter(|o| matches!(o, Output::Trajectory(_)))
+                .count();
+            out.extend(o);
+        }
+        out.extend(n.update_coupling(now));
+        let o = n.on_tick(now);
+        ticked += o
+            .iter()
+            .filter(|o| matches!(o, Output::Trajectory(_)))
+            .count();
+        out.extend(o);
+        if let Some(s) = statuses(&out)
+            .into_iter()
+            .find(|s| s.get("online") == Some("finished"))
+        {
+            finished = Some(s.clone());
+            break;
+        }
+    }
+    let s = finished.expect("the motion finishes");
+    assert_eq!(s.get("stale_events"), Some("1"), "{s:?}");
+    let seen = seen.lock().unwrap();
+    assert!(!seen.is_empty());
+    // every coupling was built from distances paired with their joint state, with prediction on
+    assert!(
+        seen.iter()
+            .all(|(q, predict)| *predict && q.as_deref() == Some(&[0.0, 1.0][..])),
+        "{seen:?}"
+    );
+    assert_eq!(
+        s.get("segments_matched_to_joint_states"),
+        Some(seen.len().to_string().as_str())
+    );
+    // while samples come every 10 ms they drive the loop; the tick streams only in the stale spell
+    assert!(reacted >= 55, "{reacted}");
+    assert!((8..=16).contains(&ticked), "{ticked}");
+    assert_eq!(n.stale_events, 1);
+}
+
+/// A distance sample whose stamp matches no joint state is used unpaired (world anchors).
+#[test]
+fn unpaired_distance_samples_are_used_without_joint_positions() {
+    let mut n = online_node();
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    n.set_link_coupling(Box::new(Record(seen.clone())));
+    let t0 = Instant::now();
+    n.on_joint_state(&stamped(js(&["a", "b"], &[0.0, 1.0]), 5_000_000), t0);
+    n.on_goal(&js(&["a"], &[0.5]), t0);
+    n.on_link_distances(&distances_at(7_000_000), t0 + Duration::from_millis(5));
+    n.on_link_distances(&distances_at(0), t0 + Duration::from_millis(15));
+    let seen = seen.lock().unwrap();
+    assert!(
+        seen.len() >= 2 && seen.iter().all(|(q, _)| q.is_none()),
+        "{seen:?}"
+    );
 }
