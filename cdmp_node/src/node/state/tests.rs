@@ -290,8 +290,11 @@ fn distances_at(ns: i64) -> LinkDistanceArray {
     m
 }
 
+/// What a link coupling source was given: the paired joint positions and the prediction flag.
+type Seen = std::sync::Arc<std::sync::Mutex<Vec<(Option<Vec<f64>>, bool)>>>;
+
 /// Records what the link coupling source was given.
-struct Record(std::sync::Arc<std::sync::Mutex<Vec<(Option<Vec<f64>>, bool)>>>);
+struct Record(Seen);
 impl LinkCouplingSource for Record {
     fn coupling(&mut self, m: MeasuredDistances<'_>) -> Option<Box<dyn Coupling + Send>> {
         self.0
