@@ -125,11 +125,14 @@ class Procs(Processes):
 
 
 def node_config(path: Path, field_factor: float | None = None, dt_s: float | None = None,
-                mode: str | None = None) -> Path:
-    """config/node.toml with an absolute robot path (and a link field factor, a plan period, a mode)."""
+                mode: str | None = None, keys: dict[str, str] | None = None) -> Path:
+    """config/node.toml with an absolute robot path (and a link field factor, a plan period, a mode,
+    and any `key = value` lines of `keys` replaced, e.g. {"latency_compensation": "false"})."""
     text = (ROOT / "config" / "node.toml").read_text()
+    keys = dict(keys or {})
     out = []
     for line in text.splitlines():
+        key = line.split("=")[0].strip() if "=" in line and not line.startswith("#") else None
         if line.startswith("robot = "):
             line = f'robot = "{ROOT / "config" / "robot.toml"}"'
         elif field_factor is not None and line.startswith("link_field_factor"):
@@ -138,7 +141,11 @@ def node_config(path: Path, field_factor: float | None = None, dt_s: float | Non
             line = f'mode = "{mode}"'
         elif dt_s is not None and line.startswith("dt_s"):
             line = f"dt_s = {dt_s!r}"
+        elif key in keys:
+            line = f"{key} = {keys.pop(key)}"
         out.append(line)
+    if keys:
+        raise ValueError(f"node_config: keys not in config/node.toml: {sorted(keys)}")
     path.write_text("\n".join(out) + "\n")
     return path
 
@@ -215,6 +222,8 @@ class Rig:
         self.c = CdmpClient(domain_id=domain_id, name="reach_e2e")
         n = self.c.node
         self.distances: list[tuple[float, dict[str, float]]] = []
+        # every sample: (receive time [monotonic s], header stamp [ns, system clock], {link: distance})
+        self.samples: list[tuple[float, int, dict[str, float]]] = []
         self.q: dict[str, float] = {}
         self.q_time = 0.0
         n.create_subscription(LinkDistanceArray, "/cdmp/link_distances", self._on_ld, 50)
@@ -227,8 +236,10 @@ class Rig:
         self.Trigger, self.ExecuteRollout = Trigger, ExecuteRollout
 
     def _on_ld(self, msg: Any) -> None:
+        now = time.monotonic()
         d = {x.link_name: float(x.distance) for x in msg.distances if x.obstacle_id == BOARD_OID}
-        self.distances.append((time.monotonic(), d))
+        self.distances.append((now, d))
+        self.samples.append((now, msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, d))
 
     def _on_js(self, msg: Any) -> None:
         self.q = dict(zip(msg.name, msg.position))
@@ -249,7 +260,7 @@ class Rig:
             return None
         return np.array([self.q.get(j, math.nan) for j in names])
 
-    def reset_home(self, names: list[str], home: list[float]) -> None:
+    def reset_home(self, names: list[str], home: list[float], settle: float = 0.3) -> None:
         r = self.call(self.srv_reset, self.Trigger.Request(), 20.0)
         if not r.success:
             raise Failure(f"/sim/reset: {r.message}")
@@ -260,7 +271,7 @@ class Rig:
             return q is not None and bool(np.all(np.abs(q - h) < 1e-3))
 
         wait(at_home, 10.0, "/joint_states at home after /sim/reset")
-        time.sleep(0.3)  # the node's start state: fresh joint states at home
+        time.sleep(settle)  # the node's start state: fresh joint states at home
 
     def snapshot(self, dest: Path) -> Path:
         r = self.call(self.srv_snapshot, self.Trigger.Request(), 30.0)
@@ -290,10 +301,14 @@ class Rig:
         return msg, st.values, t_rx
 
     def record_live(self, t0: float, duration: float) -> tuple[np.ndarray, np.ndarray]:
-        """(times since t0, l_upper_arm distances) of /cdmp/link_distances between t0 and t0 + duration."""
+        """(times since t0, l_upper_arm distances) of /cdmp/link_distances between t0 and t0 + duration
+        (monotonic s), each sample at the instant it was taken in the bridge (its header stamp on the
+        system clock, same host), not when this process got to it."""
         end = t0 + duration
         wait(lambda: time.monotonic() >= end, duration + 5.0, "the end of the live motion")
-        rows = [(t - t0, d[LINK]) for t, d in list(self.distances) if t0 <= t <= end and LINK in d]
+        off = time.time_ns() - time.monotonic_ns()
+        rows = [(t, d[LINK]) for t, d in (((stamp - off) / 1e9 - t0, d) for _, stamp, d in list(self.samples))
+                if 0.0 <= t <= duration and LINK in d]
         if len(rows) < 10:
             raise Failure(f"only {len(rows)} /cdmp/link_distances samples of {LINK} during the live motion")
         a = np.array(rows)
@@ -380,16 +395,22 @@ def ee_of(names: list[str], q_active: np.ndarray) -> list[float]:
 
 
 # -- plots ---------------------------------------------------------------------------------------------
+ONLINE = "online closed loop (bridge distances, compensated)"
+ONLINE_RAW = "online, distances as measured, 50 Hz (contrast)"
+
+
 def plot_distances(path: Path, live: dict[str, tuple[np.ndarray, np.ndarray]],
                    replay: dict[str, tuple[np.ndarray, np.ndarray]], factor: float) -> None:
+    """Left: every live distance record (and replays); right: the same around the influence
+    distance after contact, where ripple and chatter show."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+    fig, (ax, az) = plt.subplots(1, 2, figsize=(13, 4.8), dpi=110, gridspec_kw={"width_ratios": [1.4, 1]})
     colors = {"without coupling": "tab:blue", "with link coupling (Eq. 12)": "tab:red",
-              f"field x{factor:g} (CDMP)": "tab:orange", "online mode (bridge distances)": "tab:green"}
+              f"field x{factor:g} (CDMP)": "tab:orange", ONLINE: "tab:green", ONLINE_RAW: "tab:purple"}
     for k, (t, d) in live.items():
         ax.plot(t, d * 100, color=colors.get(k, "k"), lw=2, label=f"{k}: live /cdmp/link_distances")
     for k, (t, d) in replay.items():
@@ -399,9 +420,26 @@ def plot_distances(path: Path, live: dict[str, tuple[np.ndarray, np.ndarray]],
     ax.axhline(1.03, color="tab:red", lw=0.6, ls=":", label="paper, with: +1.03 cm")
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"{LINK} to board, signed [cm]")
-    ax.set_title("Reaching with link avoidance in pybullet: upper arm (convex hull) to board")
+    ax.set_title("Reaching with link avoidance in pybullet: upper arm (convex hull) to board", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=6.5, loc="upper right")
+    influence = link_influence()
+    for k in (ONLINE, ONLINE_RAW, "with link coupling (Eq. 12)"):
+        if k not in live:
+            continue
+        t, d = live[k]
+        rip, t_c = ripple(t, d, influence)
+        if t_c is None:
+            continue
+        sel = t >= t_c - 0.2
+        az.plot(t[sel], d[sel] * 1000, color=colors[k], lw=1.6, marker=".", ms=2.5,
+                label=f"{k}: peak-to-peak after contact {rip * 1000:.2f} mm")
+    az.axhline(influence * 1000, color="k", lw=0.8, ls="--", label=f"influence distance {influence * 1000:g} mm")
+    az.set_xlabel("time [s]")
+    az.set_ylabel("distance [mm]")
+    az.set_title("After first contact with the influence zone (100 Hz samples)", fontsize=10)
+    az.grid(alpha=0.3)
+    az.legend(fontsize=6.5, loc="lower right")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -434,9 +472,179 @@ def plot_strong(path: Path, joint: str, dt: float, cdmp: np.ndarray, dmp: np.nda
     plt.close(fig)
 
 
+# -- the online closed loop -----------------------------------------------------------------------------
+def link_influence() -> float:
+    """[coupling] link_influence_m of config/robot.toml: the link field acts below this distance."""
+    cfg = tomllib.loads((ROOT / "config" / "robot.toml").read_text())
+    return float(cfg.get("coupling", {}).get("link_influence_m", 0.01))
+
+
+def ripple(t: np.ndarray, d: np.ndarray, influence: float) -> tuple[float | None, float | None]:
+    """(peak-to-peak of the distance from its first entry into the influence zone to the end of
+    the record, time of that entry); (None, None) when the link never entered the zone."""
+    inside = np.nonzero(d < influence)[0]
+    if len(inside) == 0:
+        return None, None
+    k = int(inside[0])
+    return float(d[k:].max() - d[k:].min()), float(t[k])
+
+
+class CpuLoad:
+    """``n`` CPU-bound processes (``while True: pass``) for the lifetime of the context."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.procs: list[subprocess.Popen] = []
+
+    def __enter__(self) -> "CpuLoad":
+        for _ in range(self.n):
+            self.procs.append(subprocess.Popen([sys.executable, "-c", "while True: pass"]))
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for p in self.procs:
+            p.kill()
+        for p in self.procs:
+            p.wait(5.0)
+
+
+def board_near_home(clearance: float) -> dict[str, Any]:
+    """A board ``clearance`` m from the upper arm's convex hull at home (the latency stimulus)."""
+    from sim_bridge.client import ARM_JOINTS, HOME
+
+    b = board_in_sim([HOME[ARM_JOINTS.index(j)] for j in ARM_JOINTS], -clearance)
+    b["source"] = f"sim: {clearance * 100:.1f} cm from the {LINK} convex hull at home"
+    return b
+
+
+def start_online_node(procs: Procs, rig: Rig, cdmp_bin: str, logs: Path, tag: str, keys: dict[str, str]) -> str:
+    name = f"node_{tag}"
+    procs.start(name, [cdmp_bin, "node", "--config",
+                       str(node_config(logs / f"{name}.toml", mode="online", keys=keys))])
+    if not rig.c.wait_connected(60.0) or not rig.c.wait_ready(60.0):
+        procs.check()
+        raise Failure(f"the online-mode node ({tag}) did not come up")
+    return name
+
+
+def online_reach(rig: Rig, procs: Procs, cdmp_bin: str, logs: Path, board: dict[str, Any], names: list[str],
+                 duration: float, settle: float, tag: str, keys: dict[str, str]) -> dict[str, Any]:
+    """The node in online mode (link coupling from the bridge's live distances), the reaching goal:
+    what the bridge measured, the node's counts and every streamed point checked."""
+    from sim_bridge.client import ARM_JOINTS, HOME
+
+    c = rig.c
+    node = start_online_node(procs, rig, cdmp_bin, logs, tag, keys)
+    try:
+        rig.reset_home(ARM_JOINTS, HOME)
+        rig.publish_board(board)
+        n_st = len(c.statuses)
+        n_tr = len(c.trajectories)
+        st_on = c.wait_status(c.publish_goal_point(*GOAL), timeout=10.0, final=False)
+        if st_on is None or not st_on.accepted:
+            raise Failure(f"online goal point not accepted: {st_on}")
+        if st_on.values.get("link_coupling") != "on":
+            raise Failure(f"the online motion started without link coupling (no fresh bridge distances): {st_on}")
+        # the motion starts with its first segment (a new node's first sample can come late)
+        wait(lambda: len(c.trajectories) > n_tr, 10.0, "the first segment of the online motion")
+        t_go = c.trajectories[n_tr][0]
+        fin = wait(lambda: next((x for x in c.statuses[n_st:] if x.values.get("online") == "finished"), None),
+                   duration + 15.0, "the online motion to finish")
+        t_on, d_on = rig.record_live(t_go, max(time.monotonic() - t_go, duration) + settle)
+        wait(lambda: rig.active_q(names) is not None, 5.0, "final /joint_states")
+        qf = rig.active_q(names)
+        assert qf is not None
+        segs = [(t, m) for t, m in c.trajectories[n_tr:]]
+        pts = np.array([list(p.positions) for _, m in segs for p in m.points])
+        lo_c, hi_c = np.array(LOWER_OF(names)), np.array(UPPER_OF(names))
+        rip, t_contact = ripple(t_on, d_on, link_influence())
+        gaps = np.diff([t for t, _ in segs]) if len(segs) > 1 else np.zeros(1)
+        ee = ee_of(names, qf)
+        return {
+            "trace": (t_on, d_on),
+            "link_distance_m": float(np.median(d_on[-10:])),
+            "link_distance_min_m": float(d_on.min()),
+            "ripple_m": rip,
+            "contact_s": t_contact,
+            "stale_events": int(fin.values.get("stale_events", -1)),
+            "segments": len(segs),
+            "segments_matched_to_joint_states": int(fin.values.get("segments_matched_to_joint_states", -1)),
+            "segment_interval_max_ms": float(gaps.max() * 1e3),
+            "points": int(len(pts)),
+            "points_outside_limits": int(np.sum(np.any((pts < lo_c) | (pts > hi_c), axis=1))) if len(pts) else 0,
+            "points_finite": bool(np.all(np.isfinite(pts))),
+            "ee_final": [round(v, 5) for v in ee],
+            "ee_error_m": float(np.linalg.norm(np.array(ee) - np.array(GOAL))),
+            "node_config": {k: v for k, v in keys.items()},
+        }
+    finally:
+        procs.stop(node)
+
+
+def measure_loop_latency(rig: Rig, procs: Procs, cdmp_bin: str, logs: Path, trials: int,
+                         clearance: float = 0.005) -> dict[str, Any]:
+    """Loop latency, stimulus to response: the arm at rest at home under a running online motion
+    (goal = home, so its segments are constant); a board appears ``clearance`` inside the link's
+    influence zone. From the stamp of the bridge's first distance sample with the board in the zone
+    (the simulated instant, on the system clock) to the arrival of the first segment whose points
+    react to it (a nonzero acceleration), received here on the same host as the bridge."""
+    from sim_bridge.client import ARM_JOINTS, HOME
+    from visualization_msgs.msg import Marker
+
+    c = rig.c
+    influence = link_influence()
+    board = board_near_home(clearance)
+    node = start_online_node(procs, rig, cdmp_bin, logs, "latency", {"duration_s": "0.5"})
+    off = time.time_ns() - time.monotonic_ns()     # system clock - monotonic clock [ns]
+    lat: list[float] = []
+    missed = 0
+    try:
+        for i in range(trials):
+            # every trial from home at rest, so that the board is `clearance` away and the
+            # segments before the stimulus are constant (zero accelerations)
+            rig.reset_home(ARM_JOINTS, HOME, settle=0.05)
+            n_st, n_tr = len(c.statuses), len(c.trajectories)
+            st = c.wait_status(c.publish_goal(ARM_JOINTS, list(HOME)), timeout=5.0, final=False)
+            if st is None or not st.accepted:
+                raise Failure(f"latency trial {i}: goal not accepted: {st}")
+            wait(lambda: len(c.trajectories) > n_tr, 5.0, "the first segment of the latency trial")
+            n_s = len(rig.samples)
+            rig.publish_board(board)
+            (k_s,) = wait(lambda: next(((k,) for k in range(n_s, len(rig.samples))
+                                        if rig.samples[k][2].get(LINK, math.inf) < influence), None),
+                          5.0, "a distance sample with the board inside the influence zone")
+            stamp = rig.samples[k_s][1]
+
+            def response() -> tuple[float] | None:
+                for t_rx, m in c.trajectories[n_tr:]:
+                    rx_ns = int(t_rx * 1e9) + off
+                    if rx_ns > stamp and any(abs(a) > 1e-9 for p in m.points for a in p.accelerations):
+                        return ((rx_ns - stamp) / 1e6,)
+                return None
+
+            (ms,) = wait(response, 5.0, "a segment reacting to the board")
+            lat.append(ms)
+            m = board_marker(board)
+            m.action = Marker.DELETE
+            st = c.wait_status(c.publish_markers([m]), timeout=5.0)
+            if st is None or not st.accepted:
+                raise Failure(f"latency trial {i}: board delete not accepted: {st}")
+            if not c.wait_until(lambda: any(x.values.get("online") == "finished" for x in c.statuses[n_st:]), 5.0):
+                missed += 1
+    finally:
+        procs.stop(node)
+    a = np.array(lat)
+    return {"loop_latency_p50_ms": float(np.percentile(a, 50)), "loop_latency_p99_ms": float(np.percentile(a, 99)),
+            "loop_latency_max_ms": float(a.max()), "loop_latency_trials": len(a),
+            "loop_latency_samples_ms": [round(v, 3) for v in lat],
+            "loop_latency_unfinished_motions": missed,
+            "loop_latency_stimulus": board["source"]}
+
+
 # -- the experiment ------------------------------------------------------------------------------------
-def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float,
-        with_online: bool = False) -> dict[str, Any]:
+def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float, only: str = "all",
+        cpu_load: int = 0, contrast: bool = True, latency_trials: int = 30,
+        online_keys: dict[str, str] | None = None) -> dict[str, Any]:
     t_start = time.monotonic()
     logs = out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
@@ -472,6 +680,16 @@ def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float,
             raise Failure("the node did not get the bridge's /joint_states within 90 s")
         procs.check()
         log("node ready; bridge publishing /joint_states")
+        if only == "latency":
+            procs.stop("node")
+            with CpuLoad(cpu_load):
+                lat = measure_loop_latency(rig, procs, cdmp_bin, logs, latency_trials)
+            s.update(lat)
+            s["online_cpu_load_processes"] = cpu_load
+            log(f"loop latency: p50 {lat['loop_latency_p50_ms']:.1f} ms, p99 {lat['loop_latency_p99_ms']:.1f} ms, "
+                f"max {lat['loop_latency_max_ms']:.1f} ms over {lat['loop_latency_trials']} trials")
+            s["wall_time_s"] = round(time.monotonic() - t_start, 1)
+            return s
 
         # 1. uncoupled plan
         rig.reset_home(ARM_JOINTS, HOME)
@@ -490,6 +708,61 @@ def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float,
         board = board_in_sim(P0[-1].tolist(), 0.0137) if board_kind == "sim" else board_of_scene()
         s["board"] = board
         log(f"board: {board['source']}: position {np.round(board['position'], 4).tolist()}")
+
+        def online_part() -> tuple[dict[str, Any], dict[str, tuple[np.ndarray, np.ndarray]]]:
+            """7. The headline: the node in online mode, its link coupling from the bridge's live
+            distances (closed loop), the contrast without latency compensation, the loop latency;
+            all next to ``cpu_load`` CPU-bound processes."""
+            for name in ("node", "node_strong"):
+                procs.stop(name)
+            res: dict[str, Any] = {"online_cpu_load_processes": cpu_load}
+            traces: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+            runs = [("online", ONLINE, dict(online_keys or {}))]
+            if contrast:
+                runs.append(("online_uncompensated", ONLINE_RAW,
+                             {"latency_compensation": "false", "react_to_distances": "false",
+                              "stamp_segments": "false"}))
+            with CpuLoad(cpu_load):
+                for tag, label, keys in runs:
+                    r = online_reach(rig, procs, cdmp_bin, logs, board, names, duration, settle, tag, keys)
+                    traces[label] = r.pop("trace")
+                    res[tag] = r
+                    log(f"{label}: final {r['link_distance_m']:+.4f} m, min {r['link_distance_min_m']:+.4f} m, "
+                        f"ripple {r['ripple_m']}, stale events {r['stale_events']}, ee error {r['ee_error_m']:.4f} m, "
+                        f"{r['points_outside_limits']} of {r['points']} points outside")
+                if latency_trials > 0:
+                    lat = measure_loop_latency(rig, procs, cdmp_bin, logs, latency_trials)
+                    res.update(lat)
+                    log(f"loop latency: p50 {lat['loop_latency_p50_ms']:.1f} ms, p99 "
+                        f"{lat['loop_latency_p99_ms']:.1f} ms over {lat['loop_latency_trials']} trials")
+            o = res["online"]
+            res.update({
+                "link_distance_with_m_online": o["link_distance_m"],
+                "link_distance_min_with_m_online": o["link_distance_min_m"],
+                "online_ripple_m": o["ripple_m"],
+                "online_stale_events": o["stale_events"],
+                "online_points_outside_limits": o["points_outside_limits"],
+                "ee_final_online": o["ee_final"],
+                "ee_error_online_m": o["ee_error_m"],
+                "online_segments": o["segments"],
+            })
+            if contrast:
+                u = res["online_uncompensated"]
+                res.update({"link_distance_with_m_online_uncompensated": u["link_distance_m"],
+                            "online_ripple_m_uncompensated": u["ripple_m"],
+                            "online_stale_events_uncompensated": u["stale_events"]})
+            return res, traces
+
+        if only == "online":
+            online, traces = online_part()
+            s.update(online)
+            s["paper_link_distance_with_m"] = PAPER["link_distance_with_m"]
+            s["measured_in"] = ("pybullet (sim bridge): live /cdmp/link_distances of l_upper_arm (convex hull), "
+                                "100 Hz; ripple = peak-to-peak after the first entry into the influence zone")
+            plot_distances(out / "reach_sim_link_distance.png", traces, {}, sf)
+            s["files"] = sorted(p.name for p in out.glob("*.png"))
+            s["wall_time_s"] = round(time.monotonic() - t_start, 1)
+            return s
         rig.reset_home(ARM_JOINTS, HOME)
         st_obs = rig.publish_board(board)
         s["node_status_obstacles"] = st_obs
@@ -536,48 +809,8 @@ def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float,
         live[f"field x{sf:g} (CDMP)"] = rig.record_live(t2_rx, float(tt2[-1]) + settle)
         r2 = rig.rollout(t2_msg, settle)
         b = board
-        # 7. online mode: the node couples to the bridge's live link distances (convex hulls)
-        online: dict[str, Any] = {}
-        if with_online:
-            procs.stop("node_strong")
-            procs.start("node_online", [cdmp_bin, "node", "--config",
-                                        str(node_config(logs / "node_online.toml", mode="online"))])
-            if not c.wait_connected(60.0) or not c.wait_ready(60.0):
-                procs.check()
-                raise Failure("the online-mode node did not come up")
-            rig.reset_home(ARM_JOINTS, HOME)
-            rig.publish_board(board)
-            n_st = len(c.statuses)
-            def coupling_on() -> bool:
-                last = [x.values["coupling"] for x in list(c.statuses) if "coupling" in x.values]
-                return bool(last) and last[-1] == "on"
-
-            wait(coupling_on, 20.0, "the online link coupling to switch on (fresh bridge distances)")
-            n_tr = len(c.trajectories)
-            t_go = time.monotonic()
-            st_on = c.wait_status(c.publish_goal_point(*GOAL), timeout=10.0, final=False)
-            if st_on is None or not st_on.accepted:
-                raise Failure(f"online goal point not accepted: {st_on}")
-            wait(lambda: any(x.values.get("online") == "finished" for x in c.statuses[n_st:]), duration + 15.0,
-                 "the online motion to finish")
-            t_on, d_on = rig.record_live(t_go, max(time.monotonic() - t_go, duration) + settle)
-            live["online mode (bridge distances)"] = (t_on, d_on)
-            wait(lambda: rig.active_q(names) is not None, 5.0, "final /joint_states")
-            qf = rig.active_q(names)
-            assert qf is not None
-            segs = [m for _, m in c.trajectories[n_tr:]]
-            pts = np.array([list(p.positions) for m in segs for p in m.points])
-            lo_c, hi_c = np.array(LOWER_OF(names)), np.array(UPPER_OF(names))
-            online = {
-                "link_distance_with_m_online": float(np.median(d_on[-10:])),
-                "link_distance_min_with_m_online": float(d_on[np.searchsorted(t_on, 0.5):].min()),
-                "ee_final_online": [round(v, 5) for v in ee_of(names, qf)],
-                "online_segments": len(segs),
-                "online_points_outside_limits": int(np.sum(np.any((pts < lo_c) | (pts > hi_c), axis=1))) if len(pts) else 0,
-            }
-            online["ee_error_online_m"] = float(np.linalg.norm(np.array(online["ee_final_online"]) - np.array(GOAL)))
-            log(f"online mode: distance {online['link_distance_with_m_online']:+.4f} m, ee {online['ee_final_online']}")
-
+        # 7. online mode (the headline): online_part(), after the rollouts below (its latency trials
+        # replace the board)
         def reach_model(factor: float, d: Path) -> tuple[dict[str, Any], dict[str, Any]]:
             subprocess.run([cdmp_bin, "reach-model", "--out", str(d), "--config", str(ROOT / "config/robot.toml"),
                             "--board", *[f"{v:.9g}" for v in (*b["position"], *b["orientation"], *b["size"])],
@@ -614,6 +847,8 @@ def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float,
             }
         log(f"strong field: violations CDMP (node) {r2['limit_violations']}, CDMP (reach-model) "
             f"{r_cdmp_model['limit_violations']}, plain DMP {r_dmp['limit_violations']}")
+        online, traces = online_part()
+        live.update(traces)
 
         # replayed per-link distances along the measured rollouts
         replay = {}
@@ -703,9 +938,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: env, else 100 + pid %% 100)")
     ap.add_argument("--board", choices=("sim", "scene"), default="sim")
     ap.add_argument("--settle", type=float, default=1.0, help="time after the motion before measuring [s]")
-    ap.add_argument("--online", action="store_true",
-                    help="also run the node in online mode (coupled to the bridge's live distances); "
-                         "keys *_online in the summary")
+    ap.add_argument("--online", action="store_true", help="(kept for old command lines: the online loop always runs)")
+    ap.add_argument("--only", choices=("all", "online", "latency"), default="all",
+                    help="online: only the online closed loop (with its contrast and latency trials); "
+                         "latency: only the loop-latency trials (launch_scripts/bench_loop_latency.sh)")
+    ap.add_argument("--cpu-load", type=int, default=0, metavar="N",
+                    help="run the online part next to N CPU-bound processes (robustness under load)")
+    ap.add_argument("--no-contrast", action="store_true",
+                    help="skip the online contrast run without latency compensation")
+    ap.add_argument("--online-keys", default="", metavar="K=V,...",
+                    help="node.toml values for the online headline run, e.g. horizon_s=0.2 (experiments)")
+    ap.add_argument("--latency-trials", type=int, default=30, metavar="N",
+                    help="loop-latency trials (board appearing at rest; 0 = none)")
     ap.add_argument("--strong-factor", type=float, default=500.0,
                     help="factor of the very strong field in the simulator (default 500: at robot.toml's 1000 the "
                          "CDMP reference stays inside but is too fast for the plant; that case is reported too)")
@@ -719,13 +963,19 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, on_term)
     try:
-        s = run(out, domain, a.board, a.settle, a.strong_factor, a.online)
+        keys = dict(kv.split("=", 1) for kv in a.online_keys.split(",") if kv)
+        s = run(out, domain, a.board, a.settle, a.strong_factor, a.only, a.cpu_load, not a.no_contrast,
+                a.latency_trials, keys)
     except Failure as e:
         log(f"FAILED: {e}")
         return 1
     (out / "summary.json").write_text(json.dumps(s, indent=2) + "\n")
     keys = ("link_distance_without_m", "link_distance_with_m", "ee_final", "strong_field_cdmp_violations",
-            "strong_field_dmp_violations")
+            "strong_field_dmp_violations") if a.only == "all" else ()
+    if a.only != "latency":
+        log(f"online closed loop: final distance {s['link_distance_with_m_online']:+.4f} m (paper "
+            f"{PAPER['link_distance_with_m']:+.4f}), ripple {s['online_ripple_m']}, "
+            f"stale events {s['online_stale_events']}")
     for k in keys:
         log(f"{k}: ours {s[k]}, paper {s['paper_' + k]}")
     log(f"wrote {out / 'summary.json'} ({s['wall_time_s']} s)")

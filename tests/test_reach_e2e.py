@@ -1,5 +1,6 @@
 """Reaching with link avoidance end to end (paper IV-B, Fig. 4a-b): launch_scripts/reach_e2e.py
-starts the sim bridge and the cdmp node on a private domain id and measures in pybullet (~30 s)."""
+starts the sim bridge and the cdmp node on a private domain id and measures in pybullet (~60 s), then
+the online closed loop alone next to two CPU-bound processes (~35 s)."""
 from __future__ import annotations
 
 import json
@@ -21,10 +22,57 @@ def summary(tmp_path_factory, cdmp_bin):
     out = tmp_path_factory.mktemp("reach_sim")
     domain = new_domain_id()
     p = subprocess.run([sys.executable, str(REPO / "launch_scripts" / "reach_e2e.py"), "--out", str(out),
-                        "--domain-id", str(domain)], env=ros_env_for(domain), cwd=str(REPO),
-                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=150)
+                        "--domain-id", str(domain), "--latency-trials", "10"], env=ros_env_for(domain),
+                       cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=240)
     assert p.returncode == 0, p.stdout[-4000:]
     return out, json.loads((out / "summary.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def loaded(tmp_path_factory, cdmp_bin):
+    """The online closed loop (and its contrast) next to two CPU-bound processes."""
+    from sim_bridge.testing import new_domain_id
+
+    out = tmp_path_factory.mktemp("reach_online_loaded")
+    domain = new_domain_id()
+    p = subprocess.run([sys.executable, str(REPO / "launch_scripts" / "reach_e2e.py"), "--out", str(out),
+                        "--domain-id", str(domain), "--only", "online", "--cpu-load", "2",
+                        "--latency-trials", "20"], env=ros_env_for(domain), cwd=str(REPO),
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=240)
+    assert p.returncode == 0, p.stdout[-4000:]
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def check_online(s: dict) -> None:
+    """The issue's bar for the online closed loop (coupling from the bridge's measured distances)."""
+    o = s["online"]
+    assert o["link_distance_min_m"] >= 0.0, o            # never into the board after the start
+    assert 0.005 <= s["link_distance_with_m_online"] <= 0.02, o
+    assert s["ee_error_online_m"] < 0.015, o
+    assert o["points"] > 1000 and o["points_finite"], o
+    assert s["online_points_outside_limits"] == 0, o
+    assert s["online_stale_events"] == 0, o
+    assert s["online_ripple_m"] is not None and s["online_ripple_m"] <= 0.001, o
+    assert o["segments_matched_to_joint_states"] > 0.9 * o["segments"], o
+    assert s["loop_latency_p50_ms"] > 0 and s["loop_latency_p99_ms"] >= s["loop_latency_p50_ms"]
+
+
+def test_online_closed_loop_holds_the_influence_distance(summary):
+    _, s = summary
+    check_online(s)
+    for k in ("link_distance_with_m_online", "link_distance_min_with_m_online", "online_ripple_m",
+              "online_stale_events", "loop_latency_p50_ms", "loop_latency_p99_ms"):
+        assert k in s, k
+
+
+def test_online_closed_loop_under_load_and_its_contrast(loaded):
+    out, s = loaded
+    assert s["online_cpu_load_processes"] == 2
+    check_online(s)
+    # the contrast: the same loop coupled to the distances as measured (no compensation, segments
+    # on the 50 Hz tick, unstamped) chatters around the influence distance
+    assert s["online_ripple_m_uncompensated"] > 2 * s["online_ripple_m"], s["online_uncompensated"]
+    assert (out / "reach_sim_link_distance.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_link_collides_without_coupling_and_clears_with_it(summary):

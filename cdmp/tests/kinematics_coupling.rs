@@ -637,3 +637,73 @@ fn predicted_distances_carry_a_measurement_to_first_order() {
         "prediction error / stale error = {worst_ratio}"
     );
 }
+
+/// `normal_damping`: inside the zone the point's normal acceleration is `m - c (n . v)`: larger
+/// while the point moves towards the obstacle, smaller while it moves away; outside the zone
+/// (and with c = 0) nothing changes.
+#[test]
+fn normal_damping_opposes_the_normal_velocity_inside_the_zone_only() {
+    let cfg = kinematics_support::robot_config();
+    let (_m, chain) = kinematics_support::icub_chain();
+    let chain = Arc::new(chain);
+    let upper = chain.link("l_upper_arm").unwrap();
+    let local = Point3::new(0.0, 0.02, 0.06);
+    let normal = Vector3::new(0.2, -0.9, 0.3).normalize();
+    let term = |distance: f64, c: f64| {
+        let d = LinkDistance {
+            link_name: "l_upper_arm".into(),
+            obstacle_id: "board/0".into(),
+            distance,
+            point_on_link_local: local.coords.into(),
+            normal: normal.into(),
+            ..Default::default()
+        };
+        LinkCoupling::new(
+            chain.clone(),
+            &cfg.robot.end_effector,
+            vec![d],
+            DistancePotential::Constant {
+                strength: 2.0,
+                influence: 0.02,
+            },
+        )
+        .unwrap()
+        .with_normal_damping(c)
+    };
+    let n = chain.n_dofs();
+    let q = chain.home().to_vec();
+    let frames = chain.forward(&q).unwrap();
+    let mut j_o = Matrix3xX::zeros(n);
+    chain.point_jacobian(&frames, upper, &local, &mut j_o);
+    // a joint velocity moving the point towards the obstacle (against the normal)
+    let towards: Vec<f64> = (j_o.transpose() * (-normal)).iter().copied().collect();
+    let v_n = (&j_o * nalgebra::DVector::from_column_slice(&towards)).dot(&normal);
+    assert!(v_n < 0.0);
+    let along = |t: &mut LinkCoupling<Vec<LinkDistance>>, dq: &[f64]| {
+        let mut ddq = vec![0.0; n];
+        t.joint_acceleration(&input(&q, dq), &mut ddq);
+        assert!(ddq.iter().all(|v| v.is_finite()));
+        (&j_o * nalgebra::DVector::from_column_slice(&ddq)).dot(&normal)
+    };
+    let zero = vec![0.0; n];
+    let away: Vec<f64> = towards.iter().map(|v| -v).collect();
+    let plain = along(&mut term(-0.005, 0.0), &towards);
+    assert!((plain - along(&mut term(-0.005, 0.0), &zero)).abs() < 1e-12);
+    let damped_in = along(&mut term(-0.005, 10.0), &towards);
+    let damped_out = along(&mut term(-0.005, 10.0), &away);
+    let at_rest = along(&mut term(-0.005, 10.0), &zero);
+    assert!((at_rest - plain).abs() < 1e-12, "{at_rest} vs {plain}");
+    assert!(
+        damped_in > plain + 0.5 * 10.0 * v_n.abs(),
+        "{damped_in} vs {plain}"
+    );
+    assert!(
+        damped_out < plain - 0.5 * 10.0 * v_n.abs(),
+        "{damped_out} vs {plain}"
+    );
+    // outside the zone: no field, no damping
+    assert_eq!(along(&mut term(0.05, 10.0), &towards), 0.0);
+    // a bad gain is no damping
+    assert_eq!(term(-0.005, f64::NAN).normal_damping, 0.0);
+    assert_eq!(term(-0.005, -3.0).normal_damping, 0.0);
+}

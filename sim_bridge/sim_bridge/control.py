@@ -219,14 +219,18 @@ class Controller:
         if abs(times[0]) <= 1e-9:
             # point 0 is due now: it is the start state (rollouts, or time_from_start = 0 and no stamp)
             pass
-        elif (times > 0).any():
-            # prepend the current reference state "now" and drop points already in the past
-            # (joint_trajectory_controller behaviour; a future start moves smoothly to point 0)
-            keep = times > 0
-            times = np.concatenate([[0.0], times[keep]])
-            P = np.vstack([q_now, P[keep]])
-            V = None if V is None else np.vstack([dq_now, V[keep]])
-            A = None if A is None else np.vstack([dd_now, A[keep]])
+        elif times[0] > 0:
+            # a future start: from the current reference state now, smoothly to point 0
+            times = np.concatenate([[0.0], times])
+            P = np.vstack([q_now, P])
+            V = None if V is None else np.vstack([dq_now, V])
+            A = None if A is None else np.vstack([dd_now, A])
+        elif times[-1] > 0:
+            # started in the past (a stamped segment that took a while to arrive): sampled at the
+            # present between its own points, as joint_trajectory_controller does once the first
+            # point is past. Blending from the old reference to the next point instead would
+            # squeeze the mismatch into the fraction of a period left before that point.
+            pass
         else:
             # the whole trajectory lies in the past: hold its last point
             self.hold_at(P[-1])

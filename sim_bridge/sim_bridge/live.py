@@ -123,6 +123,12 @@ class LiveLoop:
         """System-clock instant of simulated time ``t``."""
         return self._offset_ns + self.wall0_ns + round(t * 1e9)
 
+    def sim_time_of(self, stamp_ns: int) -> float:
+        """Simulated time of the system-clock instant ``stamp_ns`` (the inverse of ``stamp_ns``):
+        a trajectory stamped for that instant starts there, however far the physics is behind the
+        clock at the moment (a mapping through the current lag would shift every segment by it)."""
+        return (stamp_ns - self._offset_ns - self.wall0_ns) / 1e9
+
     @contextlib.contextmanager
     def paused(self) -> Iterator[None]:
         """Hold the simulation still (lock held) for a while without counting it as lag."""

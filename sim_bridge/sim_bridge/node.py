@@ -117,10 +117,6 @@ def apply_markers(current: dict[str, ObstacleSpec], markers: list[Marker],
     return nxt
 
 
-def _stamp_to_sec(t: TimeMsg) -> float:
-    return t.sec + t.nanosec * 1e-9
-
-
 def _stamp_msg(ns: int) -> TimeMsg:
     return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
@@ -202,6 +198,11 @@ class SimBridge(Node):
         if self.loop is not None:
             self.loop.restart_clock()
         self.lag_warned = False
+
+    def _sim_time_of(self, stamp_ns: int) -> float:
+        if self.loop is not None:
+            return self.loop.sim_time_of(stamp_ns)
+        return self.live.t + (stamp_ns - self.get_clock().now().nanoseconds) * 1e-9
 
     def _on_lag(self, steps: int) -> None:
         if not self.lag_warned:
@@ -289,10 +290,10 @@ class SimBridge(Node):
         except TrajectoryError as e:
             self.status("trajectory", False, f"rejected cdmp/trajectory: {e}")
             return
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         with self.lock:
-            stamp = _stamp_to_sec(msg.header.stamp)
-            now = self.get_clock().now().nanoseconds * 1e-9
-            t_start = self.live.t if stamp == 0.0 else self.live.t + (stamp - now)
+            # a zero stamp starts on receipt; another starts at the simulated instant of the stamp
+            t_start = self.live.t if stamp_ns == 0 else self._sim_time_of(stamp_ns)
             self.live.ctrl.set_trajectory(traj, t_start, self.live.t)
         self.status("trajectory", True, f"tracking {len(traj.times)} points over {traj.times[-1]:.3f} s "
                     f"for {traj.joint_names}", quiet=True)

@@ -136,10 +136,12 @@ def test_future_start_moves_smoothly_and_past_points_are_dropped(sim) -> None:
     np.testing.assert_allclose(sim.ctrl.reference(0.0)[0], q0, atol=1e-12)
     np.testing.assert_allclose(sim.ctrl.reference(0.5)[0], q0 + 0.1, atol=1e-12)
     np.testing.assert_allclose(sim.ctrl.reference(1.5)[0], q0 + 0.2, atol=1e-12)
-    # started 0.5 s ago: point 0 is past, the reference heads for point 1 (due in 0.5 s)
-    sim.ctrl.hold_at(q0)
+    # started 0.5 s ago: point 0 is past, the trajectory is sampled at the present between its
+    # own points (linear without velocities: half way), whatever the reference was before
+    sim.ctrl.hold_at(q0 - 0.3)
     sim.ctrl.set_trajectory(tr, 0.0, 0.5)
-    np.testing.assert_allclose(sim.ctrl.reference(0.5)[0], q0, atol=1e-12)
+    np.testing.assert_allclose(sim.ctrl.reference(0.5)[0], q0 + 0.15, atol=1e-12)
+    np.testing.assert_allclose(sim.ctrl.reference(0.75)[0], q0 + 0.175, atol=1e-12)
     np.testing.assert_allclose(sim.ctrl.reference(1.0)[0], q0 + 0.2, atol=1e-12)
     # entirely in the past: hold the last point
     sim.ctrl.set_trajectory(tr, 0.0, 5.0)

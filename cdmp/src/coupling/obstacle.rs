@@ -223,6 +223,11 @@ pub struct LinkCoupling<S> {
     pub potential: DistancePotential,
     /// Damping of `J^+` and of `(J_o N)^+`.
     pub damping: Damping,
+    /// Damping of the link point's velocity along the normal while the potential acts [1/s]:
+    /// `ddx_l = (m(d) - normal_damping (n . v)) n`, `v = J_o dq`. 0 (the default) is the paper's
+    /// field. A relay-like field (the constant one) chatters around its influence distance when
+    /// the loop has any delay; this term damps that motion inside the zone.
+    pub normal_damping: f64,
     distances: Vec<LinkDistance>,
     ws: Workspace,
 }
@@ -246,9 +251,20 @@ impl<S: LinkDistanceSource> LinkCoupling<S> {
             source,
             potential,
             damping: Damping::default(),
+            normal_damping: 0.0,
             distances: Vec::new(),
             ws,
         })
+    }
+
+    /// The same term with `normal_damping` [1/s] (non-finite or negative values count as 0).
+    pub fn with_normal_damping(mut self, normal_damping: f64) -> Self {
+        self.normal_damping = if normal_damping.is_finite() && normal_damping > 0.0 {
+            normal_damping
+        } else {
+            0.0
+        };
+        self
     }
 
     /// The distances used at the last evaluation.
@@ -290,7 +306,19 @@ impl<S: LinkDistanceSource> Coupling for LinkCoupling<S> {
             }
             self.chain
                 .point_jacobian(&ws.frames, link, &local, &mut ws.j_o);
-            let ddx_l = normal * (m / nn);
+            let unit = normal / nn;
+            let mut magnitude = m;
+            if self.normal_damping > 0.0 && input.dq.len() == ws.j_o.ncols() {
+                let mut v = Vector3::zeros();
+                for (k, dq) in input.dq.iter().enumerate() {
+                    v += ws.j_o.column(k) * *dq;
+                }
+                let v_n = unit.dot(&v);
+                if v_n.is_finite() {
+                    magnitude -= self.normal_damping * v_n;
+                }
+            }
+            let ddx_l = unit * magnitude;
             link_term(
                 &ws.j_o,
                 &ws.n_proj,

@@ -48,6 +48,8 @@ pub struct MeasuredDistances<'a> {
     /// Carry the distances to the integrated configuration to first order
     /// ([`PredictedLinkDistances`]); `false`: use them as measured (stale by the loop's latency).
     pub predict: bool,
+    /// [`LinkCoupling::normal_damping`] of the term [1/s] (0: the paper's field).
+    pub normal_damping: f64,
 }
 
 /// Builds link coupling terms (Eq. 8-12).
@@ -189,7 +191,7 @@ impl ArmModel {
         Ok([p.x, p.y, p.z])
     }
 
-    fn link_coupling<S>(&self, source: S) -> Option<Box<dyn Coupling + Send>>
+    fn link_coupling<S>(&self, source: S, normal_damping: f64) -> Option<Box<dyn Coupling + Send>>
     where
         S: crate::coupling::LinkDistanceSource + Send + 'static,
     {
@@ -199,7 +201,8 @@ impl ArmModel {
             source,
             self.coupling.link_potential(self.field_factor),
         )
-        .ok()?;
+        .ok()?
+        .with_normal_damping(normal_damping);
         Some(Box::new(term))
     }
 }
@@ -216,9 +219,9 @@ impl LinkCouplingSource for ArmModel {
                 measured.distances.to_vec(),
                 measured.joint_positions,
             );
-            self.link_coupling(source)
+            self.link_coupling(source, measured.normal_damping)
         } else {
-            self.link_coupling(measured.distances.to_vec())
+            self.link_coupling(measured.distances.to_vec(), measured.normal_damping)
         }
     }
 
@@ -232,10 +235,13 @@ impl LinkCouplingSource for ArmModel {
         if self.capsules.is_empty() || obstacles.is_empty() {
             return None;
         }
-        self.link_coupling(ModelLinkDistances {
-            capsules: self.capsules.clone(),
-            obstacles: obstacle_boxes(obstacles),
-        })
+        self.link_coupling(
+            ModelLinkDistances {
+                capsules: self.capsules.clone(),
+                obstacles: obstacle_boxes(obstacles),
+            },
+            0.0,
+        )
     }
 
     fn report(&mut self, trajectory: &Trajectory, obstacles: &Obstacles) -> PlanReport {

@@ -202,6 +202,14 @@ pub struct OnlineSection {
     /// the loop. `false` couples to the distances as measured (the contrast case: the loop's
     /// latency then makes the constant link field chatter).
     pub latency_compensation: bool,
+    /// Stamp each segment with the instant of its first point (system clock), so that the
+    /// controller samples it in time whatever the transport delay (`joint_trajectory_controller`
+    /// semantics: a stamp in the past skips what is past); `false`: zero stamps (start each
+    /// segment on receipt, a delay then shifts it).
+    pub stamp_segments: bool,
+    /// Damping of the link point's velocity along the obstacle normal while the link field acts
+    /// [1/s] (`cdmp::coupling::LinkCoupling::normal_damping`; 0 = the paper's field).
+    pub link_damping: f64,
 }
 
 impl Default for OnlineSection {
@@ -211,6 +219,8 @@ impl Default for OnlineSection {
             horizon_s: 0.1,
             react_to_distances: true,
             latency_compensation: true,
+            stamp_segments: true,
+            link_damping: 10.0,
         }
     }
 }
@@ -372,6 +382,7 @@ impl NodeConfig {
         let o = &self.online;
         positive("online.period_s", o.period_s)?;
         positive("online.horizon_s", o.horizon_s)?;
+        non_negative("online.link_damping", o.link_damping)?;
         if o.period_s < p.dt_s {
             bail!(
                 "online.period_s = {} must be >= plan.dt_s = {}",

@@ -108,6 +108,8 @@ pub struct NodeState {
     distances: Option<DistanceSample>,
     /// Times the link coupling switched off because distances went stale (online mode).
     pub stale_events: u64,
+    /// An instant and the system-clock time at it: stamps of online segments.
+    epoch: (Instant, std::time::SystemTime),
     coupling_on: bool,
     pending: Option<PendingGoal>,
     last_plan: Option<Instant>,
@@ -139,6 +141,7 @@ impl NodeState {
             obstacles: Obstacles::new(),
             distances: None,
             stale_events: 0,
+            epoch: (Instant::now(), std::time::SystemTime::now()),
             coupling_on: false,
             pending: None,
             last_plan: None,
@@ -146,6 +149,22 @@ impl NodeState {
             solver,
             kinematic: None,
             trajectories: 0,
+        }
+    }
+
+    /// The ROS time (system clock) of `at`.
+    fn ros_time(&self, at: Instant) -> Time {
+        let t = if at >= self.epoch.0 {
+            self.epoch.1 + at.duration_since(self.epoch.0)
+        } else {
+            self.epoch.1 - self.epoch.0.duration_since(at)
+        };
+        let ns = t
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        Time {
+            sec: i32::try_from(ns / 1_000_000_000).unwrap_or(i32::MAX),
+            nanosec: (ns % 1_000_000_000) as u32,
         }
     }
 

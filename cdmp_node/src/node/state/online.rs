@@ -22,6 +22,7 @@ impl NodeState {
                     distances: &d.distances,
                     joint_positions: d.joint_positions.as_deref(),
                     predict: self.cfg.online.latency_compensation,
+                    normal_damping: self.cfg.online.link_damping,
                 };
                 if let Some(c) = self.links.coupling(measured) {
                     return (c, d.joint_positions.is_some());
@@ -109,7 +110,8 @@ impl NodeState {
             ),
             Some(&goal.stamp),
         )
-        .with("online", "start");
+        .with("online", "start")
+        .with("link_coupling", if self.coupling_on { "on" } else { "off" });
         let mut out = vec![Output::Status(st)];
         out.extend(self.step_online(now));
         out
@@ -151,7 +153,8 @@ impl NodeState {
             vel.extend_from_slice(o.dy);
             acc.extend_from_slice(o.ddy);
         }
-        let traj = convert::trajectory_segment(&names, &times, &pos, &vel, &acc, last);
+        let mut traj = convert::trajectory_segment(&names, &times, &pos, &vel, &acc, last);
+        let first_point_at = m.started + std::time::Duration::from_secs_f64(m.it.time().max(0.0));
         let (input, stamp) = (m.input, m.stamp.clone());
         m.segments += 1;
         m.matched_segments += u64::from(matched);
@@ -170,6 +173,9 @@ impl NodeState {
                 },
                 Some(&stamp),
             ))];
+        }
+        if self.cfg.online.stamp_segments {
+            traj.header.stamp = self.ros_time(first_point_at);
         }
         self.trajectories += 1;
         let mut out = vec![Output::Trajectory(traj)];
