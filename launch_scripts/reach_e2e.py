@@ -65,6 +65,10 @@ ROOT = HERE.parent
 # the one definition of the reaching goal: [reaching] goal_ee of config/scenes.toml
 GOAL = tuple(tomllib.loads((ROOT / "config" / "scenes.toml").read_text())["reaching"]["goal_ee"])
 PAPER = {
+    # the headline: the online closed loop (link coupling from the bridge's measured distances)
+    "link_distance_with_m_online": 0.0103,
+    "ee_final_online": [0.354, 0.083, 0.848],
+    # plan mode (the node's capsule model) and the rest
     "link_distance_without_m": -0.0137,
     "link_distance_with_m": 0.0103,
     "ee_final": [0.354, 0.083, 0.848],
@@ -428,16 +432,19 @@ def plot_distances(path: Path, live: dict[str, tuple[np.ndarray, np.ndarray]],
         if k not in live:
             continue
         t, d = live[k]
-        rip, t_c = ripple(t, d, influence)
+        p2p, t_c = ripple(t, d, influence)
+        rip, _ = ripple(t, d, influence, SETTLE_S)
         if t_c is None:
             continue
         sel = t >= t_c - 0.2
         az.plot(t[sel], d[sel] * 1000, color=colors[k], lw=1.6, marker=".", ms=2.5,
-                label=f"{k}: peak-to-peak after contact {rip * 1000:.2f} mm")
+                label=f"{k}: ripple {rip * 1000:.2f} mm (from {SETTLE_S:g} s after contact), "
+                      f"{p2p * 1000:.2f} mm from contact")
+        az.axvline(t_c + SETTLE_S, color=colors[k], lw=0.6, ls=":")
     az.axhline(influence * 1000, color="k", lw=0.8, ls="--", label=f"influence distance {influence * 1000:g} mm")
     az.set_xlabel("time [s]")
     az.set_ylabel("distance [mm]")
-    az.set_title("After first contact with the influence zone (100 Hz samples)", fontsize=10)
+    az.set_title("After first contact with the influence zone (100 Hz samples; dotted: ripple window)", fontsize=10)
     az.grid(alpha=0.3)
     az.legend(fontsize=6.5, loc="lower right")
     fig.tight_layout()
@@ -479,14 +486,24 @@ def link_influence() -> float:
     return float(cfg.get("coupling", {}).get("link_influence_m", 0.01))
 
 
-def ripple(t: np.ndarray, d: np.ndarray, influence: float) -> tuple[float | None, float | None]:
-    """(peak-to-peak of the distance from its first entry into the influence zone to the end of
-    the record, time of that entry); (None, None) when the link never entered the zone."""
+# the ripple is measured once the distance has settled: from this long after the first entry
+# into the influence zone (the first bounce off the zone is a transient, reported separately)
+SETTLE_S = 0.25
+
+
+def ripple(t: np.ndarray, d: np.ndarray, influence: float,
+           settle: float = 0.0) -> tuple[float | None, float | None]:
+    """(peak-to-peak of the distance from ``settle`` s after its first entry into the influence
+    zone to the end of the record, time of that entry); (None, None) when the link never entered
+    the zone."""
     inside = np.nonzero(d < influence)[0]
     if len(inside) == 0:
         return None, None
     k = int(inside[0])
-    return float(d[k:].max() - d[k:].min()), float(t[k])
+    sel = t >= t[k] + settle
+    if not sel.any():
+        return None, float(t[k])
+    return float(d[sel].max() - d[sel].min()), float(t[k])
 
 
 class CpuLoad:
@@ -557,7 +574,8 @@ def online_reach(rig: Rig, procs: Procs, cdmp_bin: str, logs: Path, board: dict[
         segs = [(t, m) for t, m in c.trajectories[n_tr:]]
         pts = np.array([list(p.positions) for _, m in segs for p in m.points])
         lo_c, hi_c = np.array(LOWER_OF(names)), np.array(UPPER_OF(names))
-        rip, t_contact = ripple(t_on, d_on, link_influence())
+        rip, t_contact = ripple(t_on, d_on, link_influence(), SETTLE_S)
+        p2p, _ = ripple(t_on, d_on, link_influence())
         gaps = np.diff([t for t, _ in segs]) if len(segs) > 1 else np.zeros(1)
         ee = ee_of(names, qf)
         return {
@@ -565,6 +583,7 @@ def online_reach(rig: Rig, procs: Procs, cdmp_bin: str, logs: Path, board: dict[
             "link_distance_m": float(np.median(d_on[-10:])),
             "link_distance_min_m": float(d_on.min()),
             "ripple_m": rip,
+            "peak_to_peak_after_contact_m": p2p,
             "contact_s": t_contact,
             "stale_events": int(fin.values.get("stale_events", -1)),
             "segments": len(segs),
@@ -740,6 +759,9 @@ def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float, on
                 "link_distance_with_m_online": o["link_distance_m"],
                 "link_distance_min_with_m_online": o["link_distance_min_m"],
                 "online_ripple_m": o["ripple_m"],
+                "online_ripple_definition": f"peak-to-peak of the live distance from {SETTLE_S} s after the first "
+                                            "entry into the influence zone to the end of the record",
+                "online_peak_to_peak_after_contact_m": o["peak_to_peak_after_contact_m"],
                 "online_stale_events": o["stale_events"],
                 "online_points_outside_limits": o["points_outside_limits"],
                 "ee_final_online": o["ee_final"],
@@ -750,13 +772,15 @@ def run(out: Path, domain_id: int, board_kind: str, settle: float, sf: float, on
                 u = res["online_uncompensated"]
                 res.update({"link_distance_with_m_online_uncompensated": u["link_distance_m"],
                             "online_ripple_m_uncompensated": u["ripple_m"],
+                            "online_peak_to_peak_after_contact_m_uncompensated": u["peak_to_peak_after_contact_m"],
                             "online_stale_events_uncompensated": u["stale_events"]})
             return res, traces
 
         if only == "online":
             online, traces = online_part()
             s.update(online)
-            s["paper_link_distance_with_m"] = PAPER["link_distance_with_m"]
+            for k in ("link_distance_with_m_online", "ee_final_online"):
+                s[f"paper_{k}"] = PAPER[k]
             s["measured_in"] = ("pybullet (sim bridge): live /cdmp/link_distances of l_upper_arm (convex hull), "
                                 "100 Hz; ripple = peak-to-peak after the first entry into the influence zone")
             plot_distances(out / "reach_sim_link_distance.png", traces, {}, sf)

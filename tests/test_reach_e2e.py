@@ -52,7 +52,10 @@ def check_online(s: dict) -> None:
     assert o["points"] > 1000 and o["points_finite"], o
     assert s["online_points_outside_limits"] == 0, o
     assert s["online_stale_events"] == 0, o
+    # settled ripple (from 0.25 s after the first entry into the zone) and the whole record after
+    # contact, first bounce included
     assert s["online_ripple_m"] is not None and s["online_ripple_m"] <= 0.001, o
+    assert s["online_peak_to_peak_after_contact_m"] <= 0.002, o
     assert o["segments_matched_to_joint_states"] > 0.9 * o["segments"], o
     assert s["loop_latency_p50_ms"] > 0 and s["loop_latency_p99_ms"] >= s["loop_latency_p50_ms"]
 

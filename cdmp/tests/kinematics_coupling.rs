@@ -649,6 +649,7 @@ fn normal_damping_opposes_the_normal_velocity_inside_the_zone_only() {
     let upper = chain.link("l_upper_arm").unwrap();
     let local = Point3::new(0.0, 0.02, 0.06);
     let normal = Vector3::new(0.2, -0.9, 0.3).normalize();
+    let margin = 0.01;
     let term = |distance: f64, c: f64| {
         let d = LinkDistance {
             link_name: "l_upper_arm".into(),
@@ -668,7 +669,7 @@ fn normal_damping_opposes_the_normal_velocity_inside_the_zone_only() {
             },
         )
         .unwrap()
-        .with_normal_damping(c)
+        .with_normal_damping(c, margin)
     };
     let n = chain.n_dofs();
     let q = chain.home().to_vec();
@@ -701,7 +702,11 @@ fn normal_damping_opposes_the_normal_velocity_inside_the_zone_only() {
         damped_out < plain - 0.5 * 10.0 * v_n.abs(),
         "{damped_out} vs {plain}"
     );
-    // outside the zone: no field, no damping
+    // beyond the influence distance but within the margin: damping only
+    let near = along(&mut term(0.025, 10.0), &towards);
+    assert!(near > 0.5 * 10.0 * v_n.abs(), "{near}");
+    assert_eq!(along(&mut term(0.025, 0.0), &towards), 0.0);
+    // beyond the margin: no field, no damping
     assert_eq!(along(&mut term(0.05, 10.0), &towards), 0.0);
     // a bad gain is no damping
     assert_eq!(term(-0.005, f64::NAN).normal_damping, 0.0);

@@ -223,11 +223,15 @@ pub struct LinkCoupling<S> {
     pub potential: DistancePotential,
     /// Damping of `J^+` and of `(J_o N)^+`.
     pub damping: Damping,
-    /// Damping of the link point's velocity along the normal while the potential acts [1/s]:
+    /// Damping of the link point's velocity along the normal [1/s] while the link is within the
+    /// potential's influence distance plus [`Self::damping_margin`]:
     /// `ddx_l = (m(d) - normal_damping (n . v)) n`, `v = J_o dq`. 0 (the default) is the paper's
-    /// field. A relay-like field (the constant one) chatters around its influence distance when
-    /// the loop has any delay; this term damps that motion inside the zone.
+    /// field. A relay-like field (the constant one) bounces the link off its influence distance
+    /// and chatters there when the loop has any delay; this term damps that normal motion (the
+    /// end effector, in the null space of which the term acts, is not affected to first order).
     pub normal_damping: f64,
+    /// How far beyond the influence distance the damping still acts [m] (default 0).
+    pub damping_margin: f64,
     distances: Vec<LinkDistance>,
     ws: Workspace,
 }
@@ -252,18 +256,18 @@ impl<S: LinkDistanceSource> LinkCoupling<S> {
             potential,
             damping: Damping::default(),
             normal_damping: 0.0,
+            damping_margin: 0.0,
             distances: Vec::new(),
             ws,
         })
     }
 
-    /// The same term with `normal_damping` [1/s] (non-finite or negative values count as 0).
-    pub fn with_normal_damping(mut self, normal_damping: f64) -> Self {
-        self.normal_damping = if normal_damping.is_finite() && normal_damping > 0.0 {
-            normal_damping
-        } else {
-            0.0
-        };
+    /// The same term with `normal_damping` [1/s] acting up to `margin` [m] beyond the influence
+    /// distance (non-finite or negative values count as 0).
+    pub fn with_normal_damping(mut self, normal_damping: f64, margin: f64) -> Self {
+        let clean = |v: f64| if v.is_finite() && v > 0.0 { v } else { 0.0 };
+        self.normal_damping = clean(normal_damping);
+        self.damping_margin = clean(margin);
         self
     }
 
@@ -287,7 +291,9 @@ impl<S: LinkDistanceSource> Coupling for LinkCoupling<S> {
             let m = self.potential.magnitude(d.distance);
             let normal = Vector3::from(d.normal);
             let nn = normal.norm();
-            if m == 0.0 || !(nn.is_finite() && nn > 1e-9) {
+            let damped = self.normal_damping > 0.0
+                && d.distance < self.potential.influence() + self.damping_margin;
+            if (m == 0.0 && !damped) || !(nn.is_finite() && nn > 1e-9) {
                 continue;
             }
             let Ok(link) = self.chain.link(&d.link_name) else {
@@ -308,7 +314,7 @@ impl<S: LinkDistanceSource> Coupling for LinkCoupling<S> {
                 .point_jacobian(&ws.frames, link, &local, &mut ws.j_o);
             let unit = normal / nn;
             let mut magnitude = m;
-            if self.normal_damping > 0.0 && input.dq.len() == ws.j_o.ncols() {
+            if damped && input.dq.len() == ws.j_o.ncols() {
                 let mut v = Vector3::zeros();
                 for (k, dq) in input.dq.iter().enumerate() {
                     v += ws.j_o.column(k) * *dq;

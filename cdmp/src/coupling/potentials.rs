@@ -55,6 +55,14 @@ impl DistancePotential {
         }
     }
 
+    /// The influence distance [m]: the potential is 0 at and beyond it.
+    pub fn influence(&self) -> f64 {
+        match *self {
+            DistancePotential::Constant { influence, .. }
+            | DistancePotential::Linear { influence, .. } => influence,
+        }
+    }
+
     /// The same potential with its strength multiplied by `factor`.
     pub fn scaled(&self, factor: f64) -> Self {
         match *self {

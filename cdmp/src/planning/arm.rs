@@ -50,6 +50,8 @@ pub struct MeasuredDistances<'a> {
     pub predict: bool,
     /// [`LinkCoupling::normal_damping`] of the term [1/s] (0: the paper's field).
     pub normal_damping: f64,
+    /// [`LinkCoupling::damping_margin`] [m].
+    pub damping_margin: f64,
 }
 
 /// Builds link coupling terms (Eq. 8-12).
@@ -191,7 +193,7 @@ impl ArmModel {
         Ok([p.x, p.y, p.z])
     }
 
-    fn link_coupling<S>(&self, source: S, normal_damping: f64) -> Option<Box<dyn Coupling + Send>>
+    fn link_coupling<S>(&self, source: S, damping: (f64, f64)) -> Option<Box<dyn Coupling + Send>>
     where
         S: crate::coupling::LinkDistanceSource + Send + 'static,
     {
@@ -202,7 +204,7 @@ impl ArmModel {
             self.coupling.link_potential(self.field_factor),
         )
         .ok()?
-        .with_normal_damping(normal_damping);
+        .with_normal_damping(damping.0, damping.1);
         Some(Box::new(term))
     }
 }
@@ -219,9 +221,10 @@ impl LinkCouplingSource for ArmModel {
                 measured.distances.to_vec(),
                 measured.joint_positions,
             );
-            self.link_coupling(source, measured.normal_damping)
+            self.link_coupling(source, (measured.normal_damping, measured.damping_margin))
         } else {
-            self.link_coupling(measured.distances.to_vec(), measured.normal_damping)
+            let damping = (measured.normal_damping, measured.damping_margin);
+            self.link_coupling(measured.distances.to_vec(), damping)
         }
     }
 
@@ -240,7 +243,7 @@ impl LinkCouplingSource for ArmModel {
                 capsules: self.capsules.clone(),
                 obstacles: obstacle_boxes(obstacles),
             },
-            0.0,
+            (0.0, 0.0),
         )
     }
 

@@ -207,9 +207,12 @@ pub struct OnlineSection {
     /// semantics: a stamp in the past skips what is past); `false`: zero stamps (start each
     /// segment on receipt, a delay then shifts it).
     pub stamp_segments: bool,
-    /// Damping of the link point's velocity along the obstacle normal while the link field acts
-    /// [1/s] (`cdmp::coupling::LinkCoupling::normal_damping`; 0 = the paper's field).
+    /// Damping of the link point's velocity along the obstacle normal while the link is within
+    /// the influence distance plus `link_damping_margin_m` [1/s]
+    /// (`cdmp::coupling::LinkCoupling::normal_damping`; 0 = the paper's field).
     pub link_damping: f64,
+    /// How far beyond the influence distance the damping acts [m].
+    pub link_damping_margin_m: f64,
 }
 
 impl Default for OnlineSection {
@@ -221,6 +224,7 @@ impl Default for OnlineSection {
             latency_compensation: true,
             stamp_segments: true,
             link_damping: 10.0,
+            link_damping_margin_m: 0.01,
         }
     }
 }
@@ -383,6 +387,7 @@ impl NodeConfig {
         positive("online.period_s", o.period_s)?;
         positive("online.horizon_s", o.horizon_s)?;
         non_negative("online.link_damping", o.link_damping)?;
+        non_negative("online.link_damping_margin_m", o.link_damping_margin_m)?;
         if o.period_s < p.dt_s {
             bail!(
                 "online.period_s = {} must be >= plan.dt_s = {}",

@@ -23,6 +23,7 @@ impl NodeState {
                     joint_positions: d.joint_positions.as_deref(),
                     predict: self.cfg.online.latency_compensation,
                     normal_damping: self.cfg.online.link_damping,
+                    damping_margin: self.cfg.online.link_damping_margin_m,
                 };
                 if let Some(c) = self.links.coupling(measured) {
                     return (c, d.joint_positions.is_some());
