@@ -572,6 +572,13 @@ def online_reach(rig: Rig, procs: Procs, cdmp_bin: str, logs: Path, board: dict[
         qf = rig.active_q(names)
         assert qf is not None
         segs = [(t, m) for t, m in c.trajectories[n_tr:]]
+        # every streamed segment (receive time, stamp, points) and the live distances, for diagnostics
+        (logs / f"{tag}_segments.json").write_text(json.dumps({
+            "t_go": t_go, "offset_ns": time.time_ns() - time.monotonic_ns(),
+            "segments": [{"rx": t, "stamp_ns": m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec,
+                          "t": [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in m.points],
+                          "q": [list(p.positions) for p in m.points]} for t, m in segs],
+            "distances": [[float(x), float(y)] for x, y in zip(t_on, d_on)]}))
         pts = np.array([list(p.positions) for _, m in segs for p in m.points])
         lo_c, hi_c = np.array(LOWER_OF(names)), np.array(UPPER_OF(names))
         rip, t_contact = ripple(t_on, d_on, link_influence(), SETTLE_S)
