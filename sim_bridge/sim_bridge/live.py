@@ -113,6 +113,7 @@ class LiveLoop:
         self.on_lag: Callable[[int], None] | None = None   # called (outside the lock) with the steps dropped
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self.error: str | None = None      # why the thread stopped, if it failed
 
     # -- time --------------------------------------------------------------------------------
     def restart_clock(self) -> None:
@@ -177,6 +178,12 @@ class LiveLoop:
         return dropped, out
 
     def _run(self) -> None:
+        try:
+            self._loop()
+        except Exception as e:  # noqa: BLE001 - reported by the owner (alive() turns false)
+            self.error = f"{type(e).__name__}: {e}"
+
+    def _loop(self) -> None:
         while not self._stop.is_set():
             dropped, samples = self.run_due()
             for s in samples:

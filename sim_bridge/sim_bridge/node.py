@@ -429,6 +429,7 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=[sys.argv[0], *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node: SimBridge | None = None
     executors: list[SingleThreadedExecutor] = []
+    rc = 0
     try:
         node = SimBridge(a.config, a.scenes, a.namespace, a.scene, a.gui, a.node_config, live=not a.rollouts_only)
         if a.snapshot:
@@ -445,7 +446,10 @@ def main(argv: list[str] | None = None) -> int:
             spinners.append(threading.Thread(target=ex.spin, name=name, daemon=True))
             spinners[-1].start()
         while not stop.wait(0.2) and all(t.is_alive() for t in spinners):
-            pass
+            if node.loop is not None and not node.loop.alive():
+                node.get_logger().fatal(f"the live simulation thread stopped: {node.loop.error}")
+                rc = 1
+                break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -458,7 +462,7 @@ def main(argv: list[str] | None = None) -> int:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+    return rc
 
 
 if __name__ == "__main__":

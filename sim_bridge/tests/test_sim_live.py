@@ -98,3 +98,18 @@ def test_queue_drops_oldest_when_full() -> None:
     assert q.get(0.0) is None
     q.close()
     assert q.get(1.0) is None                    # closed: no wait
+
+
+def test_a_failing_step_stops_the_thread_with_the_reason() -> None:
+    class Broken:
+        t, steps = 0.0, 0
+
+        def step(self) -> None:
+            raise RuntimeError("pybullet lost its world")
+
+    loop = LiveLoop(Broken(), threading.Lock(), lambda s: None, [], 0.5, physics_hz=1000.0,  # type: ignore[arg-type]
+                    joint_state_hz=100.0, distance_hz=100.0)
+    loop.start()
+    loop._thread.join(5.0)  # type: ignore[union-attr]
+    assert not loop.alive()
+    assert loop.error == "RuntimeError: pybullet lost its world"
