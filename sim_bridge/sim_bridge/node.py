@@ -419,7 +419,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--snapshot", default=None, metavar="PATH", help="write a PNG of the live scene at start-up")
     ap.add_argument("--rollouts-only", action="store_true",
                     help="serve sim/execute_rollout only: no live simulation, /joint_states or link distances "
-                         "(a learning bridge: the live loop would take about 40 %% of a core)")
+                         "(a learning bridge: the live loop takes about 22 %% of a core)")
     a, ros_args = ap.parse_known_args(argv)
     # our own SIGINT/SIGTERM handling: set a flag, leave the spin loop, shut down in order
     # (rclpy's handlers shut the context down under a spinning executor, which can raise)
