@@ -166,6 +166,31 @@ def test_trajectory_is_followed(bridge) -> None:
     assert abs(p.q("l_shoulder_pitch") - q1[1]) < 1e-3   # the other joint held
 
 
+def test_stamped_trajectories_start_at_their_stamp_and_past_ones_are_refused(bridge) -> None:
+    _, c, p = bridge
+    import time as _time
+
+    from builtin_interfaces.msg import Time as TimeMsg
+
+    q = p.q("l_elbow")
+    # a trajectory that ended 5 s ago: refused with a reason, the joint stays where it is
+    old = _traj(["l_elbow"], [0.0, 0.5], [[q], [q + 0.3]])
+    ns = _time.time_ns() - 5_000_000_000
+    old.header.stamp = TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    p.pub_traj.publish(old)
+    p.expect_status("ended", 2)
+    c.spin_for(0.3)
+    assert abs(p.q("l_elbow") - q) < 1e-3
+    # one stamped 1.5 s ago that lasts 2 s: sampled in time, it reaches its end about 0.5 s later
+    tr = _traj(["l_elbow"], [0.0, 1.0, 2.0], [[q], [q + 0.1], [q + 0.2]])
+    ns = _time.time_ns() - 1_500_000_000
+    tr.header.stamp = TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    t0 = _time.monotonic()
+    p.pub_traj.publish(tr)
+    c.wait_for(lambda: abs(p.q("l_elbow") - (q + 0.2)) < 1e-3, 5.0, "the stamped trajectory's end")
+    assert _time.monotonic() - t0 < 1.5      # not the full 2 s: the past 1.5 s were skipped
+
+
 def test_execute_rollout_ball_drop(bridge) -> None:
     _, c, p = bridge
     bd = SCENES["ball_drop"]

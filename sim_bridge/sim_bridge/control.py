@@ -232,9 +232,10 @@ class Controller:
             # squeeze the mismatch into the fraction of a period left before that point.
             pass
         else:
-            # the whole trajectory lies in the past: hold its last point
-            self.hold_at(P[-1])
-            return
+            # the whole trajectory lies in the past: refused, the current reference stays
+            # (joint_trajectory_controller rejects it too; holding its last point would jump there)
+            raise TrajectoryError(f"the trajectory ended {-times[-1]:.3f} s ago (header.stamp + last "
+                                  "time_from_start is in the past): nothing left to track")
         self.ref = Reference(times, P, V, A)
         self.t0 = t_now
 

@@ -291,10 +291,14 @@ class SimBridge(Node):
             self.status("trajectory", False, f"rejected cdmp/trajectory: {e}")
             return
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        with self.lock:
-            # a zero stamp starts on receipt; another starts at the simulated instant of the stamp
-            t_start = self.live.t if stamp_ns == 0 else self._sim_time_of(stamp_ns)
-            self.live.ctrl.set_trajectory(traj, t_start, self.live.t)
+        try:
+            with self.lock:
+                # a zero stamp starts on receipt; another starts at the simulated instant of the stamp
+                t_start = self.live.t if stamp_ns == 0 else self._sim_time_of(stamp_ns)
+                self.live.ctrl.set_trajectory(traj, t_start, self.live.t)
+        except TrajectoryError as e:
+            self.status("trajectory", False, f"rejected cdmp/trajectory: {e}")
+            return
         self.status("trajectory", True, f"tracking {len(traj.times)} points over {traj.times[-1]:.3f} s "
                     f"for {traj.joint_names}", quiet=True)
 

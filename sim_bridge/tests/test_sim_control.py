@@ -143,6 +143,10 @@ def test_future_start_moves_smoothly_and_past_points_are_dropped(sim) -> None:
     np.testing.assert_allclose(sim.ctrl.reference(0.5)[0], q0 + 0.15, atol=1e-12)
     np.testing.assert_allclose(sim.ctrl.reference(0.75)[0], q0 + 0.175, atol=1e-12)
     np.testing.assert_allclose(sim.ctrl.reference(1.0)[0], q0 + 0.2, atol=1e-12)
-    # entirely in the past: hold the last point
-    sim.ctrl.set_trajectory(tr, 0.0, 5.0)
-    np.testing.assert_allclose(sim.ctrl.reference(5.0)[0], q0 + 0.2, atol=1e-12)
+    # entirely in the past: refused, the current reference stays
+    from sim_bridge.control import TrajectoryError
+
+    sim.ctrl.hold_at(q0 - 0.1)
+    with pytest.raises(TrajectoryError, match="ended 4.000 s ago"):
+        sim.ctrl.set_trajectory(tr, 0.0, 5.0)
+    np.testing.assert_allclose(sim.ctrl.reference(5.0)[0], q0 - 0.1, atol=1e-12)
