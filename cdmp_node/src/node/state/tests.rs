@@ -387,3 +387,36 @@ fn unpaired_distance_samples_are_used_without_joint_positions() {
         "{seen:?}"
     );
 }
+
+/// Online segments carry the instant of their first point on the system clock (`stamp_segments`),
+/// one period apart for segments one period apart; with `stamp_segments = false` the stamp is 0.
+#[test]
+fn online_segments_are_stamped_with_their_first_point() {
+    let stamps = |stamp: bool| {
+        let cfg = NodeConfig::parse(&SMALL.replace(
+            "name = \"cdmp_test\"",
+            &format!("name = \"cdmp_test\"\nmode = \"online\"\n[online]\nstamp_segments = {stamp}"),
+        ))
+        .expect("valid");
+        let mut n = NodeState::new(cfg, Box::new(CdmpPlanner::new(10)), Box::new(NoKinematics));
+        let t0 = Instant::now();
+        n.on_joint_state(&js(&["a", "b"], &[0.0, 1.0]), t0);
+        let mut out = n.on_goal(&js(&["a"], &[0.5]), t0);
+        out.extend(n.on_tick(t0 + Duration::from_millis(20)));
+        out.into_iter()
+            .filter_map(|o| match o {
+                Output::Trajectory(t) => Some(stamp_ns(&t.header.stamp)),
+                _ => None,
+            })
+            .collect::<Vec<_>>()
+    };
+    let on = stamps(true);
+    assert_eq!(on.len(), 2, "{on:?}");
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as i64;
+    assert!((now - on[0]).abs() < 5_000_000_000, "{on:?} vs {now}");
+    assert_eq!(on[1] - on[0], 20_000_000, "{on:?}");
+    assert_eq!(stamps(false), vec![0, 0]);
+}
