@@ -180,7 +180,8 @@ def test_stamped_trajectories_start_at_their_stamp_and_past_ones_are_refused(bri
     p.pub_traj.publish(old)
     p.expect_status("ended", 2)
     c.spin_for(0.3)
-    assert abs(p.q("l_elbow") - q) < 1e-3
+    # (the arm may still settle from the previous test by a mrad; the refused one would move 0.3 rad)
+    assert abs(p.q("l_elbow") - q) < 0.02
     # one stamped 1.5 s ago that lasts 2 s: sampled in time, it reaches its end about 0.5 s later
     tr = _traj(["l_elbow"], [0.0, 1.0, 2.0], [[q], [q + 0.1], [q + 0.2]])
     ns = _time.time_ns() - 1_500_000_000
