@@ -273,20 +273,21 @@ fn goal_point_refused_without_kinematics() {
     assert!(statuses(&out)[0].message.contains("kinematics"), "{out:?}");
 }
 
-fn stamped(mut m: JointState, ns: i64) -> JointState {
-    m.header.stamp = Time {
+fn time_of(ns: i64) -> Time {
+    Time {
         sec: (ns / 1_000_000_000) as i32,
         nanosec: (ns % 1_000_000_000) as u32,
-    };
+    }
+}
+
+fn stamped(mut m: JointState, ns: i64) -> JointState {
+    m.header.stamp = time_of(ns);
     m
 }
 
 fn distances_at(ns: i64) -> LinkDistanceArray {
     let mut m = LinkDistanceArray::default();
-    m.header.stamp = Time {
-        sec: (ns / 1_000_000_000) as i32,
-        nanosec: (ns % 1_000_000_000) as u32,
-    };
+    m.header.stamp = time_of(ns);
     m
 }
 
