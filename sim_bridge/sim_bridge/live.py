@@ -37,7 +37,6 @@ class LiveSample:
 
     t: float                                  # simulated time [s]
     stamp_ns: int                             # system-clock instant of that simulated time [ns]
-    taken_ns: int                             # system-clock instant the sample was taken [ns]
     q: np.ndarray | None = None               # all movable joints (None: no joint state in this sample)
     dq: np.ndarray | None = None
     tau: np.ndarray | None = None
@@ -105,7 +104,6 @@ class LiveLoop:
         self.ld_every = every(physics_hz, distance_hz, "link_distance_hz")
         self.max_catch_up = int(max_catch_up)
         self.clock_ns = clock_ns
-        self.wall_ns = wall_ns
         self._offset_ns = wall_ns() - clock_ns()    # system clock - monotonic clock
         self.wall0_ns = clock_ns()                  # monotonic instant of simulated time 0
         self.lag_events = 0
@@ -147,7 +145,7 @@ class LiveLoop:
         ld = sim.steps % self.ld_every == 0
         if not (js or ld):
             return None
-        s = LiveSample(t=sim.t, stamp_ns=self.stamp_ns(sim.t), taken_ns=self.wall_ns())
+        s = LiveSample(t=sim.t, stamp_ns=self.stamp_ns(sim.t))
         if js:
             s.q, s.dq, s.tau = sim.q.copy(), sim.dq.copy(), sim.ctrl.last_tau.copy()
         if ld:

@@ -92,7 +92,7 @@ def test_sample_rates_and_bad_rates() -> None:
 def test_queue_drops_oldest_when_full() -> None:
     q = SampleQueue(maxlen=3)
     for k in range(5):
-        q.put(LiveSample(t=k, stamp_ns=k, taken_ns=k))
+        q.put(LiveSample(t=k, stamp_ns=k))
     assert q.dropped == 2
     assert [q.get(0.0).t for _ in range(3)] == [2, 3, 4]
     assert q.get(0.0) is None
