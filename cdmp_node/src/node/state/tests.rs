@@ -306,14 +306,20 @@ impl LinkCouplingSource for Record {
     }
 }
 
+/// An online node whose link coupling source records what it is given.
+fn recording_online_node() -> (NodeState, Seen) {
+    let mut n = online_node();
+    let seen = Seen::default();
+    n.set_link_coupling(Box::new(Record(seen.clone())));
+    (n, seen)
+}
+
 /// Distances are paired with the joint state of the same stamp (the bridge samples both at one
 /// physics step); each fresh sample streams one segment at once and the tick adds none; a stale
 /// spell is counted and reported when the motion finishes.
 #[test]
 fn online_loop_pairs_stamps_reacts_to_samples_and_counts_stale_spells() {
-    let mut n = online_node();
-    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-    n.set_link_coupling(Box::new(Record(seen.clone())));
+    let (mut n, seen) = recording_online_node();
     let t0 = Instant::now();
     let base = 1_000_000_000_000i64;
     n.on_joint_state(&stamped(js(&["a", "b"], &[0.0, 1.0]), base), t0);
@@ -374,9 +380,7 @@ fn online_loop_pairs_stamps_reacts_to_samples_and_counts_stale_spells() {
 /// A distance sample whose stamp matches no joint state is used unpaired (world anchors).
 #[test]
 fn unpaired_distance_samples_are_used_without_joint_positions() {
-    let mut n = online_node();
-    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-    n.set_link_coupling(Box::new(Record(seen.clone())));
+    let (mut n, seen) = recording_online_node();
     let t0 = Instant::now();
     n.on_joint_state(&stamped(js(&["a", "b"], &[0.0, 1.0]), 5_000_000), t0);
     n.on_goal(&js(&["a"], &[0.5]), t0);
