@@ -225,7 +225,6 @@ class Rig:
 
         self.c = CdmpClient(domain_id=domain_id, name="reach_e2e")
         n = self.c.node
-        self.distances: list[tuple[float, dict[str, float]]] = []
         # every sample: (receive time [monotonic s], header stamp [ns, system clock], {link: distance})
         self.samples: list[tuple[float, int, dict[str, float]]] = []
         self.q: dict[str, float] = {}
@@ -242,7 +241,6 @@ class Rig:
     def _on_ld(self, msg: Any) -> None:
         now = time.monotonic()
         d = {x.link_name: float(x.distance) for x in msg.distances if x.obstacle_id == BOARD_OID}
-        self.distances.append((now, d))
         self.samples.append((now, msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, d))
 
     def _on_js(self, msg: Any) -> None:
@@ -288,8 +286,8 @@ class Rig:
         st = self.c.wait_status(self.c.publish_markers([board_marker(board)]), timeout=timeout)
         if st is None or not st.accepted:
             raise Failure(f"node did not accept the board marker: {st}")
-        n0 = len(self.distances)
-        wait(lambda: any(LINK in d for _, d in self.distances[n0:]), timeout,
+        n0 = len(self.samples)
+        wait(lambda: any(LINK in d for _, _, d in self.samples[n0:]), timeout,
              f"the bridge's /cdmp/link_distances for {BOARD_OID}")
         return st.values
 
