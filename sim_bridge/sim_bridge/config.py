@@ -1,7 +1,9 @@
 """Typed view of config/robot.toml and config/scenes.toml (the Rust node reads the same files).
 
-Relative paths in the files are relative to the repository root, taken as the parent of the folder
-holding the config file (config/robot.toml -> repo root).
+Relative paths in the files are relative to the repository root: the parent of the nearest
+ancestor folder named ``config`` of the file (config/robot.toml and config/robots/panda.toml -> repo
+root), else the parent of the folder holding the file (the rule of the Rust node's
+``paths::repo_root_of``).
 """
 
 from __future__ import annotations
@@ -22,6 +24,16 @@ def repo_root() -> Path:
     return Path(__file__).resolve().parents[2]
 
 
+def repo_root_of(config_path: str | Path) -> Path:
+    """The repository root of a config file: the parent of its nearest ancestor folder named
+    ``config``; without one, the parent of the folder holding the file."""
+    path = Path(config_path).resolve()
+    for d in path.parents:
+        if d.name == "config":
+            return d.parent
+    return path.parent.parent
+
+
 def _vec(d: dict[str, Any], key: str, n: int, where: str) -> tuple[float, ...]:
     v = d.get(key)
     if not isinstance(v, list) or len(v) != n or not all(isinstance(x, (int, float)) for x in v):
@@ -36,7 +48,7 @@ class RobotConfig:
     """[robot], [home], [limits], [control], [bridge] of config/robot.toml."""
 
     model: str
-    urdf: Path                         # cleaned URDF (absolute)
+    urdf: Path                         # URDF the plant loads (absolute; cleaned/prepared copy)
     base_position: tuple[float, float, float]
     base_yaw: float                    # [rad]
     active_joints: tuple[str, ...]
@@ -52,6 +64,7 @@ class RobotConfig:
     link_distance_hz: float = 100.0
     distance_max: float = 0.5          # [m] getClosestPoints search radius for published distances
     root: Path = field(default_factory=repo_root)
+    base_link: str = "root_link"       # the link placed at base_position / base_yaw
 
     def home_of(self, joint: str) -> float:
         return float(self.home.get(joint, 0.0))
@@ -90,23 +103,36 @@ def active_limits(urdf: Path, active: tuple[str, ...] | list[str],
     return out
 
 
+ROBOT_KEYS = frozenset({"model", "urdf", "base_link", "base_position", "base_yaw", "active_joints",
+                        "end_effector", "monitored_links"})
+
+
 def load_robot(path: str | Path) -> RobotConfig:
     path = Path(path).resolve()
     with open(path, "rb") as f:
         d = tomllib.load(f)
-    root = path.parent.parent
+    root = repo_root_of(path)
     r = d.get("robot")
     if not isinstance(r, dict):
         raise ConfigError(f"{path}: missing [robot] table")
+    unknown = sorted(set(r) - ROBOT_KEYS)
+    if unknown:
+        raise ConfigError(f"{path}: unknown key(s) robot.{', robot.'.join(unknown)} (allowed: "
+                          f"{', '.join(sorted(ROBOT_KEYS))}; the Rust node refuses others too)")
     for k in ("model", "urdf", "end_effector"):
         if not isinstance(r.get(k), str) or not r[k]:
             raise ConfigError(f"robot.{k} must be a non-empty string, got {r.get(k)!r}")
+    base_link = r.get("base_link", "root_link")
+    if not isinstance(base_link, str) or not base_link:
+        raise ConfigError(f"robot.base_link must be a non-empty link name, got {base_link!r}")
     active = r.get("active_joints")
     if not isinstance(active, list) or not active or not all(isinstance(j, str) for j in active):
         raise ConfigError(f"robot.active_joints must be a non-empty list of names, got {active!r}")
     if len(set(active)) != len(active):
         raise ConfigError(f"robot.active_joints has duplicates: {active!r}")
     monitored = r.get("monitored_links", [])
+    if not isinstance(monitored, list) or not all(isinstance(l, str) and l for l in monitored):
+        raise ConfigError(f"robot.monitored_links must be a list of link names, got {monitored!r}")
     home = {str(k): float(v) for k, v in d.get("home", {}).items()}
     limits: dict[str, tuple[float, float]] = {}
     for j, v in d.get("limits", {}).items():
@@ -136,6 +162,7 @@ def load_robot(path: str | Path) -> RobotConfig:
         link_distance_hz=float(b.get("link_distance_hz", 100.0)),
         distance_max=float(b.get("distance_max", 0.5)),
         root=root,
+        base_link=base_link,
     )
     for name, val in (("control.kp", cfg.kp), ("control.kd", cfg.kd), ("control.physics_hz", cfg.physics_hz),
                       ("bridge.joint_state_hz", cfg.joint_state_hz),

@@ -1,6 +1,10 @@
-"""The simulated iCub: pybullet (DIRECT by default), fixed base, REP-103 world frame.
+"""The simulated robot (the iCub, or any URDF arm): pybullet (DIRECT by default), fixed base,
+REP-103 world frame.
 
-* URDF loaded with URDF_USE_INERTIA_FROM_FILE (else the mass matrix is off by ~10 %).
+* The URDF is the one of sim_bridge.robots.ensure_urdf (the cleaned iCub, a prepared
+  pybullet_data copy, or the configured file as it is), loaded with URDF_USE_INERTIA_FROM_FILE
+  (else the mass matrix is off by ~10 %). ``robot.base_link`` is placed at ``robot.base_position`` /
+  ``robot.base_yaw`` (loadURDF's basePosition is the URDF root's frame, not the base's inertial frame).
 * Joint and link damping zeroed (model and plant agree), default velocity motors disabled: every
   movable joint is torque controlled. The active joints follow the reference; all others are held at
   home under the same computed-torque law (control.py).
@@ -15,12 +19,13 @@ import os
 import sys
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Iterator, Sequence
 
 import numpy as np
 
-from .config import RobotConfig
-from .model import ensure_clean_urdf
+from .config import ConfigError, RobotConfig
+from .robots import ensure_urdf, link_offset
 
 
 @contextmanager
@@ -54,6 +59,26 @@ def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
 
 
+def root_pose(cfg: RobotConfig, urdf: Path) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+    """World pose (position, quaternion x y z w) of the URDF root frame that puts ``robot.base_link``
+    at ``robot.base_position`` / ``robot.base_yaw``. Exactly the configured pose when base_link is the
+    root or sits on it through identity joints (the iCub's world -> root_link, a prepared copy's
+    world -> panda_link0); else the configured pose times the inverse of the root -> base_link
+    transform at home, which must be a rotation about z (pybullet's inverse dynamics takes gravity
+    along the base's z axis)."""
+    target_p, target_o = tuple(cfg.base_position), yaw_quaternion(cfg.base_yaw)
+    R, p = link_offset(urdf, cfg.base_link, cfg.home, cfg.active_joints)
+    if np.array_equal(R, np.eye(3)) and not p.any():
+        return target_p, target_o  # type: ignore[return-value]
+    if abs(R[2, 2] - 1.0) > 1e-12:
+        raise ConfigError(f"robot.base_link = {cfg.base_link!r}: its frame is tilted against the URDF root's "
+                          "(only rotations about z are supported: the base stays upright)")
+    off_o = yaw_quaternion(math.atan2(R[1, 0], R[0, 0]))
+    inv_p, inv_o = pb.invertTransform(p.tolist(), off_o)
+    pos, orn = pb.multiplyTransforms(target_p, target_o, inv_p, inv_o)
+    return tuple(pos), tuple(orn)  # type: ignore[return-value]
+
+
 @dataclass(frozen=True)
 class JointStop:
     joint: str
@@ -69,7 +94,9 @@ class Plant:
     def __init__(self, cfg: RobotConfig, gui: bool = False) -> None:
         self.cfg = cfg
         self.dt = cfg.dt
-        urdf = ensure_clean_urdf(cfg.model, cfg.urdf)
+        urdf = ensure_urdf(cfg)
+        self.urdf = urdf
+        self.base_position, self.base_orientation = root_pose(cfg, urdf)
         with quiet_stdio():
             self.cid = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self.cid < 0:
@@ -78,13 +105,18 @@ class Plant:
         pb.setGravity(0, 0, -9.81, physicsClientId=c)
         pb.setTimeStep(self.dt, physicsClientId=c)
         pb.setPhysicsEngineParameter(numSubSteps=0, physicsClientId=c)
-        self.base_orientation = yaw_quaternion(cfg.base_yaw)
         with quiet_stdio():
-            self.robot = pb.loadURDF(str(urdf), basePosition=cfg.base_position,
+            self.robot = pb.loadURDF(str(urdf), basePosition=self.base_position,
                                      baseOrientation=self.base_orientation, useFixedBase=True,
                                      flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
         self.joint_index: dict[str, int] = {}
-        self.link_index: dict[str, int] = {"world": -1}
+        base_name = pb.getBodyInfo(self.robot, physicsClientId=c)[0].decode()
+        self.link_index: dict[str, int] = {"world": -1, base_name: -1}
+        # pybullet reports the base at its inertial frame: the base link's frame in it
+        inertial = pb.getDynamicsInfo(self.robot, -1, physicsClientId=c)
+        self._base_inertial: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+        if any(inertial[3]) or tuple(inertial[4]) != (0.0, 0.0, 0.0, 1.0):
+            self._base_inertial = pb.invertTransform(inertial[3], inertial[4])
         self.movable: list[int] = []          # pybullet joint indices of movable joints, in DoF order
         self.movable_names: list[str] = []
         self.urdf_limits: dict[str, tuple[float, float]] = {}
@@ -101,10 +133,11 @@ class Plant:
         self.dof_of = {n: i for i, n in enumerate(self.movable_names)}
         for jn in cfg.active_joints:
             if jn not in self.dof_of:
-                raise ValueError(f"robot.active_joints: {jn!r} is not a movable joint of {cfg.model}")
+                raise ConfigError(f"robot.active_joints: {jn!r} is not a movable joint of {cfg.model} ({urdf})")
         for l in (cfg.end_effector, *cfg.monitored_links):
             if l not in self.link_index:
-                raise ValueError(f"robot config: link {l!r} is not in {urdf}")
+                raise ConfigError(f"robot config: link {l!r} (robot.end_effector / robot.monitored_links) "
+                                  f"is not in {urdf}")
         self.active_dofs = np.array([self.dof_of[j] for j in cfg.active_joints], dtype=int)
         self.ee_link = self.link_index[cfg.end_effector]
         self.home = np.array([cfg.home_of(n) for n in self.movable_names])
@@ -179,6 +212,8 @@ class Plant:
         """World position and quaternion (x, y, z, w) of a link's URDF frame (current state)."""
         if link == -1:
             p, o = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self.cid)
+            if self._base_inertial is not None:   # inertial frame -> the base link's own frame
+                p, o = pb.multiplyTransforms(p, o, *self._base_inertial)
             return np.array(p), np.array(o)
         s = pb.getLinkState(self.robot, link, computeForwardKinematics=True, physicsClientId=self.cid)
         return np.array(s[4]), np.array(s[5])

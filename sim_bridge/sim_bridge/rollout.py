@@ -37,11 +37,22 @@ class Simulation:
 
     # -- state -------------------------------------------------------------------------------
     def start_posture(self, scene: str) -> np.ndarray:
-        """All movable joints: home, overridden by the scene's start of the active joints."""
+        """All movable joints: home, overridden by the scene's start of the active joints (a start
+        value of a locked joint is ignored: locked joints stay at home). Raises KeyError when the
+        scene is unknown or names joints this robot does not have (a scene of another robot)."""
         pl = self.plant
+        if scene not in self.scenes:
+            raise KeyError(f"scene {scene!r} unknown; configured scenes: {sorted(self.scenes)}")
+        start = self.scenes[scene].start
+        foreign = [j for j in start if j not in pl.dof_of]
+        if foreign:
+            raise KeyError(f"scene {scene!r} is not a scene of this robot ({self.cfg.model}): its start names "
+                           f"joint(s) {foreign} that it does not have")
         q = pl.home.copy()
-        for j, v in self.scenes[scene].start.items():
-            q[pl.dof_of[j]] = v
+        active = set(self.cfg.active_joints)
+        for j, v in start.items():
+            if j in active:
+                q[pl.dof_of[j]] = v
         return q
 
     def reset(self, scene: str | None = None, q_active: np.ndarray | None = None,
@@ -130,9 +141,9 @@ def execute_rollout(sim: Simulation, scene: str, traj: JointTrajectoryData, sett
     cfg = sim.cfg
     active = list(cfg.active_joints)
     idx = [active.index(n) for n in traj.joint_names]
-    q_start = sim.start_posture(scene)[pl.active_dofs]
-    q_start[idx] = traj.positions[0]
     try:
+        q_start = sim.start_posture(scene)[pl.active_dofs]
+        q_start[idx] = traj.positions[0]
         sim.reset(scene, q_start, extra_obstacles)
     except Exception as e:  # noqa: BLE001 - reported, never raised through the service
         return RolloutResult(False, f"reset failed: {e}")

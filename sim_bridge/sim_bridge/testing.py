@@ -140,9 +140,12 @@ class Processes:
         self.procs = []
 
 
-def bridge_argv(namespace: str = "", scene: str = "empty", extra_args: list[str] | None = None) -> list[str]:
-    """The command line of a sim bridge on the repository's configs."""
-    args = [sys.executable, "-m", "sim_bridge.node", "--config", str(REPO / "config" / "robot.toml"),
+def bridge_argv(namespace: str = "", scene: str = "empty", extra_args: list[str] | None = None,
+                config: str | Path | None = None) -> list[str]:
+    """The command line of a sim bridge on the repository's configs (robot config `config`,
+    default config/robot.toml; relative paths are relative to the repository root)."""
+    robot = REPO / "config" / "robot.toml" if config is None else REPO / Path(config)
+    args = [sys.executable, "-m", "sim_bridge.node", "--config", str(robot),
             "--scenes", str(REPO / "config" / "scenes.toml"), "--scene", scene]
     if namespace:
         args += ["--namespace", namespace]
@@ -153,10 +156,10 @@ class BridgeProcess:
     """``python -m sim_bridge.node`` in a subprocess, output in a log file."""
 
     def __init__(self, domain_id: int, namespace: str = "", scene: str = "empty",
-                 extra_args: list[str] | None = None) -> None:
+                 extra_args: list[str] | None = None, config: str | Path | None = None) -> None:
         self.log = Path(tempfile.mkstemp(prefix=f"sim_bridge_{namespace or 'root'}_", suffix=".log")[1])
         self._logf = open(self.log, "w")
-        self.proc = subprocess.Popen(bridge_argv(namespace, scene, extra_args), env=ros_env_for(domain_id),
+        self.proc = subprocess.Popen(bridge_argv(namespace, scene, extra_args, config), env=ros_env_for(domain_id),
                                      stdout=self._logf, stderr=subprocess.STDOUT, cwd=str(REPO))
 
     def output(self) -> str:
