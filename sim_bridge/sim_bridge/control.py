@@ -6,7 +6,8 @@ applied to every movable joint: the active joints follow the reference trajector
 held at home with the same law. Interpolation between trajectory points follows
 joint_trajectory_controller: positions only -> linear, + velocities -> cubic Hermite,
 + accelerations -> quintic Hermite. Before the first point the reference moves from the state it
-had when the trajectory arrived; after the last point it holds the last position.
+had when the trajectory arrived; after the last point it holds the last position. The reference is
+per joint: a trajectory replaces the reference of the joints it names only (``Controller``).
 """
 
 from __future__ import annotations
@@ -170,11 +171,37 @@ def minimum_jerk_points(q0: np.ndarray, q1: np.ndarray, duration: float, n: int)
     return JointTrajectoryData([], ts, P, V, A)
 
 
+@dataclass
+class _Segment:
+    """One trajectory in progress (or a hold) and the active joints it drives.
+
+    ``ref`` spans all active joints (the columns of the joints it does not drive are ignored);
+    ``ref is None`` holds ``hold`` at rest."""
+
+    ref: Reference | None
+    t0: float
+    hold: np.ndarray
+    joints: list[int]
+
+    def finished(self, t: float) -> bool:
+        return self.ref is None or t - self.t0 >= self.ref.duration
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.ref is None:
+            z = np.zeros(len(self.hold))
+            return self.hold.copy(), z, z.copy()
+        return self.ref.sample(t - self.t0)
+
+
 class Controller:
     """Computed-torque tracking of the active joints; the rest held at home.
 
-    The active-joint reference is a ``Reference`` started at ``t0`` (sim time); ``set_trajectory``
-    preempts the current one, starting from the reference state at the moment of preemption.
+    The reference is per joint, as with one joint_trajectory_controller per joint set: each active
+    joint follows the last trajectory that named it (a ``Reference`` started at its ``t0``, sim
+    time), or holds. ``set_trajectory`` replaces the reference of the joints it names only,
+    starting from their reference state at that moment; every other joint keeps following its own
+    trajectory or holds its last point. Two controllers driving disjoint joint sets (the two arms)
+    thus do not disturb each other.
     """
 
     def __init__(self, plant: Plant) -> None:
@@ -182,25 +209,29 @@ class Controller:
         cfg = plant.cfg
         self.kp, self.kd = cfg.kp, cfg.kd
         self.active = list(cfg.active_joints)
-        self.ref: Reference | None = None
-        self.t0 = 0.0
-        self.hold = plant.home[plant.active_dofs].copy()
+        m = len(self.active)
+        self.segments: list[_Segment] = [_Segment(None, 0.0, plant.home[plant.active_dofs].copy(), list(range(m)))]
         self.last_tau = np.zeros(plant.dof)
 
     def hold_at(self, q_active: np.ndarray) -> None:
-        self.ref = None
-        self.hold = np.asarray(q_active, dtype=float).copy()
+        """Every active joint holds ``q_active`` at rest (any trajectory dropped)."""
+        self.segments = [_Segment(None, 0.0, np.asarray(q_active, dtype=float).copy(), list(range(len(self.active))))]
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reference (q, dq, ddq) of the active joints at sim time t."""
-        if self.ref is None:
-            z = np.zeros(len(self.active))
-            return self.hold.copy(), z, z.copy()
-        return self.ref.sample(t - self.t0)
+        if len(self.segments) == 1:
+            return self.segments[0].sample(t)
+        m = len(self.active)
+        q, dq, ddq = np.empty(m), np.empty(m), np.empty(m)
+        for seg in self.segments:
+            qs, dqs, dds = seg.sample(t)
+            j = seg.joints
+            q[j], dq[j], ddq[j] = qs[j], dqs[j], dds[j]
+        return q, dq, ddq
 
     def set_trajectory(self, traj: JointTrajectoryData, t_start: float, t_now: float) -> None:
-        """Track ``traj`` (validated) from sim time ``t_start``. Joints of the active set that the
-        trajectory does not name keep their current reference position."""
+        """Track ``traj`` (validated) from sim time ``t_start`` on the joints it names; the other
+        active joints keep their own reference (a trajectory in progress, or their last point)."""
         q_now, dq_now, dd_now = self.reference(t_now)
         idx = [self.active.index(n) for n in traj.joint_names]
         n = len(traj.times)
@@ -236,11 +267,24 @@ class Controller:
             # (joint_trajectory_controller rejects it too; holding its last point would jump there)
             raise TrajectoryError(f"the trajectory ended {-times[-1]:.3f} s ago (header.stamp + last "
                                   "time_from_start is in the past): nothing left to track")
-        self.ref = Reference(times, P, V, A)
-        self.t0 = t_now
+        # The new segment drives the named joints, and also every joint whose own reference is over
+        # (holding its last point): the new segment holds exactly that point in the columns it was
+        # not given (current reference, zero velocity and acceleration), so handing them over
+        # changes nothing and keeps a single segment whenever nothing else is in progress.
+        named = set(idx)
+        kept: list[_Segment] = []
+        for seg in self.segments:
+            if seg.finished(t_now):
+                named.update(seg.joints)
+                continue
+            seg.joints = [j for j in seg.joints if j not in named]
+            if seg.joints:
+                kept.append(seg)
+        self.segments = kept + [_Segment(Reference(times, P, V, A), t_now, q_now, sorted(named))]
 
     def finished(self, t: float) -> bool:
-        return self.ref is None or t - self.t0 >= self.ref.duration
+        """Every joint's trajectory is over (or it holds)."""
+        return all(seg.finished(t) for seg in self.segments)
 
     def torques(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """tau for all movable joints at sim time t and state (q, dq)."""

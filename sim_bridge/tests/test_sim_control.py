@@ -150,3 +150,67 @@ def test_future_start_moves_smoothly_and_past_points_are_dropped(sim) -> None:
     with pytest.raises(TrajectoryError, match="ended 4.000 s ago"):
         sim.ctrl.set_trajectory(tr, 0.0, 5.0)
     np.testing.assert_allclose(sim.ctrl.reference(5.0)[0], q0 - 0.1, atol=1e-12)
+
+
+def test_a_trajectory_replaces_the_reference_of_the_joints_it_names_only(sim) -> None:
+    """Per-joint reference (as one joint_trajectory_controller per joint set): a trajectory for
+    joints 3-6 arriving while joints 0-2 move leaves joints 0-2 on their own trajectory, exactly;
+    a later one for joint 0 alone takes over joint 0 from its current reference state, and 1-2
+    go on; once over, every joint holds its last point."""
+    from sim_bridge.control import JointTrajectoryData
+
+    pl = sim.plant
+    sim.reset("empty")
+    names = list(sim.cfg.active_joints)
+    q0 = pl.home[pl.active_dofs]
+    a = minimum_jerk_points(q0[:3], q0[:3] + 0.2, 1.5, 31)
+    a.joint_names = names[:3]
+    b = minimum_jerk_points(q0[3:], q0[3:] - 0.1, 1.5, 31)
+    b.joint_names = names[3:]
+    ctrl = sim.ctrl
+    ctrl.set_trajectory(a, 0.0, 0.0)
+    alone = [ctrl.reference(t) for t in (0.1, 0.3, 0.8, 1.4, 2.0)]
+    ctrl.set_trajectory(b, 0.2, 0.2)
+    for t, ref in zip((0.1, 0.3, 0.8, 1.4, 2.0), alone):
+        q, dq, ddq = ctrl.reference(t)
+        if t >= 0.2:
+            np.testing.assert_array_equal(q[:3], ref[0][:3])        # bit for bit
+            np.testing.assert_array_equal(dq[:3], ref[1][:3])
+            np.testing.assert_array_equal(ddq[:3], ref[2][:3])
+    for t in (0.3, 0.8, 1.4):
+        np.testing.assert_allclose(ctrl.reference(t)[0][3:], minimum_jerk(q0[3:], q0[3:] - 0.1, 1.5, t - 0.2)[0],
+                                   atol=1e-12)
+    # joint 0 alone, positions only, 0.5 s from t = 0.6: starts at joint 0's reference then
+    mid = ctrl.reference(0.6)
+    c = JointTrajectoryData([names[0]], np.array([0.5]), np.array([[q0[0] - 0.05]]))
+    ctrl.set_trajectory(c, 0.6, 0.6)
+    q, _, _ = ctrl.reference(0.6)
+    np.testing.assert_allclose(q, mid[0], atol=1e-12)
+    np.testing.assert_allclose(ctrl.reference(1.1)[0][0], q0[0] - 0.05, atol=1e-12)
+    np.testing.assert_array_equal(ctrl.reference(0.8)[0][1:3], alone[2][0][1:3])   # joints 1-2 go on
+    assert not ctrl.finished(1.6) and ctrl.finished(1.7)
+    q_end = ctrl.reference(5.0)[0]
+    np.testing.assert_allclose(q_end, np.concatenate([[q0[0] - 0.05], q0[1:3] + 0.2, q0[3:] - 0.1]), atol=1e-12)
+    # a trajectory for all joints after everything is over: one segment again
+    d = JointTrajectoryData(names, np.array([1.0]), np.array([q0]))
+    ctrl.set_trajectory(d, 5.0, 5.0)
+    assert len(ctrl.segments) == 1
+    np.testing.assert_allclose(ctrl.reference(5.0)[0], q_end, atol=1e-12)
+
+
+def test_a_refused_trajectory_changes_no_joint(sim) -> None:
+    from sim_bridge.control import JointTrajectoryData, TrajectoryError
+
+    pl = sim.plant
+    sim.reset("empty")
+    names = list(sim.cfg.active_joints)
+    q0 = pl.home[pl.active_dofs]
+    a = minimum_jerk_points(q0[:3], q0[:3] + 0.2, 1.5, 31)
+    a.joint_names = names[:3]
+    sim.ctrl.set_trajectory(a, 0.0, 0.0)
+    before = [sim.ctrl.reference(t)[0] for t in (0.5, 1.0, 2.0)]
+    old = JointTrajectoryData(names[:4], np.array([0.0, 0.1]), np.tile(q0[:4] + 0.3, (2, 1)))
+    with pytest.raises(TrajectoryError, match="ended"):
+        sim.ctrl.set_trajectory(old, 0.0, 0.5)
+    for t, q in zip((0.5, 1.0, 2.0), before):
+        np.testing.assert_array_equal(sim.ctrl.reference(t)[0], q)
