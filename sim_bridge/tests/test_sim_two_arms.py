@@ -67,6 +67,7 @@ def test_the_right_arms_trajectory_does_not_disturb_the_left_arm(sim2) -> None:
     t, left_alone, right_still = _run(sim2, with_right=False)
     _, left, right = _run(sim2, with_right=True)
     dev = float(np.abs(left - left_alone).max())
+    print(f"two arms in process: left arm deviation from alone {dev:.2e} rad")
     assert dev < 1e-3, dev
     # measured: ~1e-6 (computed torque compensates the coupling through the locked torso)
     assert dev < 1e-4, dev
