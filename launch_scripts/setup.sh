@@ -3,6 +3,7 @@
 #   1. apt packages (cmake, a C/C++ compiler)           -- skipped when present
 #   2. a Python venv at .venv with launch_scripts/requirements.txt -- skipped when the file is unchanged
 #   3. the cdmp_msgs interface package built for Python  -- skipped when msgs_spec is unchanged
+#      3b. the robot URDFs of config/robots/*.toml          -- each skipped when its source is unchanged
 #   4. the Rust workspace in release mode (cargo is incremental)
 # Each step prints one line; a failing step stops the script with its name.
 set -euo pipefail
@@ -48,6 +49,15 @@ fi
 # 3. the interface package (added by the sim-bridge work; skipped while absent)
 if [ -x "$here/build_msgs.sh" ] && [ -d "$root/msgs_spec/cdmp_msgs" ]; then
   "$here/build_msgs.sh"
+fi
+
+# 3b. the URDFs of config/robots/*.toml (python -m sim_bridge.robots): prepared copies of pybullet_data
+#     URDFs under build/robots/ (absolute mesh paths, identity world link), the cleaned iCub for the
+#     iCub configs; each rewritten only when its source changed (sha256 stamps)
+if [ -d "$root/config/robots" ] && [ -f "$root/sim_bridge/sim_bridge/robots.py" ]; then
+  robots="$(PYTHONPATH="$root/sim_bridge${PYTHONPATH:+:$PYTHONPATH}" "$venv/bin/python" -m sim_bridge.robots)" \
+    || { echo "[setup] preparing the robot URDFs (python -m sim_bridge.robots) failed" >&2; exit 1; }
+  step "robot URDFs: $(echo "$robots" | tr '\n' ' ')"
 fi
 
 # 4. Rust

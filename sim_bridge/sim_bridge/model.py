@@ -128,7 +128,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--force", action="store_true")
     a = ap.parse_args(argv)
     cfg = load_robot(a.config)
-    p = ensure_clean_urdf(cfg.model, cfg.urdf, a.force)
+    from .robots import ensure_urdf, is_icub_model
+
+    if not is_icub_model(cfg.model):
+        ap.error(f"robot.model = {cfg.model!r} of {a.config} is not an icub-models model: its URDF is "
+                 "prepared by `python -m sim_bridge.robots`")
+    p = ensure_urdf(cfg, a.force)
     print(p)
     return 0
 

@@ -359,3 +359,21 @@ def test_scenes_of_another_robot_are_refused(arm, scenes) -> None:
     assert not r.success and "not a scene of this robot" in r.message
     sim.scenes = {"empty": scenes["empty"]}
     sim.reset("empty")
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_kinematics_reference_files_are_current(name: str) -> None:
+    """sim_bridge/tests/data/kinematics_reference_<robot>.json (pybullet FK, Jacobians, mass matrices
+    for the Rust kinematics tests; `python -m sim_bridge.reference --config ...`) matches the plant."""
+    import json
+
+    from sim_bridge.reference import reference
+
+    stored = json.loads((Path(__file__).parent / "data" / f"kinematics_reference_{name}.json").read_text())
+    fresh = reference(3, stored["seed"], ROBOTS[name])
+    assert stored["base_link"] == fresh["base_link"] and stored["urdf"] == fresh["urdf"]
+    for a, b in zip(stored["samples"][:4], fresh["samples"]):
+        np.testing.assert_allclose(a["q"], b["q"], atol=1e-12)
+        np.testing.assert_allclose(a["ee_position"], b["ee_position"], atol=1e-9)
+        np.testing.assert_allclose(a["ee_jacobian"], b["ee_jacobian"], atol=1e-9)
+        np.testing.assert_allclose(a["mass_matrix"], b["mass_matrix"], atol=1e-9)
