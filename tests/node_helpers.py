@@ -43,13 +43,16 @@ def seconds(d) -> float:
     return d.sec + d.nanosec * 1e-9
 
 
-def check_trajectory(traj, lower=LOWER, upper=UPPER, names=JOINTS):
-    """Asserts the guarantees of /cdmp/trajectory; returns the final positions."""
+def check_trajectory(traj, lower=LOWER, upper=UPPER, names=JOINTS, accelerations=True):
+    """Asserts the guarantees of /cdmp/trajectory; returns the final positions. Without
+    `accelerations` (output.fields = "positions_velocities") every point has none."""
     assert list(traj.joint_names) == list(names)
     assert len(traj.points) >= 2
     prev = -1.0
     for k, p in enumerate(traj.points):
-        for arr in (p.positions, p.velocities, p.accelerations):
+        if not accelerations:
+            assert len(p.accelerations) == 0, f"point {k} has accelerations"
+        for arr in (p.positions, p.velocities, *((p.accelerations,) if accelerations else ())):
             assert len(arr) == len(names), f"point {k}"
             assert all(math.isfinite(v) for v in arr), f"point {k} not finite"
         for j, q in enumerate(p.positions):
@@ -76,3 +79,48 @@ def ready_client(client, node_proc, positions=HOME):
         st = client.wait_status(client.publish_goal(["no_such_joint"], [0.0]), timeout=1.0)
         return st is not None and "no valid /joint_states" not in st.message
     wait_for(probe, 15.0, "the node to receive /joint_states")
+
+
+def jtc_rejects(traj, controller_joints, allow_partial: bool = False,
+                allow_nonzero_velocity_at_trajectory_end: bool = False, now_ns: int | None = None) -> str | None:
+    """Why ros2_controllers' joint_trajectory_controller (validate_trajectory_msg) with the joints
+    `controller_joints` would refuse `traj`, or None; plus the rules it leaves to the sender
+    (unique names, finite values). Written from its documented checks, independently of the
+    node's Rust `checks::jtc_accepts`."""
+    names = list(traj.joint_names)
+    if not names:
+        return "empty joint_names"
+    if not allow_partial and len(names) != len(controller_joints):
+        return f"{len(names)} joints, controller has {len(controller_joints)}"
+    if len(set(names)) != len(names):
+        return f"duplicate joint names {names}"
+    unknown = [n for n in names if n not in controller_joints]
+    if unknown:
+        return f"joints {unknown} are not the controller's"
+    if not traj.points:
+        return "no points"
+    last = traj.points[-1]
+    if not allow_nonzero_velocity_at_trajectory_end and any(abs(v) > 1.1920929e-07 for v in last.velocities):
+        return f"nonzero final velocity {list(last.velocities)}"
+    stamp = traj.header.stamp.sec * 10**9 + traj.header.stamp.nanosec
+    if now_ns is not None and stamp != 0:
+        end = stamp + last.time_from_start.sec * 10**9 + last.time_from_start.nanosec
+        if end < now_ns:
+            return "ends in the past"
+    prev = None
+    for k, p in enumerate(traj.points):
+        t = p.time_from_start.sec * 10**9 + p.time_from_start.nanosec
+        if prev is not None and t <= prev:
+            return f"time_from_start of point {k} not strictly increasing"
+        prev = t
+        if len(p.positions) != len(names):
+            return f"point {k}: {len(p.positions)} positions for {len(names)} joints"
+        for what in ("velocities", "accelerations"):
+            arr = getattr(p, what)
+            if len(arr) not in (0, len(names)):
+                return f"point {k}: {len(arr)} {what} for {len(names)} joints"
+        if len(p.effort):
+            return f"point {k}: effort given"
+        if not all(math.isfinite(v) for v in [*p.positions, *p.velocities, *p.accelerations]):
+            return f"point {k}: not finite"
+    return None

@@ -35,9 +35,13 @@ pub struct RobotSection {
     pub model: String,
     /// URDF path, relative to the repository root or absolute.
     pub urdf: PathBuf,
-    /// World position of `root_link` [m].
+    /// The link placed at `base_position`, `base_yaw` (default `root_link`, the iCub's; e.g.
+    /// `panda_link0` for the Franka Panda).
+    #[serde(default = "default_base_link")]
+    pub base_link: String,
+    /// World position of `base_link` [m].
     pub base_position: [f64; 3],
-    /// Rotation of `root_link` about the world z axis [rad].
+    /// Rotation of `base_link` about the world z axis [rad].
     pub base_yaw: f64,
     /// Active joints, in the order of the joint vector.
     pub active_joints: Vec<String>,
@@ -46,6 +50,10 @@ pub struct RobotSection {
     /// Links whose distances to obstacles are monitored.
     #[serde(default)]
     pub monitored_links: Vec<String>,
+}
+
+fn default_base_link() -> String {
+    "root_link".into()
 }
 
 /// Strengths of the coupling terms (the optional `[coupling]` table).
@@ -235,6 +243,7 @@ impl RobotConfig {
             self.robot.base_position,
             self.robot.base_yaw,
         )
+        .with_base_link(&self.robot.base_link)
     }
 
     /// Loads the URDF and builds the chain.

@@ -52,7 +52,14 @@ enum ToyArg {
 }
 
 fn main() -> Result<()> {
-    let cli = Cli::parse();
+    // `--ros-args ... [--]` sections (the standard ROS 2 command line) are for the node
+    let mut argv = std::env::args();
+    let program = argv.next().unwrap_or_else(|| "cdmp".into());
+    let (app, ros_args) = ros::args::split(argv);
+    let cli = Cli::parse_from(std::iter::once(program).chain(app));
+    if !ros_args.is_empty() && !matches!(cli.command, Command::Node(_)) {
+        anyhow::bail!("--ros-args applies to `cdmp node` only");
+    }
     match cli.command {
         Command::Toy { case, out } => {
             let case = match case {
@@ -64,12 +71,13 @@ fn main() -> Result<()> {
         Command::BenchRollout(args) => cli::bench::run(&args),
         Command::ReachModel(args) => cli::reach_model::run(&args),
         Command::Learn(args) => {
-            ros::init_logging();
+            ros::init_logging(None);
             learn::run(&args)
         }
         Command::Node(args) => {
-            ros::init_logging();
-            node::run(&args)
+            let ros = ros::args::RosArgs::parse(&ros_args)?;
+            ros::init_logging(ros.log_level.as_deref());
+            node::run(&args, &ros)
         }
     }
 }

@@ -2,13 +2,22 @@
 
 use std::path::{Path, PathBuf};
 
-/// The repository root: the parent of the `config` directory holding `config_path`.
+/// The repository root that relative paths in the config at `config_path` refer to: the parent
+/// of the nearest enclosing directory named `config` (`config/robot.toml` and
+/// `config/robots/panda.toml` alike), else the parent of the file's directory.
 pub fn repo_root_of(config_path: &Path) -> PathBuf {
-    config_path
-        .canonicalize()
-        .ok()
-        .and_then(|p| p.parent().and_then(Path::parent).map(Path::to_path_buf))
-        .unwrap_or_else(|| PathBuf::from("."))
+    let Ok(p) = config_path.canonicalize() else {
+        return PathBuf::from(".");
+    };
+    let dir = p.parent().unwrap_or(Path::new("/"));
+    for d in dir.ancestors() {
+        if d.file_name().is_some_and(|n| n == "config") {
+            if let Some(root) = d.parent() {
+                return root.to_path_buf();
+            }
+        }
+    }
+    dir.parent().unwrap_or(dir).to_path_buf()
 }
 
 /// `config/<name>` of the repository: the working directory's, else the source tree's.

@@ -81,7 +81,12 @@ class CdmpClient:
     the message header so that `wait_status(stamp)` finds the node's answer to it.
     """
 
-    def __init__(self, domain_id: int | None = None, name: str = "cdmp_client", raw_trajectories: bool = False):
+    def __init__(self, domain_id: int | None = None, name: str = "cdmp_client", raw_trajectories: bool = False,
+                 ns: str = "/cdmp", trajectory_topic: str | None = None, joint_states_topic: str = "/joint_states"):
+        """`ns`: the node's namespace (its topics are `<ns>/goal`, ...); `trajectory_topic`: where
+        its trajectories go if remapped (default `<ns>/trajectory`)."""
+        self.ns = ns.rstrip("/")
+        self.trajectory_topic = trajectory_topic or f"{self.ns}/trajectory"
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(name, context=self.context)
@@ -90,15 +95,15 @@ class CdmpClient:
         self.trajectories: list = []  # (receive time, JointTrajectory or raw bytes)
         self._stamp_counter = 0
         rel = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-        self.pub_goal = self.node.create_publisher(JointState, "/cdmp/goal", 10)
-        self.pub_point = self.node.create_publisher(PointStamped, "/cdmp/goal_point", 10)
-        self.pub_obstacles = self.node.create_publisher(MarkerArray, "/cdmp/obstacles", 10)
-        self.pub_js = self.node.create_publisher(JointState, "/joint_states", 10)
+        self.pub_goal = self.node.create_publisher(JointState, f"{self.ns}/goal", 10)
+        self.pub_point = self.node.create_publisher(PointStamped, f"{self.ns}/goal_point", 10)
+        self.pub_obstacles = self.node.create_publisher(MarkerArray, f"{self.ns}/obstacles", 10)
+        self.pub_js = self.node.create_publisher(JointState, joint_states_topic, 10)
         self._pub_limits = None
         self._pub_ld = None
-        self.node.create_subscription(DiagnosticArray, "/cdmp/status", self._on_status, rel)
+        self.node.create_subscription(DiagnosticArray, f"{self.ns}/status", self._on_status, rel)
         self.node.create_subscription(
-            JointTrajectory, "/cdmp/trajectory", self._on_trajectory, rel, raw=raw_trajectories
+            JointTrajectory, self.trajectory_topic, self._on_trajectory, rel, raw=raw_trajectories
         )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -181,8 +186,8 @@ class CdmpClient:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if all(p.get_subscription_count() > 0 for p in pubs) and \
-                    self.node.count_publishers("/cdmp/status") > 0 and \
-                    self.node.count_publishers("/cdmp/trajectory") > 0:
+                    self.node.count_publishers(f"{self.ns}/status") > 0 and \
+                    self.node.count_publishers(self.trajectory_topic) > 0:
                 time.sleep(0.3)  # first samples after matching can come late (recipes/ros2.md)
                 return True
             time.sleep(0.05)
@@ -202,13 +207,13 @@ class CdmpClient:
     def limits_publisher(self):
         if self._pub_limits is None:
             from cdmp_msgs.msg import JointLimits
-            self._pub_limits = self.node.create_publisher(JointLimits, "/cdmp/limits", 10)
+            self._pub_limits = self.node.create_publisher(JointLimits, f"{self.ns}/limits", 10)
         return self._pub_limits
 
     def link_distances_publisher(self):
         if self._pub_ld is None:
             from cdmp_msgs.msg import LinkDistanceArray
-            self._pub_ld = self.node.create_publisher(LinkDistanceArray, "/cdmp/link_distances", 10)
+            self._pub_ld = self.node.create_publisher(LinkDistanceArray, f"{self.ns}/link_distances", 10)
         return self._pub_ld
 
     # -- publishing ----------------------------------------------------------------------------

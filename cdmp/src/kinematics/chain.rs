@@ -46,6 +46,12 @@ impl ChainSpec {
             base: base_pose(base_position, base_yaw),
         }
     }
+
+    /// The same spec with `link` as the placed base link.
+    pub fn with_base_link(mut self, link: &str) -> Self {
+        self.base_link = link.to_string();
+        self
+    }
 }
 
 /// Isometry at `position` [m] turned by `yaw` [rad] about z.

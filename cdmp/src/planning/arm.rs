@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use nalgebra::Point3;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use super::obstacles::{obstacle_boxes, Obstacles};
 use crate::coupling::{
@@ -18,7 +18,7 @@ use crate::{
 
 /// A link modelled as a capsule between the origins of two frames (`[[kinematics.capsules]]`
 /// of the node config).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CapsuleSpec {
     /// The link the capsule belongs to (its points are expressed in this link's frame).
@@ -159,6 +159,22 @@ impl ArmModel {
             field_factor,
             kinematic,
         })
+    }
+
+    /// The same model with link fields scaled by `factor` (finite, >= 0) instead.
+    ///
+    /// # Errors
+    /// [`CdmpError::InvalidParameter`] for a negative or non-finite factor.
+    pub fn with_field_factor(mut self, factor: f64) -> Result<Self> {
+        if !(factor.is_finite() && factor >= 0.0) {
+            return Err(CdmpError::InvalidParameter {
+                field: "link_field_factor".into(),
+                value: factor,
+                reason: "must be finite and >= 0".into(),
+            });
+        }
+        self.field_factor = factor;
+        Ok(self)
     }
 
     /// The velocity and acceleration limits of the robot config's `[kinematic_limits]`.

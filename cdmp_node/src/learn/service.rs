@@ -24,12 +24,9 @@ use crate::ros::msgs::{
 };
 use cdmp::learning::{parse_noise_mode, LearnRequest, Skill, TaskKind};
 
-/// The service of the node.
-pub const LEARN_SERVICE: &str = "/cdmp/learn";
-/// The progress topic.
-pub const PROGRESS_TOPIC: &str = "/cdmp/learning_progress";
-/// The full learned trajectory of the last run (latched: reliable, transient local).
-pub const LEARNED_TOPIC: &str = "/cdmp/learned_trajectory";
+/// The full learned trajectory of the last run (latched: reliable, transient local), relative
+/// to the node's namespace (`state::Topics::learned_trajectory` is the resolved name).
+pub const LEARNED_TOPIC: &str = "learned_trajectory";
 
 /// Largest serialized LearnPI2 reply [bytes]. ros2-client 0.12 / RustDDS 0.15 service replies
 /// that need DATA_FRAG fragmentation (above ~1.4 KB) never reach rmw_fastrtps (rclpy) clients

@@ -159,3 +159,133 @@ pub fn check_kinematic(
     }
     Ok(())
 }
+
+/// The controller side of [`jtc_accepts`]: what a `joint_trajectory_controller` is configured
+/// with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct JtcRules {
+    /// `allow_partial_joints_goal`: a trajectory may name a subset of the controller's joints.
+    pub allow_partial_joints_goal: bool,
+    /// `allow_nonzero_velocity_at_trajectory_end` (needed for the streamed segments of the
+    /// online mode, which end in motion).
+    pub allow_nonzero_velocity_at_trajectory_end: bool,
+}
+
+/// The rules a plan is published under: a controller of exactly the node's joints, with its
+/// defaults (the plan ends at rest).
+pub const JTC_PLAN: JtcRules = JtcRules {
+    allow_partial_joints_goal: false,
+    allow_nonzero_velocity_at_trajectory_end: false,
+};
+
+/// The rules of a streamed segment of the online mode (it ends in motion: the controller needs
+/// `allow_nonzero_velocity_at_trajectory_end: true`).
+pub const JTC_STREAM: JtcRules = JtcRules {
+    allow_partial_joints_goal: false,
+    allow_nonzero_velocity_at_trajectory_end: true,
+};
+
+/// Whether `joint_trajectory_controller` (ros2_controllers, `validate_trajectory_msg`) with the
+/// joints `controller_joints` and `rules` would accept `traj`, plus what it leaves to the sender
+/// (unique names, finite values): joint names given, unique and the controller's; at least one
+/// point; positions of every point sized like the names, velocities and accelerations sized so
+/// or empty, no efforts; `time_from_start` strictly increasing; every value finite; the last
+/// velocities zero (within `f32::EPSILON`) unless allowed. A nonzero `header.stamp` is a start
+/// time: the controller refuses the trajectory if it ends before its clock, which is checked
+/// when `now_ns` (the controller's clock) is given. Returns the first rule broken.
+pub fn jtc_accepts(
+    traj: &JointTrajectory,
+    controller_joints: &[String],
+    rules: JtcRules,
+    now_ns: Option<i64>,
+) -> Result<(), String> {
+    let names = &traj.joint_names;
+    if names.is_empty() {
+        return Err("joint_names is empty".into());
+    }
+    if !rules.allow_partial_joints_goal && names.len() != controller_joints.len() {
+        return Err(format!(
+            "joint_names has {} joints, the controller {} (partial goals not allowed)",
+            names.len(),
+            controller_joints.len()
+        ));
+    }
+    for (i, n) in names.iter().enumerate() {
+        if !controller_joints.contains(n) {
+            return Err(format!(
+                "joint_names[{i}] = '{n}' is not a controller joint"
+            ));
+        }
+        if names[..i].contains(n) {
+            return Err(format!("joint_names[{i}] = '{n}' appears twice"));
+        }
+    }
+    let Some(last) = traj.points.last() else {
+        return Err("no points".into());
+    };
+    if !rules.allow_nonzero_velocity_at_trajectory_end {
+        if let Some(j) = last
+            .velocities
+            .iter()
+            .position(|v| v.abs() > f64::from(f32::EPSILON))
+        {
+            return Err(format!(
+                "the last point's velocity of {} is {}, not zero",
+                names[j], last.velocities[j]
+            ));
+        }
+    }
+    let stamp =
+        i64::from(traj.header.stamp.sec) * 1_000_000_000 + i64::from(traj.header.stamp.nanosec);
+    if let (Some(now), true) = (now_ns, stamp != 0) {
+        let end = stamp
+            + i64::from(last.time_from_start.sec) * 1_000_000_000
+            + i64::from(last.time_from_start.nanosec);
+        if end < now {
+            return Err(format!(
+                "header.stamp + the last time_from_start ends {} s in the past",
+                (now - end) as f64 * 1e-9
+            ));
+        }
+    }
+    let n = names.len();
+    let mut prev = i64::MIN;
+    for (k, p) in traj.points.iter().enumerate() {
+        let t =
+            i64::from(p.time_from_start.sec) * 1_000_000_000 + i64::from(p.time_from_start.nanosec);
+        if k > 0 && t <= prev {
+            return Err(format!(
+                "points[{k}].time_from_start = {} s is not after points[{}] = {} s",
+                t as f64 * 1e-9,
+                k - 1,
+                prev as f64 * 1e-9
+            ));
+        }
+        prev = t;
+        if p.time_from_start.nanosec >= 1_000_000_000 {
+            return Err(format!(
+                "points[{k}].time_from_start.nanosec = {} >= 1e9",
+                p.time_from_start.nanosec
+            ));
+        }
+        for (what, v, may_be_empty) in [
+            ("positions", &p.positions, false),
+            ("velocities", &p.velocities, true),
+            ("accelerations", &p.accelerations, true),
+        ] {
+            if v.len() != n && !(may_be_empty && v.is_empty()) {
+                return Err(format!(
+                    "points[{k}].{what} has {} entries for {n} joints",
+                    v.len()
+                ));
+            }
+            if let Some(j) = v.iter().position(|x| !x.is_finite()) {
+                return Err(format!("points[{k}].{what}[{j}] = {} is not finite", v[j]));
+            }
+        }
+        if !p.effort.is_empty() {
+            return Err(format!("points[{k}].effort is not empty"));
+        }
+    }
+    Ok(())
+}

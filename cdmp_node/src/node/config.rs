@@ -7,10 +7,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _, Result};
 use cdmp::{BoundaryPolicy, Limits};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// Execution mode of the node (DESIGN.md section 5).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Mode {
     /// Integrate the whole CDMP and publish one trajectory per goal.
@@ -22,7 +22,7 @@ pub enum Mode {
 }
 
 /// The whole node configuration.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NodeConfig {
     /// Node name, namespace and mode.
@@ -38,13 +38,36 @@ pub struct NodeConfig {
     /// Online mode parameters.
     #[serde(default)]
     pub online: OnlineSection,
-    /// The kinematic model (IK of Cartesian goals); absent = Cartesian goals are refused.
+    /// What the published trajectories carry.
     #[serde(default)]
+    pub output: OutputSection,
+    /// The kinematic model (IK of Cartesian goals); absent = Cartesian goals are refused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kinematics: Option<KinematicsSection>,
 }
 
+/// The fields of every published trajectory point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum OutputFields {
+    /// Positions, velocities and accelerations (the default).
+    #[default]
+    PositionsVelocitiesAccelerations,
+    /// Positions and velocities only (e.g. a `joint_trajectory_controller` whose
+    /// `allow_integration_in_goal_trajectories` or interfaces want no accelerations).
+    PositionsVelocities,
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSection {
+    /// The fields of each point.
+    pub fields: OutputFields,
+}
+
 /// `[kinematics]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct KinematicsSection {
     /// The robot config (config/robot.toml: URDF, placement, active joints, end effector);
@@ -74,15 +97,20 @@ fn default_ik_tolerance() -> f64 {
 }
 
 /// `[node]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NodeSection {
     /// ROS node name.
     #[serde(default = "default_name")]
     pub name: String,
-    /// ROS namespace of the node (topics are absolute, `/cdmp/...`).
+    /// ROS namespace of the node: every topic and service name of the node is relative to it
+    /// (`goal` is `<namespace>/goal`); `--ros-args -r __ns:=/ns` overrides it.
     #[serde(default = "default_namespace")]
     pub namespace: String,
+    /// Remap rules `from:=to`, applied after those of `--ros-args -r` (the first match wins,
+    /// so the command line wins), e.g. `"joint_states:=/joint_states"`.
+    #[serde(default)]
+    pub remaps: Vec<String>,
     /// Plan or online.
     #[serde(default)]
     pub mode: Mode,
@@ -92,13 +120,13 @@ fn default_name() -> String {
     "cdmp".into()
 }
 fn default_namespace() -> String {
-    "/".into()
+    "/cdmp".into()
 }
 
 /// `[joints]`: the DoFs the node plans for, in trajectory order. With `[kinematics]` the section
 /// may be left out (or any field of it): the names are then the robot config's active joints and
 /// the limits the URDF's (narrowed by the robot config's `[limits]`), by reference.
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointsSection {
     /// Joint names, length `n_dofs`.
@@ -115,7 +143,7 @@ pub struct JointsSection {
 pub use cdmp::planning::PlannerKind;
 
 /// `[plan]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlanSection {
     /// The planner.
@@ -156,7 +184,7 @@ fn default_max_points() -> usize {
 }
 
 /// `[inputs]`: bounds on what the node accepts.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct InputsSection {
     /// Frames accepted for points and markers (empty frame_id is taken as the first).
@@ -187,7 +215,7 @@ impl Default for InputsSection {
 }
 
 /// `[online]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OnlineSection {
     /// Period of the online loop [s]: the longest interval between two streamed segments.
@@ -246,11 +274,20 @@ fn non_negative(key: &str, v: f64) -> Result<()> {
 impl NodeConfig {
     /// Reads and validates a node config file; `[joints]` left out are taken from the robot
     /// config of `[kinematics]` (names, and limits of the URDF narrowed by its `[limits]`).
+    #[cfg(test)]
     pub fn load(path: &Path) -> Result<Self> {
+        Self::load_with(path, &[])
+    }
+
+    /// As [`Self::load`], with ROS parameter `overrides` applied to the file's values (and
+    /// defaults) before the checks: see [`super::params`] for which wins.
+    pub fn load_with(path: &Path, overrides: &[super::params::Override]) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read node config {}", path.display()))?;
-        let mut cfg: NodeConfig = toml::from_str(&text)
+        let cfg: NodeConfig = toml::from_str(&text)
             .with_context(|| format!("invalid node config {}", path.display()))?;
+        let mut cfg = super::params::apply(&cfg, overrides)
+            .with_context(|| format!("node config {} with ROS parameters", path.display()))?;
         if let Some(k) = &mut cfg.kinematics {
             if k.robot.is_relative() {
                 k.robot = path.parent().unwrap_or(Path::new(".")).join(&k.robot);

@@ -10,6 +10,7 @@
 
 pub mod checks;
 pub mod config;
+pub mod params;
 pub mod state;
 pub mod validate;
 
@@ -24,15 +25,22 @@ use ros2_client::{
     Subscription,
 };
 
+use crate::ros::args::RosArgs;
+use crate::ros::names::{Names, Remap};
 use crate::ros::{best_effort, domain_id, reliable, topic_name};
 
 use crate::ros::msgs::{self as msgs, type_names, DiagnosticArray, DiagnosticStatus, KeyValue};
 use cdmp::planning::{ArmModel, GoalSolver};
 use config::{Mode, NodeConfig};
-use state::{topics, Level, NodeState, Output, Status};
+use state::{Level, NodeState, Output, Status, Topics};
 
-/// Arguments of `cdmp node`.
+/// Arguments of `cdmp node`; the standard ROS 2 arguments follow `--ros-args` (see
+/// [`crate::ros::args`]).
 #[derive(Debug, Clone, clap::Args)]
+#[command(
+    after_help = "ROS 2 arguments: --ros-args [-r from:=to] [-r __ns:=/ns] \
+[-r __node:=name] [-p name:=value] [--params-file file.yaml] [--log-level level] [--]"
+)]
 pub struct NodeArgs {
     /// Node config (TOML), e.g. config/node.toml.
     #[arg(long)]
@@ -65,6 +73,7 @@ fn to_diagnostic(node_name: &str, s: &Status) -> DiagnosticArray {
 
 struct Outputs {
     node_name: String,
+    topics: Topics,
     trajectory: Publisher<msgs::JointTrajectory>,
     status: Publisher<DiagnosticArray>,
 }
@@ -75,7 +84,7 @@ impl Outputs {
             match o {
                 Output::Trajectory(t) => {
                     if let Err(e) = self.trajectory.publish(t) {
-                        warn!("publishing {} failed: {e:?}", topics::TRAJECTORY);
+                        warn!("publishing {} failed: {e:?}", self.topics.trajectory);
                     }
                 }
                 Output::Status(s) => {
@@ -84,7 +93,7 @@ impl Outputs {
                         _ => info!("{}: {}", s.input, s.message),
                     }
                     if let Err(e) = self.status.publish(to_diagnostic(&self.node_name, &s)) {
-                        warn!("publishing {} failed: {e:?}", topics::STATUS);
+                        warn!("publishing {} failed: {e:?}", self.topics.status);
                     }
                 }
             }
@@ -112,7 +121,7 @@ pub fn load_arm(
 
 /// The node's state from its config: planner, IK (with `[kinematics]`) and link coupling. With a
 /// kinematic model the hardware limits are the URDF's, exactly (`[joints]` may only narrow them).
-fn build_state(mut cfg: NodeConfig) -> Result<NodeState> {
+fn build_state(mut cfg: NodeConfig) -> Result<(NodeState, Option<ArmModel>)> {
     let planner = cfg.plan.planner.build(cfg.plan.n_basis);
     let arm = match &cfg.kinematics {
         Some(k) => Some((
@@ -137,6 +146,7 @@ fn build_state(mut cfg: NodeConfig) -> Result<NodeState> {
         None => Box::new(state::NoKinematics),
     };
     let mut state = NodeState::new(cfg, planner, solver);
+    let model = arm.as_ref().map(|(a, _)| a.clone());
     if let Some((a, _)) = arm {
         if let Some(k) = a.kinematic_limits() {
             info!(
@@ -148,7 +158,7 @@ fn build_state(mut cfg: NodeConfig) -> Result<NodeState> {
         state.set_kinematic_limits(a.kinematic_limits().cloned());
         state.set_link_coupling(Box::new(a));
     }
-    Ok(state)
+    Ok((state, model))
 }
 
 /// The skill of `--skill`, checked against the node's joints, as the trajectory to replay.
@@ -227,68 +237,48 @@ fn publisher<M: serde::Serialize>(
 }
 
 /// Creates every topic, subscription, publisher and the learning server of the node.
-fn open(node: &mut Node, node_name: &str) -> Result<Io> {
-    use crate::learn::service::{LEARNED_TOPIC, LEARN_SERVICE, PROGRESS_TOPIC};
+fn open(node: &mut Node, node_name: &str, t: Topics) -> Result<Io> {
     let (in_qos, sensor_qos, out_qos) = (reliable(10), best_effort(1), reliable(10));
     let latched = reliable(1).durability(ros2_client::qos::Durability::TransientLocal);
     let learn_server = node
         .create_server::<msgs::LearnPI2Request, msgs::LearnPI2Response>(
             ros2_client::ServiceMapping::Enhanced,
-            &topic_name(LEARN_SERVICE)?,
+            &topic_name(t.learn)?,
             &ros2_client::ServiceTypeName::new("cdmp_msgs", "LearnPI2"),
             out_qos.clone(),
             out_qos.clone(),
         )
         .map_err(dds)?;
     Ok(Io {
-        goal: subscribe(node, topics::GOAL, type_names::joint_state(), &in_qos)?,
-        point: subscribe(
-            node,
-            topics::GOAL_POINT,
-            type_names::point_stamped(),
-            &in_qos,
-        )?,
-        obstacles: subscribe(node, topics::OBSTACLES, type_names::marker_array(), &in_qos)?,
-        limits: subscribe(node, topics::LIMITS, type_names::joint_limits(), &in_qos)?,
-        joint_states: subscribe(
-            node,
-            topics::JOINT_STATES,
-            type_names::joint_state(),
-            &sensor_qos,
-        )?,
+        goal: subscribe(node, t.goal, type_names::joint_state(), &in_qos)?,
+        point: subscribe(node, t.goal_point, type_names::point_stamped(), &in_qos)?,
+        obstacles: subscribe(node, t.obstacles, type_names::marker_array(), &in_qos)?,
+        limits: subscribe(node, t.limits, type_names::joint_limits(), &in_qos)?,
+        joint_states: subscribe(node, t.joint_states, type_names::joint_state(), &sensor_qos)?,
         distances: subscribe(
             node,
-            topics::LINK_DISTANCES,
+            t.link_distances,
             type_names::link_distance_array(),
             &sensor_qos,
         )?,
         learn_server,
         progress: publisher(
             node,
-            PROGRESS_TOPIC,
+            t.learning_progress,
             ros2_client::MessageTypeName::new("cdmp_msgs", "LearningProgress"),
             &out_qos,
         )?,
         learned: publisher(
             node,
-            LEARNED_TOPIC,
+            t.learned_trajectory,
             type_names::joint_trajectory(),
             &latched,
         )?,
         outputs: Outputs {
             node_name: node_name.to_string(),
-            trajectory: publisher(
-                node,
-                topics::TRAJECTORY,
-                type_names::joint_trajectory(),
-                &out_qos,
-            )?,
-            status: publisher(
-                node,
-                topics::STATUS,
-                type_names::diagnostic_array(),
-                &out_qos,
-            )?,
+            topics: t,
+            trajectory: publisher(node, t.trajectory, type_names::joint_trajectory(), &out_qos)?,
+            status: publisher(node, t.status, type_names::diagnostic_array(), &out_qos)?,
         },
     })
 }
@@ -307,46 +297,49 @@ async fn stop_signal() -> Result<()> {
 /// Answers a `/cdmp/learn` request: refused at once (a reply now), or started in the learning
 /// thread (the reply comes as an event).
 async fn on_learn_request(
+    io_topics: &Topics,
     learning: &mut crate::learn::service::LearnService,
     server: &LearnServer,
     id: ros2_client::RmwRequestId,
     req: &msgs::LearnPI2Request,
 ) {
-    use crate::learn::service::LEARN_SERVICE;
+    let name = io_topics.learn;
     info!(
-        "{LEARN_SERVICE}: task '{}', {} updates x {} rollouts, seed {}",
+        "{name}: task '{}', {} updates x {} rollouts, seed {}",
         req.task, req.updates, req.rollouts_per_update, req.seed
     );
     if let Some(resp) = learning.on_request(id, req) {
-        warn!("{LEARN_SERVICE}: {}", resp.message);
+        warn!("{name}: {}", resp.message);
         if let Err(e) = server.async_send_response(id, resp).await {
-            warn!("{LEARN_SERVICE}: reply failed: {e:?}");
+            warn!("{name}: reply failed: {e:?}");
         }
     }
 }
 
 /// Publishes a learning event: progress, or the end of a run (reply and learned trajectory).
 async fn on_learn_event(io: &Io, ev: crate::learn::service::Event) {
-    use crate::learn::service::{Event, LEARNED_TOPIC, LEARN_SERVICE, PROGRESS_TOPIC};
+    use crate::learn::service::Event;
+    let t = &io.outputs.topics;
+    let (learn, progress, learned) = (t.learn, t.learning_progress, t.learned_trajectory);
     match ev {
         Event::Progress(p) => {
             if let Err(e) = io.progress.publish(p) {
-                warn!("publishing {PROGRESS_TOPIC} failed: {e:?}");
+                warn!("publishing {progress} failed: {e:?}");
             }
         }
         Event::Done(id, resp, full) => {
             if resp.success {
-                info!("{LEARN_SERVICE}: {}", resp.message)
+                info!("{learn}: {}", resp.message)
             } else {
-                warn!("{LEARN_SERVICE}: {}", resp.message)
+                warn!("{learn}: {}", resp.message)
             }
             if let Some(t) = full {
                 if let Err(e) = io.learned.publish(*t) {
-                    warn!("publishing {LEARNED_TOPIC} failed: {e:?}");
+                    warn!("publishing {learned} failed: {e:?}");
                 }
             }
             if let Err(e) = io.learn_server.async_send_response(id, *resp).await {
-                warn!("{LEARN_SERVICE}: reply failed: {e:?}");
+                warn!("{learn}: reply failed: {e:?}");
             }
         }
     }
@@ -367,7 +360,9 @@ async fn main_loop(
     learning: &mut crate::learn::service::LearnService,
     tick_period: Duration,
     mut skill: Option<msgs::JointTrajectory>,
+    params: &mut ParamChanges,
 ) -> Result<()> {
+    let t = io.outputs.topics;
     let mut goals = std::pin::pin!(io.goal.async_stream());
     let mut points = std::pin::pin!(io.point.async_stream());
     let mut obstacles = std::pin::pin!(io.obstacles.async_stream());
@@ -397,17 +392,17 @@ async fn main_loop(
     loop {
         let due = state.due(Instant::now());
         let out = tokio::select! {
-            r = goals.next() => input!(r, topics::GOAL, m => state.on_goal(&m, Instant::now())),
+            r = goals.next() => input!(r, t.goal, m => state.on_goal(&m, Instant::now())),
             r = points.next() => {
-                input!(r, topics::GOAL_POINT, m => state.on_goal_point(&m, Instant::now()))
+                input!(r, t.goal_point, m => state.on_goal_point(&m, Instant::now()))
             }
-            r = obstacles.next() => input!(r, topics::OBSTACLES, m => state.on_obstacles(&m)),
-            r = limits.next() => input!(r, topics::LIMITS, m => state.on_limits(&m, Instant::now())),
+            r = obstacles.next() => input!(r, t.obstacles, m => state.on_obstacles(&m)),
+            r = limits.next() => input!(r, t.limits, m => state.on_limits(&m, Instant::now())),
             r = joint_states.next() => {
-                input!(r, topics::JOINT_STATES, m => state.on_joint_state(&m, Instant::now()))
+                input!(r, t.joint_states, m => state.on_joint_state(&m, Instant::now()))
             }
             r = distances.next() => {
-                input!(r, topics::LINK_DISTANCES, m => state.on_link_distances(&m, Instant::now()))
+                input!(r, t.link_distances, m => state.on_link_distances(&m, Instant::now()))
             }
             _ = sleep_until(due) => state.on_tick(Instant::now()),
             _ = tick.tick() => {
@@ -418,8 +413,8 @@ async fn main_loop(
             }
             r = learn_requests.next() => {
                 match r {
-                    Some(Ok((id, req))) => on_learn_request(learning, &io.learn_server, id, &req).await,
-                    Some(Err(e)) => warn!("{}: {e:?}", crate::learn::service::LEARN_SERVICE),
+                    Some(Ok((id, req))) => on_learn_request(&io.outputs.topics, learning, &io.learn_server, id, &req).await,
+                    Some(Err(e)) => warn!("{}: {e:?}", t.learn),
                     None => {}
                 }
                 Vec::new()
@@ -428,6 +423,7 @@ async fn main_loop(
                 on_learn_event(io, ev).await;
                 Vec::new()
             }
+            Some(change) = params.rx.recv() => params.apply(state, change),
             _ = &mut skill_due => {
                 skill_due.set(sleep_until(None));
                 skill.take().map(Output::Trajectory).into_iter().collect()
@@ -443,54 +439,226 @@ async fn main_loop(
 }
 
 /// Runs the node until SIGINT or SIGTERM.
-pub fn run(args: &NodeArgs) -> Result<()> {
+pub fn run(args: &NodeArgs, ros: &RosArgs) -> Result<()> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
         .context("cannot start the tokio runtime")?;
-    runtime.block_on(run_async(args))
+    runtime.block_on(run_async(args, ros))
 }
 
-async fn run_async(args: &NodeArgs) -> Result<()> {
-    let cfg = NodeConfig::load(&args.config)?;
+/// `[node] name` and `namespace` of the TOML file (defaults when absent), before any checks:
+/// the node's fully qualified name selects the entries of `--params-file` files.
+fn toml_node_names(path: &std::path::Path) -> Result<(String, String)> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read node config {}", path.display()))?;
+    let v: toml::Value =
+        toml::from_str(&text).with_context(|| format!("invalid node config {}", path.display()))?;
+    let get = |k: &str, d: &str| {
+        v.get("node")
+            .and_then(|n| n.get(k))
+            .and_then(|x| x.as_str())
+            .unwrap_or(d)
+            .to_string()
+    };
+    Ok((get("name", "cdmp"), get("namespace", "/cdmp")))
+}
+
+/// The node config with the ROS arguments applied: `__node` and `__ns` over `[node]`, then
+/// `--params-file` files and `-p` over the TOML values (see [`params`]), and the node's names
+/// (the command line's remap rules first, then `[node] remaps`).
+pub fn configure(args: &NodeArgs, ros: &RosArgs) -> Result<(NodeConfig, Names)> {
+    let (toml_name, toml_ns) = toml_node_names(&args.config)?;
+    let name = ros.node_name.clone().unwrap_or(toml_name);
+    let namespace = ros.namespace.clone().unwrap_or(toml_ns);
+    let fqn = Names::new(&namespace, &name, Vec::new())
+        .context("node.name / node.namespace")?
+        .fully_qualified();
+    let mut overrides = Vec::new();
+    for f in &ros.params_files {
+        overrides.extend(params::load_params_file(f, &fqn)?);
+    }
+    for (n, v) in &ros.params {
+        overrides.push(params::Override {
+            name: n.clone(),
+            value: v.clone(),
+            source: "--ros-args -p".into(),
+        });
+    }
+    if let Some(o) = overrides
+        .iter()
+        .find(|o| o.name == "node.name" || o.name == "node.namespace")
+    {
+        bail!(
+            "parameter {} (from {}): the node's name and namespace are set with \
+             --ros-args -r __node:=NAME / -r __ns:=/NS",
+            o.name,
+            o.source
+        );
+    }
+    let mut cfg = NodeConfig::load_with(&args.config, &overrides)?;
+    cfg.node.name = name;
+    cfg.node.namespace = namespace;
+    let mut remaps = ros.remaps.clone();
+    for (i, r) in cfg.node.remaps.iter().enumerate() {
+        remaps.push(Remap::parse(r, &format!("node.remaps[{i}]"))?);
+    }
+    let names = Names::new(&cfg.node.namespace, &cfg.node.name, remaps)?;
+    Ok((cfg, names))
+}
+
+/// Run-time parameter changes: checked by the parameter services' validator against the
+/// config as it stands, and applied by the main loop.
+struct ParamChanges {
+    rx: tokio::sync::mpsc::UnboundedReceiver<NodeConfig>,
+    arm: Option<ArmModel>,
+}
+
+impl ParamChanges {
+    /// The ROS parameters of `cfg` and the options serving them: every value declared, the
+    /// validator refusing read-only names and invalid values, the set action passing accepted
+    /// configs to the main loop.
+    fn serve(cfg: &NodeConfig, arm: Option<ArmModel>) -> (NodeOptions, Self) {
+        use ros2_client::ParameterValue;
+        let current = std::sync::Arc::new(std::sync::Mutex::new(cfg.clone()));
+        let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+        // unchanged values pass (the store checks every declared value at start)
+        let unchanged = |c: &NodeConfig, name: &str, value: &ParameterValue| {
+            params::to_parameters(c)
+                .iter()
+                .any(|(n, v)| n == name && v == value)
+        };
+        let mut opts = NodeOptions::new().enable_rosout(true);
+        for (name, value) in params::to_parameters(cfg) {
+            opts = opts.declare_parameter(&name, value);
+        }
+        let (c1, c2) = (current.clone(), current);
+        let opts = opts
+            .parameter_validator(Box::new(move |name, value| {
+                let c = c1
+                    .lock()
+                    .map_err(|_| "node config lock poisoned".to_string())?;
+                if unchanged(&c, name, value) {
+                    return Ok(());
+                }
+                params::with_change(&c, name, value)
+                    .map(|_| ())
+                    .map_err(|e| format!("{e:#}"))
+            }))
+            .parameter_set_action(Box::new(move |name, value| {
+                let mut c = c2
+                    .lock()
+                    .map_err(|_| "node config lock poisoned".to_string())?;
+                if unchanged(&c, name, value) {
+                    return Ok(());
+                }
+                let new = params::with_change(&c, name, value).map_err(|e| format!("{e:#}"))?;
+                *c = new.clone();
+                tx.send(new).map_err(|_| "the node is stopping".to_string())
+            }));
+        (opts, Self { rx, arm })
+    }
+
+    /// Applies an accepted config to the node; says what changed on the status topic.
+    fn apply(&mut self, state: &mut NodeState, new: NodeConfig) -> Vec<Output> {
+        let old = state.config().clone();
+        let mut changed = Vec::new();
+        let (op, np) = (params::to_parameters(&old), params::to_parameters(&new));
+        for ((n, a), (_, b)) in op.iter().zip(&np) {
+            if a != b {
+                changed.push(format!("{n} = {}", param_text(b)));
+            }
+        }
+        let factor = |c: &NodeConfig| c.kinematics.as_ref().map(|k| k.link_field_factor);
+        if let (Some(f), Some(arm)) = (factor(&new), &self.arm) {
+            if factor(&old) != Some(f) {
+                match arm.clone().with_field_factor(f) {
+                    Ok(a) => state.set_link_field_factor(f, Box::new(a)),
+                    Err(e) => warn!("kinematics.link_field_factor: {e}"),
+                }
+            }
+        }
+        let planner = new.plan.planner.build(new.plan.n_basis);
+        state.set_plan(new.plan.clone(), planner);
+        vec![Output::Status(Status::parameters(format!(
+            "parameters set: {} (from the next goal)",
+            changed.join(", ")
+        )))]
+    }
+}
+
+fn param_text(v: &ros2_client::ParameterValue) -> String {
+    use ros2_client::ParameterValue as P;
+    match v {
+        P::Double(x) => x.to_string(),
+        P::Integer(x) => x.to_string(),
+        P::Boolean(x) => x.to_string(),
+        P::String(x) => x.clone(),
+        other => format!("{other:?}"),
+    }
+}
+
+async fn run_async(args: &NodeArgs, ros: &RosArgs) -> Result<()> {
+    let (cfg, names) = configure(args, ros)?;
+    let topics = Topics::resolve(&names)?;
     let domain = domain_id()?;
-    // learning: /cdmp/learn runs in a thread of its own; a skill file to replay
+    // learning: the learn service runs in a thread of its own; a skill file to replay
     let mut learning = crate::learn::service::LearnService::new(
         args.learn_config.as_deref(),
         &args.config,
         domain,
     )?;
     let skill = load_skill(args, &cfg)?;
+    let (mut state, arm) = build_state(cfg.clone())?;
+    state.set_topics(topics);
+    let (options, mut param_changes) = ParamChanges::serve(state.config(), arm);
     let context = Context::with_options(ContextOptions::new().domain_id(domain))
         .map_err(|e| anyhow!("cannot create the DDS participant on domain {domain}: {e:?}"))?;
     let mut node = context
         .new_node(
             NodeName::new(&cfg.node.namespace, &cfg.node.name)
                 .map_err(|e| anyhow!("node.name / node.namespace: {e:?}"))?,
-            NodeOptions::new().enable_rosout(true),
+            options,
         )
         .map_err(|e| anyhow!("cannot create the ROS node: {e:?}"))?;
-    let io = open(&mut node, &cfg.node.name)?;
+    let io = open(&mut node, &cfg.node.name, topics)?;
     let tick_period = match cfg.node.mode {
         Mode::Plan => Duration::from_millis(50),
         Mode::Online => Duration::from_secs_f64(cfg.online.period_s),
     };
     info!(
-        "cdmp node '{}' on ROS_DOMAIN_ID {domain}, mode {:?}, {} joints, plans of {} s at dt {} s",
-        cfg.node.name,
+        "cdmp node {} on ROS_DOMAIN_ID {domain}, mode {:?}, {} joints, plans of {} s at dt {} s; \
+         in: {}, {}, {}, {}, {}, {}; out: {}, {}; service {}",
+        names.fully_qualified(),
         cfg.node.mode,
         cfg.joints.names.len(),
         cfg.plan.duration_s,
-        cfg.plan.dt_s
+        cfg.plan.dt_s,
+        topics.goal,
+        topics.goal_point,
+        topics.obstacles,
+        topics.limits,
+        topics.joint_states,
+        topics.link_distances,
+        topics.trajectory,
+        topics.status,
+        topics.learn
     );
-    let mut state = build_state(cfg)?;
     let spinner = node.spinner().map_err(dds)?;
     let spin_task = tokio::spawn(async move {
         if let Err(e) = spinner.spin().await {
             warn!("ros2 spinner stopped: {e:?}");
         }
     });
-    let result = main_loop(&io, &mut state, &mut learning, tick_period, skill).await;
+    let result = main_loop(
+        &io,
+        &mut state,
+        &mut learning,
+        tick_period,
+        skill,
+        &mut param_changes,
+    )
+    .await;
     learning.shutdown(Duration::from_secs(5));
     info!(
         "cdmp node stopping ({} trajectories published)",

@@ -1,8 +1,10 @@
 //! The ROS 2 side shared by the node and the learner: message types, conversions, QoS profiles,
 //! names, the DDS domain id and logging.
 
+pub mod args;
 pub mod convert;
 pub mod msgs;
+pub mod names;
 
 use std::time::Duration;
 
@@ -47,14 +49,16 @@ pub fn topic_name(full: &str) -> Result<Name> {
     Name::parse(full).map_err(|e| anyhow!("bad topic name {full}: {e:?}"))
 }
 
-/// Logs to stderr (`RUST_LOG` overrides the default filter).
-pub fn init_logging() {
-    env_logger::Builder::from_env(
-        env_logger::Env::default().default_filter_or(
-            "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error",
-        ),
-    )
-    .init();
+/// Logs to stderr at `level` (`--ros-args --log-level`; `fatal` logs errors; default `info`);
+/// `RUST_LOG` overrides the filter.
+pub fn init_logging(level: Option<&str>) {
+    let level = match level {
+        Some("fatal") => "error",
+        Some(l) => l,
+        None => "info",
+    };
+    let filter = format!("{level},rustdds=warn,ros2_client=warn,ros2_client::distributions=error");
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(filter)).init();
 }
 
 /// Runs `fut` to completion on this thread's tokio runtime (current-thread, with timers; made

@@ -29,24 +29,92 @@ use super::checks;
 use super::validate::{self, Rejected, F};
 use crate::ros::convert;
 
-/// Input topic names.
-pub mod topics {
-    /// Joint goals.
-    pub const GOAL: &str = "/cdmp/goal";
-    /// Cartesian goals.
-    pub const GOAL_POINT: &str = "/cdmp/goal_point";
-    /// Obstacles.
-    pub const OBSTACLES: &str = "/cdmp/obstacles";
-    /// Limits.
-    pub const LIMITS: &str = "/cdmp/limits";
-    /// Measured state.
-    pub const JOINT_STATES: &str = "/joint_states";
-    /// Link distances.
-    pub const LINK_DISTANCES: &str = "/cdmp/link_distances";
+/// The node's topic and service names: relative to its namespace as written here
+/// ([`Topics::RELATIVE`]), resolved against the namespace and the remap rules
+/// ([`Topics::resolve`]). The default is the shipped config's (namespace `/cdmp`,
+/// `joint_states:=/joint_states`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Topics {
+    /// Joint goals in.
+    pub goal: &'static str,
+    /// Cartesian goals in.
+    pub goal_point: &'static str,
+    /// Obstacles in.
+    pub obstacles: &'static str,
+    /// Limits in.
+    pub limits: &'static str,
+    /// Measured state in.
+    pub joint_states: &'static str,
+    /// Link distances in.
+    pub link_distances: &'static str,
     /// Trajectories out.
-    pub const TRAJECTORY: &str = "/cdmp/trajectory";
+    pub trajectory: &'static str,
     /// Status out.
-    pub const STATUS: &str = "/cdmp/status";
+    pub status: &'static str,
+    /// The learning service.
+    pub learn: &'static str,
+    /// Learning progress out.
+    pub learning_progress: &'static str,
+    /// The learned trajectory out (latched).
+    pub learned_trajectory: &'static str,
+}
+
+impl Default for Topics {
+    fn default() -> Self {
+        Self {
+            goal: "/cdmp/goal",
+            goal_point: "/cdmp/goal_point",
+            obstacles: "/cdmp/obstacles",
+            limits: "/cdmp/limits",
+            joint_states: "/joint_states",
+            link_distances: "/cdmp/link_distances",
+            trajectory: "/cdmp/trajectory",
+            status: "/cdmp/status",
+            learn: "/cdmp/learn",
+            learning_progress: "/cdmp/learning_progress",
+            learned_trajectory: "/cdmp/learned_trajectory",
+        }
+    }
+}
+
+impl Topics {
+    /// The names as the node writes them (relative to its namespace), in field order.
+    pub const RELATIVE: [&'static str; 11] = [
+        "goal",
+        "goal_point",
+        "obstacles",
+        "limits",
+        "joint_states",
+        "link_distances",
+        "trajectory",
+        "status",
+        "learn",
+        "learning_progress",
+        "learned_trajectory",
+    ];
+
+    /// Every name resolved by `names` (the strings live as long as the process: a node
+    /// resolves its names once).
+    pub fn resolve(names: &crate::ros::names::Names) -> anyhow::Result<Self> {
+        let mut r = Vec::with_capacity(Self::RELATIVE.len());
+        for n in Self::RELATIVE {
+            let full = names.resolve(n)?;
+            r.push(&*Box::leak(full.into_boxed_str()));
+        }
+        Ok(Self {
+            goal: r[0],
+            goal_point: r[1],
+            obstacles: r[2],
+            limits: r[3],
+            joint_states: r[4],
+            link_distances: r[5],
+            trajectory: r[6],
+            status: r[7],
+            learn: r[8],
+            learning_progress: r[9],
+            learned_trajectory: r[10],
+        })
+    }
 }
 
 /// A validated goal waiting to be planned.
@@ -118,6 +186,8 @@ pub struct NodeState {
     kinematic: Option<cdmp::KinematicLimits>,
     /// Count of trajectories published.
     pub trajectories: u64,
+    /// The resolved topic names (statuses name their input by them).
+    topics: Topics,
 }
 
 impl NodeState {
@@ -149,7 +219,52 @@ impl NodeState {
             solver,
             kinematic: None,
             trajectories: 0,
+            topics: Topics::default(),
         }
+    }
+
+    /// Sets the resolved topic names.
+    pub fn set_topics(&mut self, topics: Topics) {
+        self.topics = topics;
+    }
+
+    /// The node config as it stands (run-time parameter changes included).
+    pub fn config(&self) -> &NodeConfig {
+        &self.cfg
+    }
+
+    /// Takes a run-time change of `[plan]` (validated by the caller) and its planner: from the
+    /// next goal on; a motion in progress keeps its integrator.
+    pub fn set_plan(&mut self, plan: super::config::PlanSection, planner: Box<dyn Planner + Send>) {
+        self.cfg.plan = plan;
+        self.planner = planner;
+    }
+
+    /// Takes a run-time change of `kinematics.link_field_factor` (the caller passes the link
+    /// coupling source built with it).
+    pub fn set_link_field_factor(
+        &mut self,
+        factor: f64,
+        links: Box<dyn LinkCouplingSource + Send>,
+    ) {
+        if let Some(k) = &mut self.cfg.kinematics {
+            k.link_field_factor = factor;
+        }
+        self.set_link_coupling(links);
+    }
+
+    /// The message as published: `[output] fields` applied (accelerations dropped for
+    /// `positions_velocities`), after every check has passed on the full message.
+    fn outgoing(
+        &self,
+        mut traj: crate::ros::msgs::JointTrajectory,
+    ) -> crate::ros::msgs::JointTrajectory {
+        if self.cfg.output.fields == super::config::OutputFields::PositionsVelocities {
+            for p in &mut traj.points {
+                p.accelerations.clear();
+            }
+        }
+        traj
     }
 
     /// The ROS time (system clock) of `at`.
@@ -220,7 +335,7 @@ impl NodeState {
                 }
                 self.last_state_error = Some((r.reason.clone(), now));
                 vec![Output::Status(Status::rejected(
-                    topics::JOINT_STATES,
+                    self.topics.joint_states,
                     &r,
                     Some(&msg.header.stamp),
                 ))]
@@ -236,7 +351,7 @@ impl NodeState {
                 value: "none".into(),
                 reason: format!(
                     "no valid {} received yet: the start state is unknown",
-                    topics::JOINT_STATES
+                    self.topics.joint_states
                 ),
             });
         };
@@ -248,7 +363,7 @@ impl NodeState {
                 value: format!("{age:.3} s old"),
                 reason: format!(
                     "the last {} is {age:.3} s old, more than inputs.joint_state_timeout_s = {max}",
-                    topics::JOINT_STATES
+                    self.topics.joint_states
                 ),
             });
         }
@@ -262,7 +377,7 @@ impl NodeState {
             Ok(q) => q,
             Err(r) => {
                 return vec![Output::Status(Status::rejected(
-                    topics::GOAL,
+                    self.topics.goal,
                     &r,
                     Some(stamp),
                 ))]
@@ -287,7 +402,7 @@ impl NodeState {
                 }
                 self.enqueue(
                     PendingGoal {
-                        input: topics::GOAL,
+                        input: self.topics.goal,
                         positions: g.positions,
                         stamp: stamp.clone(),
                         adjusted: !g.adjusted.is_empty(),
@@ -297,7 +412,7 @@ impl NodeState {
                 )
             }
             Err(r) => vec![Output::Status(Status::rejected(
-                topics::GOAL,
+                self.topics.goal,
                 &r,
                 Some(stamp),
             ))],
@@ -309,7 +424,7 @@ impl NodeState {
         let stamp = &msg.header.stamp;
         let reject = |r: Rejected| {
             vec![Output::Status(Status::rejected(
-                topics::GOAL_POINT,
+                self.topics.goal_point,
                 &r,
                 Some(stamp),
             ))]
@@ -341,7 +456,7 @@ impl NodeState {
         };
         self.enqueue(
             PendingGoal {
-                input: topics::GOAL_POINT,
+                input: self.topics.goal_point,
                 positions: q,
                 stamp: stamp.clone(),
                 note: format!("; IK for ({}, {}, {})", p[0], p[1], p[2]),
@@ -478,7 +593,8 @@ impl NodeState {
             .collect();
         let checked = checks::check_trajectory(&traj, self.names(), &self.limits)
             .and_then(|()| checks::check_start_and_hard(&traj, &measured, &tol, &self.hard))
-            .and_then(|()| checks::check_kinematic(&traj, self.kinematic.as_ref()));
+            .and_then(|()| checks::check_kinematic(&traj, self.kinematic.as_ref()))
+            .and_then(|()| checks::jtc_accepts(&traj, self.names(), checks::JTC_PLAN, None));
         if let Err(e) = checked {
             return reject(Rejected {
                 field: "trajectory".into(),
@@ -490,7 +606,10 @@ impl NodeState {
         self.trajectories += 1;
         let adjusted = goal.adjusted || !adj.is_empty();
         let status = self.planned_status(&goal, &plan, &traj, &note, adjusted, plan_us, coupled);
-        vec![Output::Trajectory(traj), Output::Status(status)]
+        vec![
+            Output::Trajectory(self.outgoing(traj)),
+            Output::Status(status),
+        ]
     }
 
     /// The status of a published plan: points, duration and its time scaling by the kinematic
@@ -579,13 +698,13 @@ impl NodeState {
                     Level::Ok
                 };
                 vec![Output::Status(
-                    Status::accepted(topics::LIMITS, level, what, Some(stamp))
+                    Status::accepted(self.topics.limits, level, what, Some(stamp))
                         .with("lower", format!("{:?}", self.limits.lower()))
                         .with("upper", format!("{:?}", self.limits.upper())),
                 )]
             }
             Err(r) => vec![Output::Status(Status::rejected(
-                topics::LIMITS,
+                self.topics.limits,
                 &r,
                 Some(stamp),
             ))],
@@ -628,12 +747,12 @@ impl NodeState {
                     Level::Ok
                 };
                 vec![Output::Status(
-                    Status::accepted(topics::OBSTACLES, level, what, stamp)
+                    Status::accepted(self.topics.obstacles, level, what, stamp)
                         .with("obstacles", self.obstacles.len()),
                 )]
             }
             Err(r) => vec![Output::Status(Status::rejected(
-                topics::OBSTACLES,
+                self.topics.obstacles,
                 &r,
                 stamp,
             ))],
@@ -667,7 +786,7 @@ impl NodeState {
                 out
             }
             Err(r) => vec![Output::Status(Status::rejected(
-                topics::LINK_DISTANCES,
+                self.topics.link_distances,
                 &r,
                 Some(&msg.header.stamp),
             ))],
@@ -711,7 +830,7 @@ impl NodeState {
         };
         let level = if fresh { Level::Ok } else { Level::Warn };
         vec![Output::Status(
-            Status::accepted(topics::LINK_DISTANCES, level, what, None)
+            Status::accepted(self.topics.link_distances, level, what, None)
                 .with("coupling", if fresh { "on" } else { "off" }),
         )]
     }

@@ -161,8 +161,14 @@ impl NodeState {
         m.matched_segments += u64::from(matched);
         m.last_segment = Some(now);
         let (segments, stale, matched_segments) = (m.segments, m.stale_events, m.matched_segments);
+        let rules = if last {
+            checks::JTC_PLAN
+        } else {
+            checks::JTC_STREAM
+        };
         if let Err(e) = checks::check_segment(&traj, &names, &self.limits, last)
             .and_then(|()| checks::check_kinematic(&traj, self.kinematic.as_ref()))
+            .and_then(|()| checks::jtc_accepts(&traj, &names, rules, None))
         {
             self.online = None;
             return vec![Output::Status(Status::rejected(
@@ -179,7 +185,7 @@ impl NodeState {
             traj.header.stamp = self.ros_time(first_point_at);
         }
         self.trajectories += 1;
-        let mut out = vec![Output::Trajectory(traj)];
+        let mut out = vec![Output::Trajectory(self.outgoing(traj))];
         if last {
             self.online = None;
             out.push(Output::Status(

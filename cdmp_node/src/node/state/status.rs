@@ -31,6 +31,11 @@ pub struct Status {
 }
 
 impl Status {
+    /// Run-time parameter changes (`input` = `parameters`).
+    pub fn parameters(what: String) -> Self {
+        Self::accepted("parameters", Level::Ok, what, None)
+    }
+
     pub(super) fn accepted(
         input: &'static str,
         level: Level,
