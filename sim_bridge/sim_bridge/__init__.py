@@ -1,7 +1,8 @@
-"""sim_bridge: pybullet iCub under computed-torque control (Eq. 2 of Duan et al.), with a thin rclpy node.
+"""sim_bridge: a pybullet robot (the iCub, or any URDF arm: config/robots/) under computed-torque
+control (Eq. 2 of Duan et al.), with a thin rclpy node.
 
-Core modules (no rclpy): config, model, plant, control, scene, rollout, snapshot, bench.
+Core modules (no rclpy): config, model, robots, plant, control, scene, rollout, snapshot, bench.
 ROS shell: node.
 """
 
-__all__ = ["config", "model", "plant", "control", "scene", "rollout", "snapshot"]
+__all__ = ["config", "model", "robots", "plant", "control", "scene", "rollout", "snapshot"]

@@ -3,8 +3,11 @@
     python -m sim_bridge.node --config config/robot.toml --scenes config/scenes.toml
         [--namespace ns] [--scene empty] [--gui] [--snapshot PATH]
 
+``--config`` is any robot config: config/robot.toml (the iCub's torso and left arm),
+config/robots/panda.toml, iiwa.toml, icub_two_arms.toml (one bridge for two arm controllers).
+
 Topics and services (relative names, so ``--namespace ns`` puts them all under /ns):
-  sub  cdmp/trajectory       trajectory_msgs/JointTrajectory   tracked; a new one preempts
+  sub  cdmp/trajectory       trajectory_msgs/JointTrajectory   tracked; a new one preempts the joints it names
   sub  cdmp/obstacles        visualization_msgs/MarkerArray    CUBE/SPHERE/CYLINDER, ADD/DELETE/DELETEALL
   pub  joint_states          sensor_msgs/JointState            every movable joint (effort = CT torque)
   pub  cdmp/link_distances   cdmp_msgs/LinkDistanceArray       monitored links x obstacles
