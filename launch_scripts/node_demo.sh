@@ -4,11 +4,22 @@
 # ROS_DOMAIN_ID, then sends a joint goal, a goal outside the limits (rejected), new limits,
 # an obstacle and the paper's Cartesian reaching goal, printing the node's answer to each.
 # Usage: launch_scripts/node_demo.sh [--online]   (needs launch_scripts/setup.sh done)
+#        launch_scripts/node_demo.sh --robot panda|iiwa --out DIR [--mode online|plan]
+#          another URDF arm (config/robots/<robot>.toml, config/nodes/<robot>.toml): a joint goal, a
+#          Cartesian goal, an obstacle (with the link field off, then on) and new limits, every
+#          trajectory checked; writes DIR/summary.json (ee_error_m, ...) and DIR/snapshot.png
+#          (launch_scripts/robot_demo.py)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 # shellcheck source=/dev/null
 source "$here/env.sh"
 cd "$CDMP_ROOT"
+for a in "$@"; do
+  if [ "$a" = "--robot" ]; then
+    "$here/setup.sh" >/dev/null
+    exec "$CDMP_VENV/bin/python" "$here/robot_demo.py" "$@"
+  fi
+done
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$((100 + $$ % 100))}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 logs="$(mktemp -d)"

@@ -82,11 +82,13 @@ class CdmpClient:
     """
 
     def __init__(self, domain_id: int | None = None, name: str = "cdmp_client", raw_trajectories: bool = False,
-                 ns: str = "/cdmp", trajectory_topic: str | None = None, joint_states_topic: str = "/joint_states"):
-        """`ns`: the node's namespace (its topics are `<ns>/goal`, ...); `trajectory_topic`: where
-        its trajectories go if remapped (default `<ns>/trajectory`)."""
+                 ns: str = "/cdmp", trajectory_topic: str | None = None, joint_states_topic: str = "/joint_states",
+                 link_distances_topic: str | None = None):
+        """`ns`: the node's namespace (its topics are `<ns>/goal`, ...); `trajectory_topic` and
+        `link_distances_topic`: the node's names for them if remapped (default `<ns>/trajectory`, ...)."""
         self.ns = ns.rstrip("/")
         self.trajectory_topic = trajectory_topic or f"{self.ns}/trajectory"
+        self.link_distances_topic = link_distances_topic or f"{self.ns}/link_distances"
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(name, context=self.context)
@@ -213,7 +215,7 @@ class CdmpClient:
     def link_distances_publisher(self):
         if self._pub_ld is None:
             from cdmp_msgs.msg import LinkDistanceArray
-            self._pub_ld = self.node.create_publisher(LinkDistanceArray, f"{self.ns}/link_distances", 10)
+            self._pub_ld = self.node.create_publisher(LinkDistanceArray, self.link_distances_topic, 10)
         return self._pub_ld
 
     # -- publishing ----------------------------------------------------------------------------
