@@ -74,6 +74,8 @@ def test_two_nodes_in_two_namespaces_drive_both_icub_arms(processes, cdmp_bin, d
             assert c.wait_connected(timeout=60.0), processes.get(f"node_{side}").output()
             assert c.wait_ready(timeout=60.0), processes.get(f"node_{side}").output()
 
+        wait_for(lambda: len(js) > 0, 20.0, "/joint_states from the bridge")
+
         def q_of(names):
             m = js[-1]
             idx = {n: i for i, n in enumerate(m.name)}
