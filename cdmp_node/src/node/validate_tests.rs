@@ -358,3 +358,102 @@ fn trajectory_guard() {
         .contains("not finite"));
     assert_eq!(duration(2.0), Duration { sec: 2, nanosec: 0 });
 }
+
+fn jtc_ok() -> crate::ros::msgs::JointTrajectory {
+    joint_trajectory(
+        &names(),
+        &[0.0, 0.5, 1.0],
+        &[0.0, 1.0, 0.0, 0.1, 1.1, 0.1, 0.2, 1.2, 0.2],
+        &[0.0; 9],
+        &[0.0; 9],
+    )
+}
+
+#[test]
+fn jtc_rules_accept_our_messages_and_refuse_each_broken_rule() {
+    use crate::node::checks::{jtc_accepts, JtcRules, JTC_PLAN, JTC_STREAM};
+    let n = names();
+    assert_eq!(jtc_accepts(&jtc_ok(), &n, JTC_PLAN, None), Ok(()));
+    // accelerations left out (output.fields = positions_velocities) are accepted
+    let mut t = jtc_ok();
+    t.points.iter_mut().for_each(|p| p.accelerations.clear());
+    assert_eq!(jtc_accepts(&t, &n, JTC_PLAN, None), Ok(()));
+    type Breaker = fn(&mut crate::ros::msgs::JointTrajectory);
+    let cases: [(&str, Breaker, &str); 10] = [
+        (
+            "no names",
+            |t| t.joint_names.clear(),
+            "joint_names is empty",
+        ),
+        (
+            "partial",
+            |t| {
+                t.joint_names.pop();
+            },
+            "partial goals not allowed",
+        ),
+        (
+            "unknown",
+            |t| t.joint_names[1] = "zz".into(),
+            "'zz' is not a controller joint",
+        ),
+        (
+            "duplicate",
+            |t| t.joint_names[2] = "a".into(),
+            "'a' appears twice",
+        ),
+        ("no points", |t| t.points.clear(), "no points"),
+        (
+            "moving at the end",
+            |t| t.points[2].velocities[1] = 0.1,
+            "not zero",
+        ),
+        (
+            "time",
+            |t| t.points[2].time_from_start = duration(0.5),
+            "is not after",
+        ),
+        (
+            "sizes",
+            |t| {
+                t.points[1].positions.pop();
+            },
+            "points[1].positions has 2 entries",
+        ),
+        (
+            "nan",
+            |t| t.points[1].velocities[0] = f64::NAN,
+            "not finite",
+        ),
+        ("effort", |t| t.points[0].effort = vec![1.0; 3], "effort"),
+    ];
+    for (what, brk, needle) in cases {
+        let mut t = jtc_ok();
+        brk(&mut t);
+        let e = jtc_accepts(&t, &n, JTC_PLAN, None).expect_err(what);
+        assert!(e.contains(needle), "{what}: {e}");
+    }
+    // a streamed segment ends in motion: accepted with allow_nonzero_velocity_at_trajectory_end
+    let mut t = jtc_ok();
+    t.points[2].velocities[1] = 0.1;
+    assert_eq!(jtc_accepts(&t, &n, JTC_STREAM, None), Ok(()));
+    // a partial goal where the controller allows them
+    let mut t = jtc_ok();
+    t.joint_names.truncate(2);
+    t.points.iter_mut().for_each(|p| {
+        p.positions.truncate(2);
+        p.velocities.truncate(2);
+        p.accelerations.truncate(2);
+    });
+    let partial = JtcRules {
+        allow_partial_joints_goal: true,
+        ..JTC_PLAN
+    };
+    assert_eq!(jtc_accepts(&t, &n, partial, None), Ok(()));
+    // a nonzero stamp is a start time: a trajectory that ended before the controller's clock
+    let mut t = jtc_ok();
+    t.header.stamp.sec = 100;
+    assert_eq!(jtc_accepts(&t, &n, JTC_PLAN, Some(100_500_000_000)), Ok(()));
+    let e = jtc_accepts(&t, &n, JTC_PLAN, Some(102_000_000_000)).unwrap_err();
+    assert!(e.contains("in the past"), "{e}");
+}

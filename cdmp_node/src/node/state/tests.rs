@@ -190,6 +190,12 @@ fn online_mode_streams_bounded_segments_and_ends_at_rest() {
     }
     let last = segs.last().expect("segments");
     checks::check_trajectory(last, n.names(), &lim).expect("final at rest");
+    // what a joint_trajectory_controller of these joints accepts (it must allow a nonzero
+    // velocity at the end of a streamed segment)
+    for s in &segs[..segs.len() - 1] {
+        checks::jtc_accepts(s, n.names(), checks::JTC_STREAM, None).expect("controller accepts");
+    }
+    checks::jtc_accepts(last, n.names(), checks::JTC_PLAN, None).expect("controller accepts");
     let end = &last.points[last.points.len() - 1].positions;
     assert!(
         (end[0] - 0.9).abs() < 2e-3 && (end[1] - 1.9).abs() < 2e-3,
@@ -424,4 +430,35 @@ fn online_segments_are_stamped_with_their_first_point() {
     assert!((now - on[0]).abs() < 5_000_000_000, "{on:?} vs {now}");
     assert_eq!(on[1] - on[0], 20_000_000, "{on:?}");
     assert_eq!(stamps(false), vec![0, 0]);
+}
+
+#[test]
+fn random_goals_give_trajectories_a_joint_trajectory_controller_accepts() {
+    use rand::{Rng, SeedableRng};
+    for fields in ["positions_velocities_accelerations", "positions_velocities"] {
+        let mut n = node(&format!("[output]\nfields = \"{fields}\"\n"));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let mut t = Instant::now();
+        let mut published = 0;
+        for _ in 0..200 {
+            let start = [rng.random_range(-0.99..0.99), rng.random_range(0.01..1.99)];
+            let goal = [rng.random_range(-1.2..1.2), rng.random_range(-0.2..2.2)];
+            t += Duration::from_millis(50);
+            n.on_joint_state(&js(&["a", "b"], &start), t);
+            for o in n.on_goal(&js(&["a", "b"], &goal), t) {
+                if let Output::Trajectory(tr) = o {
+                    published += 1;
+                    checks::jtc_accepts(&tr, n.names(), checks::JTC_PLAN, None)
+                        .unwrap_or_else(|e| panic!("{fields}: {e}"));
+                    let with_acc = fields == "positions_velocities_accelerations";
+                    assert!(tr
+                        .points
+                        .iter()
+                        .all(|p| p.accelerations.len() == if with_acc { 2 } else { 0 }));
+                    assert_eq!(tr.header.stamp.sec, 0, "plan mode: start on receipt");
+                }
+            }
+        }
+        assert!(published > 50, "{fields}: only {published} goals planned");
+    }
 }
