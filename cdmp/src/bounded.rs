@@ -167,13 +167,26 @@ impl Limits {
     }
 }
 
-/// `tanh(xi)` with `xi` capped to `[-XI_MAX, XI_MAX]`, computed as `expm1(2 xi) / (expm1(2 xi) + 2)`
-/// (one `expm1`, accurate to a few ulp, faster than `f64::tanh` on glibc; a branch-free polynomial
-/// `expm1` measured slower than glibc's table-driven one here).
+/// `tanh(xi)` with `xi` capped to `[-XI_MAX, XI_MAX]`, as `e / (e + 2)` with `e = expm1(2 xi)`
+/// (within 3 ulp of `f64::tanh`, relative accuracy near 0 included).
+///
+/// `expm1` is the crate's own polynomial (module `fastmath`: Cody-Waite reduction, a degree-12
+/// Taylor polynomial by Estrin's scheme, no fused multiply-add), whose AVX2 twin
+/// [`tanh_capped_batch`] uses: the same bits on every x86-64 CPU and elsewhere.
 #[inline]
 pub fn tanh_capped(xi: f64) -> f64 {
-    let e = (2.0 * xi.clamp(-XI_MAX, XI_MAX)).exp_m1();
-    e / (e + 2.0)
+    crate::fastmath::tanh_capped(xi, XI_MAX)
+}
+
+/// [`tanh_capped`] of every element of `xs` into `out` (equal lengths): four at a time with AVX2
+/// when the CPU has it, bit-identical to the scalar function either way.
+///
+/// # Panics
+/// When the lengths differ.
+#[inline]
+pub fn tanh_capped_batch(xs: &[f64], out: &mut [f64]) {
+    assert_eq!(xs.len(), out.len(), "tanh_capped_batch: lengths differ");
+    crate::fastmath::tanh_capped_batch(xs, out, XI_MAX);
 }
 
 /// `atanh` with the result capped to `[-XI_MAX, XI_MAX]`.
@@ -226,6 +239,10 @@ pub fn joint_acc_to_exogenous(d: f64, xi: f64, ddq: f64) -> f64 {
 /// As [`joint_acc_to_exogenous`] with the Jacobian `j = d (1 - tanh^2 xi)` already computed.
 #[inline]
 pub fn joint_acc_to_exogenous_with_jacobian(j: f64, d: f64, ddq: f64) -> f64 {
+    if ddq == 0.0 {
+        // the uncoupled step: `ddq / j` is this zero (j > 0), without the division
+        return ddq;
+    }
     if !ddq.is_finite() {
         return 0.0;
     }
@@ -272,6 +289,39 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_batch_gives_the_bits_of_the_scalar_function() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        for n in [1usize, 3, 4, 5, 7, 8, 13] {
+            for round in 0..20_000 {
+                let xs: Vec<f64> = (0..n)
+                    .map(|_| {
+                        seed ^= seed << 13;
+                        seed ^= seed >> 7;
+                        seed ^= seed << 17;
+                        let u = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                        match round % 4 {
+                            0 => u * 50.0,
+                            1 => u * 1e-6,
+                            2 => u * 2.0,
+                            _ => u * 1e-300,
+                        }
+                    })
+                    .collect();
+                let mut out = vec![0.0; n];
+                tanh_capped_batch(&xs, &mut out);
+                for (x, t) in xs.iter().zip(&out) {
+                    assert_eq!(t.to_bits(), tanh_capped(*x).to_bits(), "x = {x:e}");
+                }
+            }
+        }
+        let mut o = [0.0; 4];
+        tanh_capped_batch(&[f64::INFINITY, f64::NEG_INFINITY, 15.0, -15.0], &mut o);
+        assert_eq!(o[0], tanh_capped(15.0));
+        assert_eq!(o[1], tanh_capped(-15.0));
+        assert!(o.iter().all(|t| t.abs() < 1.0));
+    }
+
+    #[test]
     fn tanh_capped_matches_std() {
         for k in -4000..=4000 {
             let x = k as f64 * 0.005;
@@ -283,6 +333,19 @@ mod tests {
             assert!(t.abs() < 1.0);
         }
         assert!((tanh_capped(1e-12) - 1e-12).abs() < 1e-27);
+        // relative accuracy from 1e-300 to the cap, both signs: within 4 ulp of tanh
+        for e in -300..=1 {
+            for m in [1.0, 1.7, 3.3, 5.9, 9.1] {
+                for x in [m * 10f64.powi(e), -m * 10f64.powi(e)] {
+                    let r = x.clamp(-XI_MAX, XI_MAX).tanh();
+                    let t = tanh_capped(x);
+                    assert!(
+                        (t - r).abs() <= 4.0 * f64::EPSILON * r.abs(),
+                        "{x:e}: {t:e} vs {r:e}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -34,6 +34,7 @@ pub mod config;
 pub mod coupling;
 pub mod dmp;
 mod error;
+mod fastmath;
 pub mod feasible;
 pub mod kinematics;
 pub mod learning;

@@ -127,11 +127,15 @@ impl Basis {
             out[hi] = v;
             hi += 1;
         }
-        let mut sum = 0.0;
         for v in &mut out[lo..hi] {
-            let p = (e_min - *v).exp();
-            *v = p;
-            sum += p;
+            *v = e_min - *v;
+        }
+        // the window's exponentials at once (crate::fastmath: AVX2 when the CPU has it, the same
+        // bits either way), summed in index order
+        crate::fastmath::exp_batch(&mut out[lo..hi]);
+        let mut sum = 0.0;
+        for v in &out[lo..hi] {
+            sum += *v;
         }
         let inv = 1.0 / sum;
         for v in &mut out[lo..hi] {

@@ -352,9 +352,7 @@ impl Integrator {
         match &self.limits {
             Some(l) => {
                 if !self.th_current {
-                    for i in 0..self.n {
-                        self.th[i] = bounded::tanh_capped(self.x[i]);
-                    }
+                    bounded::tanh_capped_batch(&self.x, &mut self.th);
                 }
                 self.th_current = false;
                 for i in 0..self.n {
@@ -523,18 +521,18 @@ impl Integrator {
         self.advance(dt);
         let mut limited = false;
         let z_max = DXI_MAX * self.tau;
+        // tanh of every advanced state at once (the next evaluation's, where the step stands)
+        bounded::tanh_capped_batch(&self.x, &mut self.th);
         for i in 0..self.n {
             let (o, d) = (l.centre(i), l.half_range(i));
             let (lo_lim, hi_lim) = (l.lower()[i], l.upper()[i]);
             let (y, v, a) = (self.y[i], self.dy[i], self.ddy[i]);
-            let t1 = bounded::tanh_capped(self.x[i]);
+            let t1 = self.th[i];
             let y1 = (d * t1 + o).clamp(lo_lim, hi_lim);
             let v1 = d * (1.0 - t1 * t1) * self.z[i] * self.inv_tau;
             let (vm, am) = (k.v_max()[i], k.a_max()[i]);
             let band = k.braking_band(lo_lim, hi_lim);
             if feasible::step_is_feasible((y, v, a), (y1, v1), band, vm, am, dt) {
-                // the next evaluation's tanh(x)
-                self.th[i] = t1;
                 continue;
             }
             limited = true;
