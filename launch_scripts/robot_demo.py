@@ -48,18 +48,21 @@ def log(msg: str) -> None:
 class Recorder:
     """/joint_states and /cdmp/link_distances as the bridge publishes them."""
 
-    def __init__(self, client, joints: list[str]) -> None:
-        from cdmp_msgs.msg import LinkDistanceArray
-        from sensor_msgs.msg import JointState
-
+    def __init__(self, joints: list[str]) -> None:
         self.joints = joints
         self.lock = threading.Lock()
         self.q: np.ndarray | None = None
         self.min_distance = math.inf
         self.q_at_min: np.ndarray | None = None
         self.recording = False
-        client.node.create_subscription(JointState, "/joint_states", self._js, 50)
-        client.node.create_subscription(LinkDistanceArray, "/cdmp/link_distances", self._ld, 50)
+
+    def subscribe(self, node) -> None:
+        """On the client's node, before it spins."""
+        from cdmp_msgs.msg import LinkDistanceArray
+        from sensor_msgs.msg import JointState
+
+        node.create_subscription(JointState, "/joint_states", self._js, 50)
+        node.create_subscription(LinkDistanceArray, "/cdmp/link_distances", self._ld, 50)
 
     def _js(self, m) -> None:
         idx = {n: i for i, n in enumerate(m.name)}
@@ -173,11 +176,12 @@ def main(argv: list[str] | None = None) -> int:
         log(f"ROS_DOMAIN_ID={domain}; bridge {robot_toml.name}, node {node_toml.name}; logs in {out}")
         procs.start("bridge", bridge_argv(config=str(robot_toml)))
         procs.start("node", [cbin, "node", "--config", str(node_toml), "--ros-args", "-p", f"node.mode:={a.mode}"])
-        client = CdmpClient(domain_id=domain, name="robot_demo")
-        rec = Recorder(client, joints)
+        rec = Recorder(joints)
+        client = CdmpClient(domain_id=domain, name="robot_demo", setup=rec.subscribe)
         if not client.wait_connected(timeout=60.0) or not client.wait_ready(timeout=60.0):
             raise RuntimeError("the node or the bridge did not come up\n" + procs.get("node").output()
                                + procs.get("bridge").output())
+        wait_for(lambda: rec.q is not None, 30.0, "/joint_states of the bridge")
         params = Params(client, "/cdmp/cdmp")
 
         def goal(kind: str, send, expect_ok: bool = True, settle: float = 0.6) -> dict:

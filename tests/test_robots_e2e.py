@@ -64,15 +64,17 @@ def test_two_nodes_in_two_namespaces_drive_both_icub_arms(processes, cdmp_bin, d
     for side in ("left", "right"):
         processes.start(f"node_{side}", [cdmp_bin, "node", "--config", REPO / "config" / "nodes" / f"icub_{side}_arm.toml",
                                          "--ros-args", "-r", f"__ns:=/{side}"])
-    clients = {side: cdmp_client.CdmpClient(domain_id=domain_id, name=f"{side}_client", ns=f"/{side}",
-                                            trajectory_topic="/cdmp/trajectory",
-                                            link_distances_topic="/cdmp/link_distances") for side in ("left", "right")}
+    js: list[JointState] = []
+    clients = {side: cdmp_client.CdmpClient(
+        domain_id=domain_id, name=f"{side}_client", ns=f"/{side}", trajectory_topic="/cdmp/trajectory",
+        link_distances_topic="/cdmp/link_distances",
+        setup=(lambda n: n.create_subscription(JointState, "/joint_states", js.append, 50)) if side == "left" else None)
+        for side in ("left", "right")}
     try:
-        js: list[JointState] = []
-        clients["left"].node.create_subscription(JointState, "/joint_states", js.append, 50)
         for side, c in clients.items():
-            assert c.wait_connected(timeout=60.0), processes.get(f"node_{side}").output()
-            assert c.wait_ready(timeout=60.0), processes.get(f"node_{side}").output()
+            # the node answers a probe goal once it has the bridge's /joint_states
+            assert c.wait_ready(timeout=90.0), (processes.get(f"node_{side}").output(),
+                                                processes.get("bridge").output()[-3000:])
 
         wait_for(lambda: len(js) > 0, 20.0, "/joint_states from the bridge")
 

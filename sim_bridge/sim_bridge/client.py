@@ -83,9 +83,11 @@ class CdmpClient:
 
     def __init__(self, domain_id: int | None = None, name: str = "cdmp_client", raw_trajectories: bool = False,
                  ns: str = "/cdmp", trajectory_topic: str | None = None, joint_states_topic: str = "/joint_states",
-                 link_distances_topic: str | None = None):
+                 link_distances_topic: str | None = None, setup=None):
         """`ns`: the node's namespace (its topics are `<ns>/goal`, ...); `trajectory_topic` and
-        `link_distances_topic`: the node's names for them if remapped (default `<ns>/trajectory`, ...)."""
+        `link_distances_topic`: the node's names for them if remapped (default `<ns>/trajectory`, ...);
+        `setup(node)`: creates further subscriptions on the client's rclpy node before it spins (an
+        entity created while another thread spins the executor can be missed by it)."""
         self.ns = ns.rstrip("/")
         self.trajectory_topic = trajectory_topic or f"{self.ns}/trajectory"
         self.link_distances_topic = link_distances_topic or f"{self.ns}/link_distances"
@@ -107,6 +109,10 @@ class CdmpClient:
         self.node.create_subscription(
             JointTrajectory, self.trajectory_topic, self._on_trajectory, rel, raw=raw_trajectories
         )
+        self.limits_publisher()
+        self.link_distances_publisher()
+        if setup is not None:
+            setup(self.node)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
