@@ -170,6 +170,15 @@ mod avx2 {
         (two_k, em)
     }
 
+    /// The lanes `0..r` (`1 <= r <= 3`) of a masked load or store (the sign bit set), without the
+    /// round trip through a buffer (whose narrow stores and wide load stall store forwarding).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn tail_mask(r: usize) -> __m256i {
+        let on = |k: usize| if k < r { -1i64 } else { 0 };
+        _mm256_setr_epi64x(on(0), on(1), on(2), on(3))
+    }
+
     #[inline]
     #[target_feature(enable = "avx2")]
     fn clamp(x: __m256d, m: f64) -> __m256d {
@@ -209,14 +218,12 @@ mod avx2 {
             i += 4;
         }
         if i < n {
-            let mut buf = [0.0f64; 4];
-            buf[..n - i].copy_from_slice(&xs[i..n]);
-            // SAFETY: buf holds 4 values
+            let m = tail_mask(n - i);
+            // SAFETY: the mask enables lanes i..n only, inside both slices
             unsafe {
-                let v = tanh4(_mm256_loadu_pd(buf.as_ptr()), cap);
-                _mm256_storeu_pd(buf.as_mut_ptr(), v);
+                let v = tanh4(_mm256_maskload_pd(xs.as_ptr().add(i), m), cap);
+                _mm256_maskstore_pd(out.as_mut_ptr().add(i), m, v);
             }
-            out[i..n].copy_from_slice(&buf[..n - i]);
         }
     }
 
@@ -235,14 +242,12 @@ mod avx2 {
             i += 4;
         }
         if i < n {
-            let mut buf = [0.0f64; 4];
-            buf[..n - i].copy_from_slice(&v[i..n]);
-            // SAFETY: buf holds 4 values
+            let m = tail_mask(n - i);
+            // SAFETY: the mask enables lanes i..n only, inside the slice
             unsafe {
-                let x = exp4(_mm256_loadu_pd(buf.as_ptr()));
-                _mm256_storeu_pd(buf.as_mut_ptr(), x);
+                let x = exp4(_mm256_maskload_pd(v.as_ptr().add(i), m));
+                _mm256_maskstore_pd(v.as_mut_ptr().add(i), m, x);
             }
-            v[i..n].copy_from_slice(&buf[..n - i]);
         }
     }
 }

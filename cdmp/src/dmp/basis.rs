@@ -81,10 +81,30 @@ impl Basis {
     /// of O(n) when the hint is good, the same result for any hint.
     #[inline]
     pub fn normalized_from(&self, s: f64, hint: usize, out: &mut [f64]) -> (usize, usize) {
+        let (lo, hi) = self.normalized_window(s, (hint, hint + 1), out);
+        out[..lo].fill(0.0);
+        out[hi..].fill(0.0);
+        (lo, hi)
+    }
+
+    /// The window `(lo, hi)` of [`Basis::normalized_from`] and its values in `out[lo..hi]`,
+    /// searched from the window `prev` of a nearby phase (the previous integration step: its
+    /// bounds move by a kernel at most, so a few exponents decide the new ones); the same
+    /// window and values for any `prev`. `out` outside the window is left as it was (the
+    /// integrator clears only what its previous window set).
+    #[inline]
+    pub(crate) fn normalized_window(
+        &self,
+        s: f64,
+        prev: (usize, usize),
+        out: &mut [f64],
+    ) -> (usize, usize) {
         let n = self.centres.len();
+        let hint = (prev.0 + prev.1) / 2;
+        let (c, w) = (&self.centres[..n], &self.widths[..n]);
         let e = |j: usize| {
-            let d = s - self.centres[j];
-            self.widths[j] * d * d
+            let d = s - c[j];
+            w[j] * d * d
         };
         // the exponent is unimodal in j: walk downhill from the hint
         let mut j_min = hint.min(n - 1);
@@ -107,42 +127,39 @@ impl Basis {
                 break;
             }
         }
-        // expand the window around the dominant kernel while exponents stay within the cutoff
-        let mut lo = j_min;
-        while lo > 0 {
-            let v = e(lo - 1);
-            if v - e_min > CUTOFF {
-                break;
-            }
+        // the window around the dominant kernel: the kernels whose exponents are within the
+        // cutoff of its own. The exponent being unimodal, "within" holds on an interval of j
+        // around j_min: each bound moves from the previous one until the test changes.
+        let within = |j: usize| e(j) - e_min <= CUTOFF;
+        let mut lo = prev.0.min(j_min);
+        while lo > 0 && within(lo - 1) {
             lo -= 1;
-            out[lo] = v;
         }
-        out[j_min] = e_min;
-        let mut hi = j_min + 1;
-        while hi < n {
-            let v = e(hi);
-            if v - e_min > CUTOFF {
-                break;
-            }
-            out[hi] = v;
+        while lo < j_min && !within(lo) {
+            lo += 1;
+        }
+        let mut hi = prev.1.clamp(j_min + 1, n);
+        while hi < n && within(hi) {
             hi += 1;
         }
-        for v in &mut out[lo..hi] {
-            *v = e_min - *v;
+        while hi > j_min + 1 && !within(hi - 1) {
+            hi -= 1;
+        }
+        let win = &mut out[lo..hi];
+        for (k, v) in win.iter_mut().enumerate() {
+            *v = e_min - e(lo + k);
         }
         // the window's exponentials at once (crate::fastmath: AVX2 when the CPU has it, the same
         // bits either way), summed in index order
-        crate::fastmath::exp_batch(&mut out[lo..hi]);
+        crate::fastmath::exp_batch(win);
         let mut sum = 0.0;
-        for v in &out[lo..hi] {
+        for v in win.iter() {
             sum += *v;
         }
         let inv = 1.0 / sum;
-        for v in &mut out[lo..hi] {
+        for v in win.iter_mut() {
             *v *= inv;
         }
-        out[..lo].fill(0.0);
-        out[hi..].fill(0.0);
         (lo, hi)
     }
 
@@ -196,6 +213,40 @@ mod tests {
                 assert_eq!(r0, r1, "s={s} hint={hint}");
                 for (x, y) in a.iter().zip(&c) {
                     assert!((x - y).abs() < 1e-15, "s={s} hint={hint}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn any_previous_window_gives_the_same_window_and_values() {
+        for (nb, width) in [(50, 1.0), (7, 0.3), (120, 2.5), (2, 1.0), (1, 1.0)] {
+            let b = Basis::new(nb, 25.0 / 3.0, width);
+            let (mut a, mut c) = (vec![0.0; nb], vec![0.0; nb]);
+            let mut prev = (0, 0);
+            for k in 0..=600 {
+                let s = (k as f64 / 600.0).powi(3);
+                for p in [
+                    prev,
+                    (0, 0),
+                    (0, nb),
+                    (nb, nb),
+                    (nb / 2, nb / 2 + 1),
+                    (3, 1),
+                ] {
+                    // the search for the dominant kernel starts at the middle of `prev` (near
+                    // s = 0 all exponents are equal to rounding, and the start decides which
+                    // of them counts as the smallest)
+                    let r0 = b.normalized_from(s, (p.0 + p.1) / 2, &mut a);
+                    c.fill(f64::NAN);
+                    let r1 = b.normalized_window(s, p, &mut c);
+                    assert_eq!(r0, r1, "nb={nb} s={s} prev={p:?}");
+                    for j in r1.0..r1.1 {
+                        assert_eq!(a[j].to_bits(), c[j].to_bits(), "nb={nb} s={s} j={j}");
+                    }
+                    if p == prev {
+                        prev = r0;
+                    }
                 }
             }
         }

@@ -73,6 +73,10 @@ pub struct Integrator {
     k_inv_amp: Vec<f64>,
     inv_tau: f64,
     limits: Option<Limits>,
+    // of the limits (empty for a DMP): centre o, half range d; d (1 - tanh^2 xi) of this step
+    centre: Vec<f64>,
+    half: Vec<f64>,
+    jac: Vec<f64>,
     boundary: crate::bounded::BoundaryPolicy,
     // state (DMP space)
     t: f64,
@@ -126,10 +130,18 @@ impl Integrator {
                 DofScaling::Fixed => (1.0, 0.0),
             })
             .unzip();
+        let (centre, half) = match &limits {
+            Some(l) => (0..n).map(|i| (l.centre(i), l.half_range(i))).unzip(),
+            None => (Vec::new(), Vec::new()),
+        };
+        let jac = vec![0.0; if limits.is_some() { n } else { 0 }];
         Self {
             k_fixed,
             k_inv_amp,
             inv_tau: 1.0 / tau,
+            centre,
+            half,
+            jac,
             n,
             alpha_z: cfg.alpha_z,
             beta_z: cfg.beta_z,
@@ -219,8 +231,17 @@ impl Integrator {
                 return (lo, hi);
             }
         }
-        let hint = (self.window.0 + self.window.1) / 2;
-        let (lo, hi) = self.basis.normalized_from(self.s, hint, &mut self.phi);
+        let (plo, phi_) = self.window;
+        let (lo, hi) = self
+            .basis
+            .normalized_window(self.s, self.window, &mut self.phi);
+        // zeros outside the window, as Basis::normalized writes them (only the previous window
+        // can hold other values)
+        for j in plo..phi_.min(self.n_basis) {
+            if j < lo || j >= hi {
+                self.phi[j] = 0.0;
+            }
+        }
         self.window = (lo, hi);
         (lo, hi)
     }
@@ -344,29 +365,38 @@ impl Integrator {
     /// inverse Jacobian of the coupling term).
     #[inline]
     fn evaluate<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
+        let n = self.n;
         let tau = self.tau;
         let tau2 = tau * tau;
         let inv_tau = self.inv_tau;
         let inv_tau2 = inv_tau * inv_tau;
         // joint-space position and velocity for the coupling term
-        match &self.limits {
-            Some(l) => {
-                if !self.th_current {
-                    bounded::tanh_capped_batch(&self.x, &mut self.th);
-                }
-                self.th_current = false;
-                for i in 0..self.n {
-                    let (o, d) = (l.centre(i), l.half_range(i));
-                    let t = self.th[i];
-                    self.y[i] = (d * t + o).clamp(l.lower()[i], l.upper()[i]);
-                    self.dy[i] = d * (1.0 - t * t) * (self.z[i] * inv_tau);
-                }
+        if let Some(l) = &self.limits {
+            if !self.th_current {
+                bounded::tanh_capped_batch(&self.x, &mut self.th);
             }
-            None => {
-                for i in 0..self.n {
-                    self.y[i] = self.x[i];
-                    self.dy[i] = self.z[i] * inv_tau;
-                }
+            self.th_current = false;
+            let (lower, upper) = (&l.lower()[..n], &l.upper()[..n]);
+            let (o, d, th, z) = (
+                &self.centre[..n],
+                &self.half[..n],
+                &self.th[..n],
+                &self.z[..n],
+            );
+            let (y, dy, jac) = (&mut self.y[..n], &mut self.dy[..n], &mut self.jac[..n]);
+            for i in 0..n {
+                let t = th[i];
+                let j = d[i] * (1.0 - t * t);
+                jac[i] = j;
+                y[i] = (d[i] * t + o[i]).clamp(lower[i], upper[i]);
+                dy[i] = j * (z[i] * inv_tau);
+            }
+        } else {
+            let (x, z) = (&self.x[..n], &self.z[..n]);
+            let (y, dy) = (&mut self.y[..n], &mut self.dy[..n]);
+            for i in 0..n {
+                y[i] = x[i];
+                dy[i] = z[i] * inv_tau;
             }
         }
         let (lo, hi) = self.activations();
@@ -379,53 +409,44 @@ impl Integrator {
             };
             coupling.joint_acceleration(&input, &mut self.cpl);
         }
+        // tau dz = a_z (b_z (g - x) - z) + f + tau^2 c, f = s k (phi . w)
+        let nb = self.n_basis;
+        let (az, bz, s) = (self.alpha_z, self.beta_z, self.s);
         let phi = &self.phi[lo..hi];
-        let bounded_state = self.limits.is_some();
-        let a_max = DDXI_MAX * tau2;
-        for i in 0..self.n {
-            let w = &self.weights[i * self.n_basis + lo..i * self.n_basis + hi];
-            let mut f = dot(phi, w);
-            f *= self.s * (self.k_fixed[i] + (self.g[i] - self.x0[i]) * self.k_inv_amp[i]);
-            let c = match &self.limits {
-                Some(l) => {
-                    let d = l.half_range(i);
-                    let t = self.th[i];
-                    bounded::joint_acc_to_exogenous_with_jacobian(d * (1.0 - t * t), d, self.cpl[i])
-                }
-                None => {
-                    if self.cpl[i].is_finite() {
-                        self.cpl[i]
-                    } else {
-                        0.0
-                    }
-                }
-            };
-            // tau dz = a_z (b_z (g - x) - z) + f + tau^2 c
-            let mut a =
-                self.alpha_z * (self.beta_z * (self.g[i] - self.x[i]) - self.z[i]) + f + tau2 * c;
-            if !a.is_finite() {
-                a = 0.0;
-            }
-            if bounded_state {
-                a = a.clamp(-a_max, a_max);
-            }
-            self.acc[i] = a;
+        let w = &self.weights[..n * nb];
+        let (x, z, g, x0) = (&self.x[..n], &self.z[..n], &self.g[..n], &self.x0[..n]);
+        let (kf, ka, cpl) = (&self.k_fixed[..n], &self.k_inv_amp[..n], &self.cpl[..n]);
+        let (acc, ddy) = (&mut self.acc[..n], &mut self.ddy[..n]);
+        // the forcing terms first, into acc: n independent dot products
+        for (i, f) in acc.iter_mut().enumerate() {
+            *f = dot(phi, &w[i * nb + lo..i * nb + hi]) * (s * (kf[i] + (g[i] - x0[i]) * ka[i]));
         }
-        match &self.limits {
-            Some(l) => {
-                for i in 0..self.n {
-                    let d = l.half_range(i);
-                    let t = self.th[i];
-                    let dxi = self.z[i] * inv_tau;
-                    let ddxi = self.acc[i] * inv_tau2;
-                    self.ddy[i] =
-                        d * (1.0 - t * t) * ddxi - 2.0 * d * t * (1.0 - t * t) * dxi * dxi;
+        if self.limits.is_some() {
+            let a_max = DDXI_MAX * tau2;
+            let (d, th, jac) = (&self.half[..n], &self.th[..n], &self.jac[..n]);
+            for i in 0..n {
+                let c = bounded::joint_acc_to_exogenous_with_jacobian(jac[i], d[i], cpl[i]);
+                let mut a = az * (bz * (g[i] - x[i]) - z[i]) + acc[i] + tau2 * c;
+                if !a.is_finite() {
+                    a = 0.0;
                 }
+                let a = a.clamp(-a_max, a_max);
+                acc[i] = a;
+                // Eq. 29
+                let t = th[i];
+                let dxi = z[i] * inv_tau;
+                let ddxi = a * inv_tau2;
+                ddy[i] = jac[i] * ddxi - 2.0 * d[i] * t * (1.0 - t * t) * dxi * dxi;
             }
-            None => {
-                for i in 0..self.n {
-                    self.ddy[i] = self.acc[i] * inv_tau2;
+        } else {
+            for i in 0..n {
+                let c = if cpl[i].is_finite() { cpl[i] } else { 0.0 };
+                let mut a = az * (bz * (g[i] - x[i]) - z[i]) + acc[i] + tau2 * c;
+                if !a.is_finite() {
+                    a = 0.0;
                 }
+                acc[i] = a;
+                ddy[i] = a * inv_tau2;
             }
         }
     }
@@ -471,24 +492,31 @@ impl Integrator {
 
     #[inline]
     fn advance(&mut self, dt: f64) {
+        let n = self.n;
         let k = dt / self.tau;
-        let bounded = self.limits.is_some();
-        let z_max = DXI_MAX * self.tau;
-        for i in 0..self.n {
-            let mut z = self.z[i] + k * self.acc[i];
-            let mut x = self.x[i] + k * z;
-            if bounded {
-                z = z.clamp(-z_max, z_max);
-                if x > XI_MAX {
-                    x = XI_MAX;
-                    z = z.min(0.0);
-                } else if x < -XI_MAX {
-                    x = -XI_MAX;
-                    z = z.max(0.0);
+        let (acc, z, x) = (&self.acc[..n], &mut self.z[..n], &mut self.x[..n]);
+        if self.limits.is_some() {
+            let z_max = DXI_MAX * self.tau;
+            for i in 0..n {
+                let zu = z[i] + k * acc[i];
+                let mut xi = x[i] + k * zu;
+                let mut zi = zu.clamp(-z_max, z_max);
+                if xi > XI_MAX {
+                    xi = XI_MAX;
+                    zi = zi.min(0.0);
+                } else if xi < -XI_MAX {
+                    xi = -XI_MAX;
+                    zi = zi.max(0.0);
                 }
+                z[i] = zi;
+                x[i] = xi;
             }
-            self.z[i] = z;
-            self.x[i] = x;
+        } else {
+            for i in 0..n {
+                let zi = z[i] + k * acc[i];
+                z[i] = zi;
+                x[i] += k * zi;
+            }
         }
         if dt != self.decay.0 {
             self.decay = (dt, (-self.alpha_g * k).exp(), (-self.alpha_s * k).exp());

@@ -36,10 +36,10 @@ impl PhaseTable {
         let mut vals = Vec::new();
         let mut phi = vec![0.0; nb];
         let mut s = 1.0;
-        let mut hint = 0;
+        let mut window = (0, 0);
         for _ in 0..=n_steps {
-            let (lo, hi) = basis.normalized_from(s, hint, &mut phi);
-            hint = (lo + hi) / 2;
+            let (lo, hi) = basis.normalized_window(s, window, &mut phi);
+            window = (lo, hi);
             rows.push((lo as u32, hi as u32, vals.len() as u32));
             vals.extend_from_slice(&phi[lo..hi]);
             s *= es;
