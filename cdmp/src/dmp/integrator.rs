@@ -15,27 +15,82 @@ use std::sync::Arc;
 use super::phase::{PhaseCache, PhaseTable};
 use super::{Basis, DmpConfig, DofScaling};
 
-/// Dot product with four independent accumulators (the window is short, so a single
-/// accumulator would be bound by the latency of the floating-point add chain).
+/// DoFs per block of [`forcing_dots`] (two AVX2 registers, four SSE2 ones).
+const LANES: usize = 8;
+
+/// `out[i] = phi . w_i[lo..lo + phi.len()]` for every DoF at once, from the weights transposed
+/// into blocks of [`LANES`] DoFs (`wt[(b * n_basis + j) * LANES + q]` = weight `j` of DoF
+/// `b * LANES + q`, zero for padding). Per DoF the order of operations is that of a dot product
+/// with four accumulators over chunks of four and a tail, `(a0 + a1) + (a2 + a3) + tail`:
+/// vectorised across DoFs, each lane rounds exactly as the scalar loop would.
 #[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; 4];
-    let ca = a.chunks_exact(4);
-    let cb = b.chunks_exact(4);
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        acc[0] += x[0] * y[0];
-        acc[1] += x[1] * y[1];
-        acc[2] += x[2] * y[2];
-        acc[3] += x[3] * y[3];
+fn forcing_dots_generic(phi: &[f64], wt: &[f64], n_basis: usize, lo: usize, out: &mut [f64]) {
+    let len = phi.len();
+    let chunks = len / 4;
+    for (b, out) in out.chunks_mut(LANES).enumerate() {
+        let block = &wt[b * n_basis * LANES..(b + 1) * n_basis * LANES];
+        let row = |j: usize| -> &[f64; LANES] {
+            block[(lo + j) * LANES..(lo + j + 1) * LANES]
+                .try_into()
+                .expect("a block row holds LANES values")
+        };
+        let mut acc = [[0.0f64; LANES]; 4];
+        for c in 0..chunks {
+            for (k, acc) in acc.iter_mut().enumerate() {
+                let j = 4 * c + k;
+                let (p, r) = (phi[j], row(j));
+                for q in 0..LANES {
+                    acc[q] += p * r[q];
+                }
+            }
+        }
+        let mut tail = [0.0f64; LANES];
+        for (j, &p) in phi.iter().enumerate().skip(4 * chunks) {
+            let r = row(j);
+            for q in 0..LANES {
+                tail[q] += p * r[q];
+            }
+        }
+        for (q, o) in out.iter_mut().enumerate() {
+            *o = (acc[0][q] + acc[1][q]) + (acc[2][q] + acc[3][q]) + tail[q];
+        }
     }
-    let mut tail = 0.0;
-    for (x, y) in ra.iter().zip(rb) {
-        tail += x * y;
+}
+
+/// [`forcing_dots_generic`] compiled for AVX2 (no FMA: the same bits).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn forcing_dots_avx2(phi: &[f64], wt: &[f64], n_basis: usize, lo: usize, out: &mut [f64]) {
+    forcing_dots_generic(phi, wt, n_basis, lo, out)
+}
+
+#[inline]
+fn forcing_dots(phi: &[f64], wt: &[f64], n_basis: usize, lo: usize, out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above)
+            unsafe { forcing_dots_avx2(phi, wt, n_basis, lo, out) };
+            return;
+        }
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    forcing_dots_generic(phi, wt, n_basis, lo, out)
+}
+
+/// The weights (row-major `n x n_basis`) in the blocked transposed layout of [`forcing_dots`].
+fn transpose_weights(w: &[f64], n: usize, n_basis: usize, wt: &mut Vec<f64>) {
+    let blocks = n.div_ceil(LANES);
+    wt.clear();
+    wt.resize(blocks * n_basis * LANES, 0.0);
+    for i in 0..n {
+        let (b, q) = (i / LANES, i % LANES);
+        for j in 0..n_basis {
+            wt[(b * n_basis + j) * LANES + q] = w[i * n_basis + j];
+        }
+    }
 }
 
 /// The reference at one instant. All slices have length `n_dofs`; joint space.
@@ -68,6 +123,9 @@ pub struct Integrator {
     basis: Basis,
     n_basis: usize,
     weights: Vec<f64>,
+    // the weights as forcing_dots reads them; rebuilt before a step when `weights_mut` was called
+    weights_t: Vec<f64>,
+    weights_t_stale: bool,
     // forcing scale k = k_fixed + (g - x0) * k_inv_amp (branch-free DofScaling::factor)
     k_fixed: Vec<f64>,
     k_inv_amp: Vec<f64>,
@@ -150,6 +208,12 @@ impl Integrator {
             tau,
             basis,
             n_basis,
+            weights_t: {
+                let mut wt = Vec::new();
+                transpose_weights(&weights, n, n_basis, &mut wt);
+                wt
+            },
+            weights_t_stale: false,
             weights,
             limits,
             boundary: cfg.boundary,
@@ -304,6 +368,7 @@ impl Integrator {
     /// Forcing weights, row-major `n_dofs x n_basis`, in DMP space. Writable so that a learner can
     /// add per-step exploration noise (Eq. 32) between steps.
     pub fn weights_mut(&mut self) -> &mut [f64] {
+        self.weights_t_stale = true;
         &mut self.weights
     }
 
@@ -412,14 +477,18 @@ impl Integrator {
         // tau dz = a_z (b_z (g - x) - z) + f + tau^2 c, f = s k (phi . w)
         let nb = self.n_basis;
         let (az, bz, s) = (self.alpha_z, self.beta_z, self.s);
+        if self.weights_t_stale {
+            transpose_weights(&self.weights, n, nb, &mut self.weights_t);
+            self.weights_t_stale = false;
+        }
         let phi = &self.phi[lo..hi];
-        let w = &self.weights[..n * nb];
         let (x, z, g, x0) = (&self.x[..n], &self.z[..n], &self.g[..n], &self.x0[..n]);
         let (kf, ka, cpl) = (&self.k_fixed[..n], &self.k_inv_amp[..n], &self.cpl[..n]);
         let (acc, ddy) = (&mut self.acc[..n], &mut self.ddy[..n]);
-        // the forcing terms first, into acc: n independent dot products
+        // the forcing terms first, into acc
+        forcing_dots(phi, &self.weights_t, nb, lo, acc);
         for (i, f) in acc.iter_mut().enumerate() {
-            *f = dot(phi, &w[i * nb + lo..i * nb + hi]) * (s * (kf[i] + (g[i] - x0[i]) * ka[i]));
+            *f *= s * (kf[i] + (g[i] - x0[i]) * ka[i]);
         }
         if self.limits.is_some() {
             let a_max = DDXI_MAX * tau2;
@@ -601,5 +670,88 @@ impl Integrator {
                 reason: "must be finite and > 0".into(),
             })
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The scalar dot product whose rounding `forcing_dots` reproduces per DoF.
+    fn dot4(a: &[f64], b: &[f64]) -> f64 {
+        let mut acc = [0.0f64; 4];
+        let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+        let (ra, rb) = (ca.remainder(), cb.remainder());
+        for (x, y) in ca.zip(cb) {
+            for k in 0..4 {
+                acc[k] += x[k] * y[k];
+            }
+        }
+        let mut tail = 0.0;
+        for (x, y) in ra.iter().zip(rb) {
+            tail += x * y;
+        }
+        (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    }
+
+    #[test]
+    fn forcing_dots_give_the_bits_of_the_scalar_dot_product_for_any_size() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut r = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for n in 1..=19 {
+            for nb in [1usize, 2, 5, 13, 50] {
+                let w: Vec<f64> = (0..n * nb).map(|_| r() * 1e3).collect();
+                let mut wt = Vec::new();
+                transpose_weights(&w, n, nb, &mut wt);
+                for lo in 0..nb {
+                    for hi in lo + 1..=nb {
+                        let phi: Vec<f64> = (lo..hi).map(|_| r()).collect();
+                        let (mut a, mut b) = (vec![f64::NAN; n], vec![f64::NAN; n]);
+                        forcing_dots(&phi, &wt, nb, lo, &mut a);
+                        forcing_dots_generic(&phi, &wt, nb, lo, &mut b);
+                        for i in 0..n {
+                            let want = dot4(&phi, &w[i * nb + lo..i * nb + hi]);
+                            assert_eq!(a[i].to_bits(), want.to_bits(), "n={n} nb={nb} {lo}..{hi}");
+                            assert_eq!(b[i].to_bits(), want.to_bits(), "n={n} nb={nb} {lo}..{hi}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn weights_written_between_steps_are_used_by_the_next_step() {
+        let cfg = DmpConfig::with_basis(8);
+        let basis = Basis::new(8, cfg.alpha_s, cfg.width_factor);
+        let scaling = vec![DofScaling::Fixed; 3];
+        let mk = |w: Vec<f64>| {
+            let (b, sc) = (basis.clone(), scaling.clone());
+            Integrator::new(&cfg, b, w, sc, None, vec![0.0; 3], vec![1.0; 3], 1.0)
+        };
+        let mut a = mk(vec![0.0; 24]);
+        let mut b = mk(vec![0.0; 24]);
+        let mut c = mk(vec![0.0; 24]);
+        let w2: Vec<f64> = (0..24).map(|k| (k as f64 - 11.0) * 37.0).collect();
+        for k in 0..300 {
+            if k == 100 {
+                // one through weights_mut, one built with the new weights' transposition
+                a.weights_mut().copy_from_slice(&w2);
+                b.weights = w2.clone();
+                transpose_weights(&w2, 3, 8, &mut b.weights_t);
+            }
+            let ya = a.step(1e-3, &mut crate::coupling::NoCoupling).y.to_vec();
+            let yb = b.step(1e-3, &mut crate::coupling::NoCoupling).y.to_vec();
+            assert_eq!(ya, yb, "step {k}");
+            c.step(1e-3, &mut crate::coupling::NoCoupling);
+        }
+        // and the new weights did act
+        let d = a.dmp_state().0.iter().zip(c.dmp_state().0);
+        assert!(d.map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) > 1e-3);
     }
 }
