@@ -82,15 +82,40 @@ fn forcing_dots(phi: &[f64], wt: &[f64], n_basis: usize, lo: usize, out: &mut [f
 
 /// The weights (row-major `n x n_basis`) in the blocked transposed layout of [`forcing_dots`].
 fn transpose_weights(w: &[f64], n: usize, n_basis: usize, wt: &mut Vec<f64>) {
-    let blocks = n.div_ceil(LANES);
     wt.clear();
-    wt.resize(blocks * n_basis * LANES, 0.0);
+    wt.resize(n.div_ceil(LANES) * n_basis * LANES, 0.0);
+    for j in 0..n_basis {
+        transpose_column(w, n, n_basis, j, wt);
+    }
+}
+
+/// Column `j` (weight `j` of every DoF) of [`transpose_weights`].
+#[inline]
+fn transpose_column(w: &[f64], n: usize, n_basis: usize, j: usize, wt: &mut [f64]) {
     for i in 0..n {
-        let (b, q) = (i / LANES, i % LANES);
-        for j in 0..n_basis {
-            wt[(b * n_basis + j) * LANES + q] = w[i * n_basis + j];
+        wt[((i / LANES) * n_basis + j) * LANES + i % LANES] = w[i * n_basis + j];
+    }
+}
+
+/// The dot product of one DoF in the order [`forcing_dots`] reproduces: four accumulators over
+/// chunks of four, then the tail.
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
         }
     }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// The reference at one instant. All slices have length `n_dofs`; joint space.
@@ -123,9 +148,13 @@ pub struct Integrator {
     basis: Basis,
     n_basis: usize,
     weights: Vec<f64>,
-    // the weights as forcing_dots reads them; rebuilt before a step when `weights_mut` was called
+    // the weights as forcing_dots reads them, valid when `weights_t_valid`. A step right after
+    // `weights_mut` (a learner writing noisy weights at every step, Eq. 32) uses the row-major
+    // weights with the scalar dot product instead (the same bits); the first step after one
+    // without a write transposes them again
     weights_t: Vec<f64>,
-    weights_t_stale: bool,
+    weights_t_valid: bool,
+    weights_written: bool,
     // forcing scale k = k_fixed + (g - x0) * k_inv_amp (branch-free DofScaling::factor)
     k_fixed: Vec<f64>,
     k_inv_amp: Vec<f64>,
@@ -213,7 +242,8 @@ impl Integrator {
                 transpose_weights(&weights, n, n_basis, &mut wt);
                 wt
             },
-            weights_t_stale: false,
+            weights_t_valid: true,
+            weights_written: false,
             weights,
             limits,
             boundary: cfg.boundary,
@@ -368,7 +398,7 @@ impl Integrator {
     /// Forcing weights, row-major `n_dofs x n_basis`, in DMP space. Writable so that a learner can
     /// add per-step exploration noise (Eq. 32) between steps.
     pub fn weights_mut(&mut self) -> &mut [f64] {
-        self.weights_t_stale = true;
+        self.weights_written = true;
         &mut self.weights
     }
 
@@ -477,16 +507,25 @@ impl Integrator {
         // tau dz = a_z (b_z (g - x) - z) + f + tau^2 c, f = s k (phi . w)
         let nb = self.n_basis;
         let (az, bz, s) = (self.alpha_z, self.beta_z, self.s);
-        if self.weights_t_stale {
-            transpose_weights(&self.weights, n, nb, &mut self.weights_t);
-            self.weights_t_stale = false;
-        }
         let phi = &self.phi[lo..hi];
         let (x, z, g, x0) = (&self.x[..n], &self.z[..n], &self.g[..n], &self.x0[..n]);
         let (kf, ka, cpl) = (&self.k_fixed[..n], &self.k_inv_amp[..n], &self.cpl[..n]);
         let (acc, ddy) = (&mut self.acc[..n], &mut self.ddy[..n]);
         // the forcing terms first, into acc
-        forcing_dots(phi, &self.weights_t, nb, lo, acc);
+        if self.weights_written {
+            let w = &self.weights[..n * nb];
+            for (i, f) in acc.iter_mut().enumerate() {
+                *f = dot(phi, &w[i * nb + lo..i * nb + hi]);
+            }
+            self.weights_written = false;
+            self.weights_t_valid = false;
+        } else {
+            if !self.weights_t_valid {
+                transpose_weights(&self.weights, n, nb, &mut self.weights_t);
+                self.weights_t_valid = true;
+            }
+            forcing_dots(phi, &self.weights_t, nb, lo, acc);
+        }
         for (i, f) in acc.iter_mut().enumerate() {
             *f *= s * (kf[i] + (g[i] - x0[i]) * ka[i]);
         }
@@ -739,11 +778,16 @@ mod tests {
         let mut c = mk(vec![0.0; 24]);
         let w2: Vec<f64> = (0..24).map(|k| (k as f64 - 11.0) * 37.0).collect();
         for k in 0..300 {
-            if k == 100 {
-                // one through weights_mut, one built with the new weights' transposition
-                a.weights_mut().copy_from_slice(&w2);
-                b.weights = w2.clone();
-                transpose_weights(&w2, 3, 8, &mut b.weights_t);
+            if k == 100 || (150..170).contains(&k) || k % 7 == 0 {
+                // one through weights_mut (the row-major path on the next step, then the
+                // transposition again), one with the new weights' transposition at once
+                let w: Vec<f64> = w2
+                    .iter()
+                    .map(|v| v * (1.0 + 0.01 * (k % 5) as f64))
+                    .collect();
+                a.weights_mut().copy_from_slice(&w);
+                b.weights = w.clone();
+                transpose_weights(&w, 3, 8, &mut b.weights_t);
             }
             let ya = a.step(1e-3, &mut crate::coupling::NoCoupling).y.to_vec();
             let yb = b.step(1e-3, &mut crate::coupling::NoCoupling).y.to_vec();
