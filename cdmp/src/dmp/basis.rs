@@ -99,6 +99,20 @@ impl Basis {
         prev: (usize, usize),
         out: &mut [f64],
     ) -> (usize, usize) {
+        let (lo, hi, e_min) = self.find_window(s, prev);
+        let win = &mut out[lo..hi];
+        self.window_exponents(s, lo, hi, e_min, win);
+        // the window's exponentials at once (crate::fastmath: AVX2 when the CPU has it, the same
+        // bits either way)
+        crate::fastmath::exp_batch(win);
+        Self::normalize_window(win);
+        (lo, hi)
+    }
+
+    /// The window `(lo, hi)` of phase `s` searched from `prev` (see
+    /// [`Basis::normalized_window`]), and the smallest exponent.
+    #[inline]
+    pub(crate) fn find_window(&self, s: f64, prev: (usize, usize)) -> (usize, usize, f64) {
         let n = self.centres.len();
         let hint = (prev.0 + prev.1) / 2;
         let (c, w) = (&self.centres[..n], &self.widths[..n]);
@@ -145,13 +159,31 @@ impl Basis {
         while hi > j_min + 1 && !within(hi - 1) {
             hi -= 1;
         }
-        let win = &mut out[lo..hi];
-        for (k, v) in win.iter_mut().enumerate() {
-            *v = e_min - e(lo + k);
+        (lo, hi, e_min)
+    }
+
+    /// The exponents `e_min - h_j (s - c_j)^2` of the window `(lo, hi)` of phase `s` into
+    /// `out[..hi - lo]`.
+    #[inline]
+    pub(crate) fn window_exponents(
+        &self,
+        s: f64,
+        lo: usize,
+        hi: usize,
+        e_min: f64,
+        out: &mut [f64],
+    ) {
+        let (c, w) = (&self.centres[lo..hi], &self.widths[lo..hi]);
+        for ((v, &c), &w) in out[..hi - lo].iter_mut().zip(c).zip(w) {
+            let d = s - c;
+            *v = e_min - w * d * d;
         }
-        // the window's exponentials at once (crate::fastmath: AVX2 when the CPU has it, the same
-        // bits either way), summed in index order
-        crate::fastmath::exp_batch(win);
+    }
+
+    /// The window's normalised activations from its exponentials (in place), summed in index
+    /// order.
+    #[inline]
+    pub(crate) fn normalize_window(win: &mut [f64]) {
         let mut sum = 0.0;
         for v in win.iter() {
             sum += *v;
@@ -160,7 +192,6 @@ impl Basis {
         for v in win.iter_mut() {
             *v *= inv;
         }
-        (lo, hi)
     }
 
     /// Unnormalised activations `psi_j(s)` (used by locally weighted regression), into `out`.

@@ -13,7 +13,12 @@ use crate::feasible::{self, BoundActivity, KinematicLimits};
 use std::sync::Arc;
 
 use super::phase::{PhaseCache, PhaseTable};
+use super::Trajectory;
 use super::{Basis, DmpConfig, DofScaling};
+
+/// Evaluations per block of [`Integrator::run_grid`] (the forcing terms of a block are
+/// computed together; about 30 kB of scratch for 7 DoFs).
+pub(crate) const GRID_BLOCK: usize = 256;
 
 /// DoFs per block of [`forcing_dots`] (two AVX2 registers, four SSE2 ones).
 const LANES: usize = 8;
@@ -458,14 +463,21 @@ impl Integrator {
     /// Evaluates accelerations at the current state into `acc` (DMP space) and the joint-space
     /// outputs. For a CDMP `tanh(xi)` is computed once per DoF and reused (Eq. 27-29 and the
     /// inverse Jacobian of the coupling term).
-    #[inline]
+    #[inline(always)]
     fn evaluate<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
+        self.joint_state();
+        let (lo, hi) = self.activations();
+        self.couple(coupling);
+        self.forcing(lo, hi);
+        self.accelerations();
+    }
+
+    /// Joint-space position and velocity (and the Jacobian `d (1 - tanh^2 xi)` of a CDMP) of
+    /// the current state: what the coupling term sees.
+    #[inline(always)]
+    fn joint_state(&mut self) {
         let n = self.n;
-        let tau = self.tau;
-        let tau2 = tau * tau;
         let inv_tau = self.inv_tau;
-        let inv_tau2 = inv_tau * inv_tau;
-        // joint-space position and velocity for the coupling term
         if let Some(l) = &self.limits {
             if !self.th_current {
                 bounded::tanh_capped_batch(&self.x, &mut self.th);
@@ -494,41 +506,74 @@ impl Integrator {
                 dy[i] = z[i] * inv_tau;
             }
         }
-        let (lo, hi) = self.activations();
-        {
-            let input = CouplingInput {
-                t: self.t,
-                s: self.s,
-                q: &self.y,
-                dq: &self.dy,
-            };
-            coupling.joint_acceleration(&input, &mut self.cpl);
+    }
+
+    /// The coupling term's joint accelerations at the current state, into `cpl`.
+    #[inline(always)]
+    fn couple<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
+        let input = CouplingInput {
+            t: self.t,
+            s: self.s,
+            q: &self.y,
+            dq: &self.dy,
+        };
+        coupling.joint_acceleration(&input, &mut self.cpl);
+    }
+
+    /// Makes `weights_t` usable by [`forcing_dots`] (after writes through `weights_mut`).
+    #[inline(always)]
+    fn transposed_weights(&mut self) -> &[f64] {
+        if !self.weights_t_valid || self.weights_written {
+            transpose_weights(&self.weights, self.n, self.n_basis, &mut self.weights_t);
+            self.weights_t_valid = true;
+            self.weights_written = false;
         }
-        // tau dz = a_z (b_z (g - x) - z) + f + tau^2 c, f = s k (phi . w)
-        let nb = self.n_basis;
-        let (az, bz, s) = (self.alpha_z, self.beta_z, self.s);
-        let phi = &self.phi[lo..hi];
-        let (x, z, g, x0) = (&self.x[..n], &self.z[..n], &self.g[..n], &self.x0[..n]);
-        let (kf, ka, cpl) = (&self.k_fixed[..n], &self.k_inv_amp[..n], &self.cpl[..n]);
-        let (acc, ddy) = (&mut self.acc[..n], &mut self.ddy[..n]);
-        // the forcing terms first, into acc
+        &self.weights_t
+    }
+
+    /// The forcing terms `s k (phi . w)` of the current phase (activations in `phi[lo..hi]`),
+    /// into `acc`.
+    #[inline(always)]
+    fn forcing(&mut self, lo: usize, hi: usize) {
+        let (n, nb) = (self.n, self.n_basis);
         if self.weights_written {
-            let w = &self.weights[..n * nb];
-            for (i, f) in acc.iter_mut().enumerate() {
+            // written since the last step (maybe at every step): the row-major weights
+            let (phi, w) = (&self.phi[lo..hi], &self.weights[..n * nb]);
+            for (i, f) in self.acc[..n].iter_mut().enumerate() {
                 *f = dot(phi, &w[i * nb + lo..i * nb + hi]);
             }
             self.weights_written = false;
             self.weights_t_valid = false;
         } else {
-            if !self.weights_t_valid {
-                transpose_weights(&self.weights, n, nb, &mut self.weights_t);
-                self.weights_t_valid = true;
-            }
-            forcing_dots(phi, &self.weights_t, nb, lo, acc);
+            self.transposed_weights();
+            forcing_dots(
+                &self.phi[lo..hi],
+                &self.weights_t,
+                nb,
+                lo,
+                &mut self.acc[..n],
+            );
         }
-        for (i, f) in acc.iter_mut().enumerate() {
+        let s = self.s;
+        let (g, x0) = (&self.g[..n], &self.x0[..n]);
+        let (kf, ka) = (&self.k_fixed[..n], &self.k_inv_amp[..n]);
+        for (i, f) in self.acc[..n].iter_mut().enumerate() {
             *f *= s * (kf[i] + (g[i] - x0[i]) * ka[i]);
         }
+    }
+
+    /// The DMP-space accelerations into `acc` (holding the forcing terms) and the joint-space
+    /// ones into `ddy`: `tau dz = a_z (b_z (g - x) - z) + f + tau^2 c`, Eq. 29 for a CDMP.
+    #[inline(always)]
+    fn accelerations(&mut self) {
+        let n = self.n;
+        let tau = self.tau;
+        let tau2 = tau * tau;
+        let inv_tau = self.inv_tau;
+        let inv_tau2 = inv_tau * inv_tau;
+        let (az, bz) = (self.alpha_z, self.beta_z);
+        let (x, z, g, cpl) = (&self.x[..n], &self.z[..n], &self.g[..n], &self.cpl[..n]);
+        let (acc, ddy) = (&mut self.acc[..n], &mut self.ddy[..n]);
         if self.limits.is_some() {
             let a_max = DDXI_MAX * tau2;
             let (d, th, jac) = (&self.half[..n], &self.th[..n], &self.jac[..n]);
@@ -557,6 +602,130 @@ impl Integrator {
                 ddy[i] = a * inv_tau2;
             }
         }
+    }
+
+    /// Runs a whole rollout on a fixed step: `steps * substeps` steps of `h`, then one more
+    /// evaluation (as [`Self::current`]), pushing every `substeps`-th reference into `tr` at
+    /// `sample_dt` apart. The same references, bit for bit, as those calls one at a time
+    /// (`Primitive::run_substeps` made them so before), computed in two passes per block of
+    /// [`GRID_BLOCK`] evaluations: first the forcing terms of the whole block (the phase and
+    /// goal systems do not depend on the state, so their activations, exponentials and dot
+    /// products are independent of each other and pipeline), then the state one step at a
+    /// time. Consumes the integrator (its activations are not kept).
+    pub(crate) fn run_grid<C: Coupling + ?Sized>(
+        mut self,
+        h: f64,
+        steps: usize,
+        substeps: usize,
+        sample_dt: f64,
+        coupling: &mut C,
+        tr: &mut Trajectory,
+    ) {
+        let n = self.n;
+        let total = steps * substeps;
+        let k = h / self.tau;
+        let (eg, es) = ((-self.alpha_g * k).exp(), (-self.alpha_s * k).exp());
+        let mut forcing = vec![0.0; GRID_BLOCK * n];
+        let mut scale = vec![0.0; GRID_BLOCK * n];
+        let mut args: Vec<f64> = Vec::new();
+        // per evaluation: window and where its activations are (None: the phase table)
+        let mut rows: Vec<(usize, usize, Option<usize>)> = Vec::with_capacity(GRID_BLOCK);
+        let mut g = self.g.clone();
+        let mut e0 = 0;
+        while e0 <= total {
+            let m = GRID_BLOCK.min(total + 1 - e0);
+            // pass 1: the forcing terms of evaluations e0..e0 + m
+            rows.clear();
+            args.clear();
+            let (mut s, mut window, mut step_k) = (self.s, self.window, self.step_k);
+            let mut table = self.table.clone();
+            g.copy_from_slice(&self.g);
+            for r in 0..m {
+                match table.as_ref().filter(|t| step_k < t.len()) {
+                    Some(t) => {
+                        let (lo, hi, _) = t.row(step_k);
+                        rows.push((lo, hi, None));
+                        window = (lo, hi);
+                    }
+                    None => {
+                        let (lo, hi, e_min) = self.basis.find_window(s, window);
+                        let off = args.len();
+                        args.resize(off + hi - lo, 0.0);
+                        self.basis
+                            .window_exponents(s, lo, hi, e_min, &mut args[off..]);
+                        rows.push((lo, hi, Some(off)));
+                        window = (lo, hi);
+                    }
+                }
+                let sc = &mut scale[r * n..(r + 1) * n];
+                for (i, v) in sc.iter_mut().enumerate() {
+                    *v = s * (self.k_fixed[i] + (g[i] - self.x0[i]) * self.k_inv_amp[i]);
+                }
+                // the advance that follows this evaluation (none after the last)
+                if e0 + r < total {
+                    for (gi, &g0) in g.iter_mut().zip(&self.g0) {
+                        *gi = g0 + (*gi - g0) * eg;
+                    }
+                    s *= es;
+                    if let Some(t) = &table {
+                        if h == t.dt() {
+                            step_k += 1;
+                        } else {
+                            table = None;
+                        }
+                    }
+                }
+            }
+            crate::fastmath::exp_batch(&mut args);
+            self.transposed_weights();
+            let nb = self.n_basis;
+            for (r, &(lo, hi, off)) in rows.iter().enumerate() {
+                let f = &mut forcing[r * n..(r + 1) * n];
+                match off {
+                    Some(off) => {
+                        let win = &mut args[off..off + hi - lo];
+                        Basis::normalize_window(win);
+                        forcing_dots(win, &self.weights_t, nb, lo, f);
+                    }
+                    None => {
+                        let t = self.table.as_ref().expect("rows from the table have one");
+                        let (_, _, v) = t.row(self.step_k + r);
+                        forcing_dots(v, &self.weights_t, nb, lo, f);
+                    }
+                }
+                for (v, &c) in f.iter_mut().zip(&scale[r * n..(r + 1) * n]) {
+                    *v *= c;
+                }
+            }
+            // pass 2: the state
+            for r in 0..m {
+                let e = e0 + r;
+                self.joint_state();
+                self.couple(coupling);
+                self.acc[..n].copy_from_slice(&forcing[r * n..(r + 1) * n]);
+                self.accelerations();
+                if e < total {
+                    if self.kin.is_some() {
+                        self.advance_limited(h);
+                    } else {
+                        self.advance(h);
+                    }
+                } else if let Some(kl) = &self.kin {
+                    for (a, &mx) in self.ddy.iter_mut().zip(kl.a_max()) {
+                        *a = a.clamp(-mx, mx);
+                    }
+                }
+                if e % substeps == 0 {
+                    tr.times.push((e / substeps) as f64 * sample_dt);
+                    tr.positions.extend_from_slice(&self.y);
+                    tr.velocities.extend_from_slice(&self.dy);
+                    tr.accelerations.extend_from_slice(&self.ddy);
+                }
+            }
+            self.window = window;
+            e0 += m;
+        }
+        tr.bound_activity = self.activity;
     }
 
     /// The reference at the current time (evaluating the coupling), without advancing.

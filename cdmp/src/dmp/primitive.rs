@@ -654,26 +654,8 @@ impl Primitive {
             accelerations: Vec::with_capacity((steps + 1) * n),
             bound_activity: Default::default(),
         };
-        for k in 0..=steps {
-            {
-                // the sample at k dt; step returns the state before advancing by h
-                let out = if k < steps {
-                    it.step(h, coupling)
-                } else {
-                    it.current(coupling)
-                };
-                tr.times.push(k as f64 * opts.dt);
-                tr.positions.extend_from_slice(out.y);
-                tr.velocities.extend_from_slice(out.dy);
-                tr.accelerations.extend_from_slice(out.ddy);
-            }
-            if k < steps {
-                for _ in 1..substeps {
-                    it.step(h, coupling);
-                }
-            }
-        }
-        tr.bound_activity = it.bound_activity();
+        // the references of `step(h)` and, at the end, `current()`, one sample per `substeps`
+        it.run_grid(h, steps, substeps, opts.dt, coupling, &mut tr);
         Ok(tr)
     }
 
