@@ -2,8 +2,9 @@
 """Side-by-side benchmark: cdmp against movement_primitives 0.9.1 and pydmps 0.2, same work, one run.
 
 Work: imitate one 7-DoF demonstration (2 s, sampled at 1 kHz) with 50 basis functions per DoF, then
-roll out 2000 steps of 1 ms. Each library is timed over the same number of repetitions; medians are
-compared. The last line is `ratio_vs_movement_primitives: X` (their rollout time over ours: the first
+roll out 2000 steps of 1 ms. Each library is timed over the same number of repetitions, the libraries
+taking turns in rounds (so that the machine's speed drifts hit them alike); medians over the rounds'
+medians are compared. The last line is `ratio_vs_movement_primitives: X` (their rollout time over ours: the first
 rollout of a freshly imitated DMP, as the peers do it), the one before
 `ratio_cdmp_vs_movement_primitives: X` (the bounded CDMP rolled out again on the same grid, as PI² and
 the cached planner do: its basis activations come from the primitive's phase table). Also printed:
@@ -104,14 +105,30 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--cdmp", default=os.environ.get("CDMP_BIN", "target/release/cdmp"))
     ap.add_argument("--reps", type=int, default=30, help="repetitions per library (median reported)")
+    ap.add_argument("--rounds", type=int, default=6,
+                    help="the libraries take turns this many times (the repetitions are split among them)")
     ap.add_argument("--json", help="also write the results to this file")
     a = ap.parse_args()
     t, y = demonstration()
+    # the libraries take turns, `a.rounds` times, so that the machine's speed swings (this VM's
+    # run 2x apart within minutes) hit all of them alike; medians over the rounds' medians
+    reps = max(a.reps, 30)
+    rounds = max(1, min(a.rounds, reps))
+    per_round = -(-reps // rounds)
     print(f"work: {N_DOFS} DoF, {N_BASIS} basis functions per DoF, imitate {len(t)} samples, "
-          f"roll out {STEPS} steps of {DT * 1e3:.0f} ms; median of {a.reps} repetitions", flush=True)
-    res = {"cdmp": bench_cdmp(a.cdmp, t, y, max(a.reps, 30)),
-           "movement_primitives": bench_movement_primitives(t, y, a.reps),
-           "pydmps": bench_pydmps(t, y, a.reps)}
+          f"roll out {STEPS} steps of {DT * 1e3:.0f} ms; median of {rounds * per_round} repetitions "
+          f"in {rounds} rounds", flush=True)
+    runs: dict[str, list[dict[str, float]]] = {"cdmp": [], "movement_primitives": [], "pydmps": []}
+    for r in range(rounds):
+        runs["cdmp"].append(bench_cdmp(a.cdmp, t, y, per_round))
+        runs["movement_primitives"].append(bench_movement_primitives(t, y, per_round))
+        runs["pydmps"].append(bench_pydmps(t, y, per_round))
+        print(f"round {r + 1}/{rounds}: cdmp {runs['cdmp'][-1]['rollout_s'] * 1e3:.3f} ms, movement_primitives "
+              f"{runs['movement_primitives'][-1]['rollout_s'] * 1e3:.1f} ms", flush=True)
+    res = {name: {k: (statistics.median(x[k] for x in rs) if isinstance(rs[0][k], float) else rs[-1][k])
+                  for k in rs[0]} for name, rs in runs.items()}
+    for name in res:
+        res[name]["reps"] = rounds * per_round
     print(f"{'library':<22}{'imitate [ms]':>14}{'rollout [ms]':>14}{'final error [rad]':>20}")
     for name, r in res.items():
         print(f"{name:<22}{r['imitate_s'] * 1e3:>14.3f}{r['rollout_s'] * 1e3:>14.3f}{r['final_error']:>20.2e}")
