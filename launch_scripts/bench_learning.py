@@ -3,7 +3,8 @@
     python launch_scripts/bench_learning.py --cdmp BIN [--bridges 2] [--updates 6] [--rollouts 5] [--json F]
 
 1. The bridge's own pace: ``execute_rollout`` of the ball-drop scene in this process (no ROS), the
-   real-time factor RTF = simulated / wall seconds (median of 5).
+   real-time factor RTF = simulated / wall seconds (median of 5), before and after the learning run
+   (the machine's speed drifts; their mean is used).
 2. One learning run (`cdmp learn --task ball_drop`) over N bridges started here in their own
    namespaces on a private ROS_DOMAIN_ID (`--rollouts-only` learning bridges; `--live-bridges` for
    bridges that also run their live simulation): learning throughput = simulated seconds of every executed
@@ -70,8 +71,10 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     from sim_bridge.testing import Processes, new_domain_id, ros_env_for
 
-    rtf, rollout_sim_s = in_process_rtf()
-    print(f"bridge in-process: one ball-drop rollout simulates {rollout_sim_s:.2f} s at {rtf:.2f}x real time")
+    # the in-process pace before and after the learning run: this machine's speed drifts (the
+    # pace moved between 3.2x and 5.4x within minutes), so the capacity is their mean
+    rtf_before, rollout_sim_s = in_process_rtf()
+    print(f"bridge in-process: one ball-drop rollout simulates {rollout_sim_s:.2f} s at {rtf_before:.2f}x real time")
     domain = new_domain_id()
     env = ros_env_for(domain)
     names = [f"bl{i}" for i in range(a.bridges)]
@@ -87,7 +90,9 @@ def main(argv: list[str] | None = None) -> int:
     if skill is None:
         print(err, file=sys.stderr)
         return 1
-    return report(a, skill, wall_total, rtf, rollout_sim_s)
+    rtf_after, _ = in_process_rtf()
+    print(f"bridge in-process after the learning: {rtf_after:.2f}x real time")
+    return report(a, skill, wall_total, (rtf_before, rtf_after), rollout_sim_s)
 
 
 def run_learning(a: argparse.Namespace, names: list[str], env: dict, tmp: str) -> tuple[dict | None, float, str]:
@@ -103,7 +108,9 @@ def run_learning(a: argparse.Namespace, names: list[str], env: dict, tmp: str) -
     return json.loads(Path(tmp, f"skill_ball_drop_seed{a.seed}.json").read_text()), wall_total, ""
 
 
-def report(a: argparse.Namespace, skill: dict, wall_total: float, rtf: float, rollout_sim_s: float) -> int:
+def report(a: argparse.Namespace, skill: dict, wall_total: float, rtfs: tuple[float, float],
+           rollout_sim_s: float) -> int:
+    rtf = 0.5 * (rtfs[0] + rtfs[1])
     records = skill["records"] + ([skill["initial_eval"]] if skill.get("initial_eval") else [])
     n = len(records)
     wall_rollouts = sum(r["wall_time"] for r in records)
@@ -113,7 +120,7 @@ def report(a: argparse.Namespace, skill: dict, wall_total: float, rtf: float, ro
     ratio = throughput / (rtf * a.bridges)
     out = {
         "bridges": a.bridges, "live_bridges": a.live_bridges, "updates": a.updates, "rollouts_per_update": a.rollouts,
-        "in_process_rtf": rtf, "rollouts_executed": n, "simulated_s": sim_s,
+        "in_process_rtf": rtf, "in_process_rtf_before_after": list(rtfs), "rollouts_executed": n, "simulated_s": sim_s,
         "learning_wall_s": run_wall, "command_wall_s": wall_total,
         "mean_rollout_wall_s_in_bridge": wall_rollouts / n,
         "bridge_rtf_during_learning": rollout_sim_s / (wall_rollouts / n),
@@ -123,7 +130,8 @@ def report(a: argparse.Namespace, skill: dict, wall_total: float, rtf: float, ro
     print(f"learning: {n} rollouts ({sim_s:.1f} s simulated) in {run_wall:.1f} s over {a.bridges} bridges: "
           f"{throughput:.2f} simulated s per s; in the bridges a rollout took {out['mean_rollout_wall_s_in_bridge']:.2f} s "
           f"({out['bridge_rtf_during_learning']:.2f}x real time)")
-    print(f"capacity: {a.bridges} bridges x {rtf:.2f}x = {a.bridges * rtf:.2f} simulated s per s")
+    print(f"capacity: {a.bridges} bridges x {rtf:.2f}x (mean of before and after) = {a.bridges * rtf:.2f} "
+          f"simulated s per s")
     if a.json:
         a.json.write_text(json.dumps(out, indent=2))
     print(f"learning_throughput_ratio: {ratio:.3f}")
