@@ -885,23 +885,6 @@ impl Integrator {
 mod tests {
     use super::*;
 
-    /// The scalar dot product whose rounding `forcing_dots` reproduces per DoF.
-    fn dot4(a: &[f64], b: &[f64]) -> f64 {
-        let mut acc = [0.0f64; 4];
-        let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-        let (ra, rb) = (ca.remainder(), cb.remainder());
-        for (x, y) in ca.zip(cb) {
-            for k in 0..4 {
-                acc[k] += x[k] * y[k];
-            }
-        }
-        let mut tail = 0.0;
-        for (x, y) in ra.iter().zip(rb) {
-            tail += x * y;
-        }
-        (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
-    }
-
     #[test]
     fn forcing_dots_give_the_bits_of_the_scalar_dot_product_for_any_size() {
         let mut seed = 0x2545_f491_4f6c_dd1du64;
@@ -923,7 +906,7 @@ mod tests {
                         forcing_dots(&phi, &wt, nb, lo, &mut a);
                         forcing_dots_generic(&phi, &wt, nb, lo, &mut b);
                         for i in 0..n {
-                            let want = dot4(&phi, &w[i * nb + lo..i * nb + hi]);
+                            let want = dot(&phi, &w[i * nb + lo..i * nb + hi]);
                             assert_eq!(a[i].to_bits(), want.to_bits(), "n={n} nb={nb} {lo}..{hi}");
                             assert_eq!(b[i].to_bits(), want.to_bits(), "n={n} nb={nb} {lo}..{hi}");
                         }
