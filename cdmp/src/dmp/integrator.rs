@@ -17,7 +17,7 @@ use super::Trajectory;
 use super::{Basis, DmpConfig, DofScaling};
 
 /// Evaluations per block of [`Integrator::run_grid`] (the forcing terms of a block are
-/// computed together; about 30 kB of scratch for 7 DoFs).
+/// computed together; about 55 kB of scratch for 7 DoFs and 50 basis functions).
 pub(crate) const GRID_BLOCK: usize = 256;
 
 /// DoFs per block of [`forcing_dots`] (two AVX2 registers, four SSE2 ones).
