@@ -522,13 +522,12 @@ impl Integrator {
 
     /// Makes `weights_t` usable by [`forcing_dots`] (after writes through `weights_mut`).
     #[inline(always)]
-    fn transposed_weights(&mut self) -> &[f64] {
+    fn refresh_transposed_weights(&mut self) {
         if !self.weights_t_valid || self.weights_written {
             transpose_weights(&self.weights, self.n, self.n_basis, &mut self.weights_t);
             self.weights_t_valid = true;
             self.weights_written = false;
         }
-        &self.weights_t
     }
 
     /// The forcing terms `s k (phi . w)` of the current phase (activations in `phi[lo..hi]`),
@@ -545,7 +544,7 @@ impl Integrator {
             self.weights_written = false;
             self.weights_t_valid = false;
         } else {
-            self.transposed_weights();
+            self.refresh_transposed_weights();
             forcing_dots(
                 &self.phi[lo..hi],
                 &self.weights_t,
@@ -677,7 +676,7 @@ impl Integrator {
                 }
             }
             crate::fastmath::exp_batch(&mut args);
-            self.transposed_weights();
+            self.refresh_transposed_weights();
             let nb = self.n_basis;
             for (r, &(lo, hi, off)) in rows.iter().enumerate() {
                 let f = &mut forcing[r * n..(r + 1) * n];
