@@ -224,9 +224,12 @@ pub fn to_joint(o: f64, d: f64, xi: f64, dxi: f64, ddxi: f64) -> JointKinematics
 /// fraction of `d`: `1 - tanh^2(XI_MAX)`.
 #[inline]
 pub fn jacobian_floor(d: f64) -> f64 {
-    // 1 - tanh^2(15) = 3.7430e-13; a slightly smaller floor keeps the bound on the safe side
-    d * 3.7e-13
+    d * JACOBIAN_FLOOR
 }
+
+/// [`jacobian_floor`] over `d`: `1 - tanh^2(15) = 3.7430e-13`; a slightly smaller floor keeps the
+/// bound on the safe side.
+pub(crate) const JACOBIAN_FLOOR: f64 = 3.7e-13;
 
 /// Maps a joint acceleration `ddq` into exogenous space at `xi` (the diagonal inverse Jacobian),
 /// returning a finite value: `ddq / max(d (1 - tanh^2 xi), floor)`, non-finite input gives 0.

@@ -132,7 +132,7 @@ pub fn exp_batch(v: &mut [f64]) {
 }
 
 #[cfg(target_arch = "x86_64")]
-mod avx2 {
+pub(crate) mod avx2 {
     use super::{C, EXP_ARG_MAX, INV_LN2, LN2_HI, LN2_LO, MAGIC};
     use std::arch::x86_64::*;
 
@@ -185,9 +185,10 @@ mod avx2 {
         _mm256_min_pd(_mm256_max_pd(x, _mm256_set1_pd(-m)), _mm256_set1_pd(m))
     }
 
+    /// [`super::tanh_capped`], four at a time.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn tanh4(xi: __m256d, cap: f64) -> __m256d {
+    pub(crate) fn tanh4(xi: __m256d, cap: f64) -> __m256d {
         let (two_k, em) = reduce(_mm256_mul_pd(_mm256_set1_pd(2.0), clamp(xi, cap)));
         let e = _mm256_add_pd(
             _mm256_mul_pd(two_k, em),
@@ -217,7 +218,15 @@ mod avx2 {
             }
             i += 4;
         }
-        if i < n {
+        if i < n && n >= 4 {
+            // the last four again, overlapping: the lanes done twice get the same bits, and a
+            // plain store (unlike a masked one) forwards to the loads that read the results
+            // SAFETY: n - 4 + 4 = n <= both lengths
+            unsafe {
+                let v = tanh4(_mm256_loadu_pd(xs.as_ptr().add(n - 4)), cap);
+                _mm256_storeu_pd(out.as_mut_ptr().add(n - 4), v);
+            }
+        } else if i < n {
             let m = tail_mask(n - i);
             // SAFETY: the mask enables lanes i..n only, inside both slices
             unsafe {
@@ -232,6 +241,10 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn exp_batch(v: &mut [f64]) {
         let n = v.len();
+        // in place: the overlapping last four (see below) are read before anything is written
+        // SAFETY: n >= 4 makes n - 4..n inside the slice
+        let last =
+            (n >= 4 && n % 4 != 0).then(|| unsafe { _mm256_loadu_pd(v.as_ptr().add(n - 4)) });
         let mut i = 0;
         while i + 4 <= n {
             // SAFETY: i + 4 <= n
@@ -241,7 +254,12 @@ mod avx2 {
             }
             i += 4;
         }
-        if i < n {
+        if let Some(x) = last {
+            // the lanes done twice get the same bits; a plain store forwards to the loads that
+            // read the results (a masked one does not)
+            // SAFETY: as above
+            unsafe { _mm256_storeu_pd(v.as_mut_ptr().add(n - 4), exp4(x)) };
+        } else if i < n {
             let m = tail_mask(n - i);
             // SAFETY: the mask enables lanes i..n only, inside the slice
             unsafe {

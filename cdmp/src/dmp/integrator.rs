@@ -12,6 +12,7 @@ use crate::feasible::{self, BoundActivity, KinematicLimits};
 
 use std::sync::Arc;
 
+use super::lanes;
 use super::phase::{PhaseCache, PhaseTable};
 use super::Trajectory;
 use super::{Basis, DmpConfig, DofScaling};
@@ -462,13 +463,15 @@ impl Integrator {
 
     /// Evaluates accelerations at the current state into `acc` (DMP space) and the joint-space
     /// outputs. For a CDMP `tanh(xi)` is computed once per DoF and reused (Eq. 27-29 and the
-    /// inverse Jacobian of the coupling term).
+    /// inverse Jacobian of the coupling term). The forcing terms come first: they depend on the
+    /// phase only, so their long chain (exponentials, normalisation, dot products) starts at once
+    /// and the state's (`tanh`, Jacobian) runs beside it (a CDMP step 1.43x -> 1.33x a DMP step).
     #[inline(always)]
     fn evaluate<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
-        self.joint_state();
         let (lo, hi) = self.activations();
-        self.couple(coupling);
         self.forcing(lo, hi);
+        self.joint_state();
+        self.couple(coupling);
         self.accelerations();
     }
 
@@ -479,25 +482,25 @@ impl Integrator {
         let n = self.n;
         let inv_tau = self.inv_tau;
         if let Some(l) = &self.limits {
-            if !self.th_current {
-                bounded::tanh_capped_batch(&self.x, &mut self.th);
-            }
-            self.th_current = false;
-            let (lower, upper) = (&l.lower()[..n], &l.upper()[..n]);
-            let (o, d, th, z) = (
-                &self.centre[..n],
-                &self.half[..n],
-                &self.th[..n],
-                &self.z[..n],
+            lanes::joint_state(
+                &lanes::JointStateIn {
+                    x: &self.x[..n],
+                    z: &self.z[..n],
+                    centre: &self.centre[..n],
+                    half: &self.half[..n],
+                    lower: &l.lower()[..n],
+                    upper: &l.upper()[..n],
+                },
+                inv_tau,
+                self.th_current,
+                &mut lanes::JointStateOut {
+                    th: &mut self.th[..n],
+                    jac: &mut self.jac[..n],
+                    y: &mut self.y[..n],
+                    dy: &mut self.dy[..n],
+                },
             );
-            let (y, dy, jac) = (&mut self.y[..n], &mut self.dy[..n], &mut self.jac[..n]);
-            for i in 0..n {
-                let t = th[i];
-                let j = d[i] * (1.0 - t * t);
-                jac[i] = j;
-                y[i] = (d[i] * t + o[i]).clamp(lower[i], upper[i]);
-                dy[i] = j * (z[i] * inv_tau);
-            }
+            self.th_current = false;
         } else {
             let (x, z) = (&self.x[..n], &self.z[..n]);
             let (y, dy) = (&mut self.y[..n], &mut self.dy[..n]);
@@ -574,22 +577,24 @@ impl Integrator {
         let (x, z, g, cpl) = (&self.x[..n], &self.z[..n], &self.g[..n], &self.cpl[..n]);
         let (acc, ddy) = (&mut self.acc[..n], &mut self.ddy[..n]);
         if self.limits.is_some() {
-            let a_max = DDXI_MAX * tau2;
-            let (d, th, jac) = (&self.half[..n], &self.th[..n], &self.jac[..n]);
-            for i in 0..n {
-                let c = bounded::joint_acc_to_exogenous_with_jacobian(jac[i], d[i], cpl[i]);
-                let mut a = az * (bz * (g[i] - x[i]) - z[i]) + acc[i] + tau2 * c;
-                if !a.is_finite() {
-                    a = 0.0;
-                }
-                let a = a.clamp(-a_max, a_max);
-                acc[i] = a;
-                // Eq. 29
-                let t = th[i];
-                let dxi = z[i] * inv_tau;
-                let ddxi = a * inv_tau2;
-                ddy[i] = jac[i] * ddxi - 2.0 * d[i] * t * (1.0 - t * t) * dxi * dxi;
-            }
+            let input = lanes::AccelIn {
+                x,
+                z,
+                g,
+                cpl,
+                half: &self.half[..n],
+                th: &self.th[..n],
+                jac: &self.jac[..n],
+            };
+            let k = lanes::AccelConsts {
+                alpha_z: az,
+                beta_z: bz,
+                tau2,
+                inv_tau,
+                inv_tau2,
+                a_max: DDXI_MAX * tau2,
+            };
+            lanes::accelerations(&input, k, acc, ddy);
         } else {
             for i in 0..n {
                 let c = if cpl[i].is_finite() { cpl[i] } else { 0.0 };
@@ -772,21 +777,7 @@ impl Integrator {
         let k = dt / self.tau;
         let (acc, z, x) = (&self.acc[..n], &mut self.z[..n], &mut self.x[..n]);
         if self.limits.is_some() {
-            let z_max = DXI_MAX * self.tau;
-            for i in 0..n {
-                let zu = z[i] + k * acc[i];
-                let mut xi = x[i] + k * zu;
-                let mut zi = zu.clamp(-z_max, z_max);
-                if xi > XI_MAX {
-                    xi = XI_MAX;
-                    zi = zi.min(0.0);
-                } else if xi < -XI_MAX {
-                    xi = -XI_MAX;
-                    zi = zi.max(0.0);
-                }
-                z[i] = zi;
-                x[i] = xi;
-            }
+            lanes::advance(k, DXI_MAX * self.tau, XI_MAX, acc, z, x);
         } else {
             for i in 0..n {
                 let zi = z[i] + k * acc[i];

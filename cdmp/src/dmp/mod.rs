@@ -20,6 +20,7 @@
 mod basis;
 mod imitation;
 mod integrator;
+mod lanes;
 mod phase;
 mod primitive;
 mod trajectory;
