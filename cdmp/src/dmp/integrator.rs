@@ -556,12 +556,14 @@ impl Integrator {
                 &mut self.acc[..n],
             );
         }
-        let s = self.s;
-        let (g, x0) = (&self.g[..n], &self.x0[..n]);
-        let (kf, ka) = (&self.k_fixed[..n], &self.k_inv_amp[..n]);
-        for (i, f) in self.acc[..n].iter_mut().enumerate() {
-            *f *= s * (kf[i] + (g[i] - x0[i]) * ka[i]);
-        }
+        lanes::scale_forcing(
+            self.s,
+            &self.g[..n],
+            &self.x0[..n],
+            &self.k_fixed[..n],
+            &self.k_inv_amp[..n],
+            &mut self.acc[..n],
+        );
     }
 
     /// The DMP-space accelerations into `acc` (holding the forcing terms) and the joint-space

@@ -115,10 +115,40 @@ pub(crate) fn advance(k: f64, z_max: f64, xi_max: f64, acc: &[f64], z: &mut [f64
     scalar::advance(k, z_max, xi_max, acc, z, x);
 }
 
+/// The forcing terms' scale: `f *= s (k_fixed + (g - x0) k_inv_amp)` (the dot products in `f`
+/// on entry). Written as vectors, the next step's vector loads of `f` are forwarded from these
+/// stores (from a DoF's scalar stores they are not).
+#[inline(always)]
+pub(crate) fn scale_forcing(s: f64, g: &[f64], x0: &[f64], kf: &[f64], ka: &[f64], f: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2_for(f.len()) {
+        // SAFETY: as in joint_state
+        unsafe { avx2::scale_forcing(s, g, x0, kf, ka, f) };
+        return;
+    }
+    scalar::scale_forcing(s, g, x0, kf, ka, f);
+}
+
 /// The reference forms, one DoF at a time (any CPU, any `n`).
 mod scalar {
     use super::{AccelConsts, AccelIn, JointStateIn, JointStateOut};
     use crate::bounded;
+
+    #[inline(always)]
+    pub(super) fn scale_forcing(
+        s: f64,
+        g: &[f64],
+        x0: &[f64],
+        kf: &[f64],
+        ka: &[f64],
+        f: &mut [f64],
+    ) {
+        let n = f.len();
+        let (g, x0, kf, ka) = (&g[..n], &x0[..n], &kf[..n], &ka[..n]);
+        for (i, v) in f.iter_mut().enumerate() {
+            *v *= s * (kf[i] + (g[i] - x0[i]) * ka[i]);
+        }
+    }
 
     #[inline(always)]
     pub(super) fn joint_state(
@@ -247,6 +277,37 @@ mod avx2 {
     fn finite(v: __m256d) -> __m256d {
         let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), v);
         _mm256_cmp_pd::<_CMP_LT_OQ>(abs, _mm256_set1_pd(f64::INFINITY))
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn scale_forcing(
+        s: f64,
+        g: &[f64],
+        x0: &[f64],
+        kf: &[f64],
+        ka: &[f64],
+        f: &mut [f64],
+    ) {
+        let n = f.len();
+        assert!(n >= 4 && g.len() >= n && x0.len() >= n && kf.len() >= n && ka.len() >= n);
+        let sv = _mm256_set1_pd(s);
+        // `f` is updated in place: the overlapping last vector's are read first
+        // SAFETY: n >= 4
+        let tail = (n % 4 != 0).then(|| unsafe { ld(f, n - 4) });
+        for at in starts(n) {
+            // SAFETY: every start leaves four lanes inside the slices (asserted lengths)
+            unsafe {
+                let v = match tail {
+                    Some(t) if at == n - 4 => t,
+                    _ => ld(f, at),
+                };
+                let k = _mm256_add_pd(
+                    ld(kf, at),
+                    _mm256_mul_pd(_mm256_sub_pd(ld(g, at), ld(x0, at)), ld(ka, at)),
+                );
+                st(f, at, _mm256_mul_pd(v, _mm256_mul_pd(sv, k)));
+            }
+        }
     }
 
     #[target_feature(enable = "avx2")]
