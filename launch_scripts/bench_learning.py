@@ -2,15 +2,25 @@
 
     python launch_scripts/bench_learning.py --cdmp BIN [--bridges 2] [--updates 6] [--rollouts 5] [--json F]
 
-1. The bridge's own pace: ``execute_rollout`` of the ball-drop scene in this process (no ROS), the
-   real-time factor RTF = simulated / wall seconds (median of 5), before and after the learning run
-   (the machine's speed drifts; their mean is used).
-2. One learning run (`cdmp learn --task ball_drop`) over N bridges started here in their own
+1. One learning run (`cdmp learn --task ball_drop`) over N bridges started here in their own
    namespaces on a private ROS_DOMAIN_ID (`--rollouts-only` learning bridges; `--live-bridges` for
-   bridges that also run their live simulation): learning throughput = simulated seconds of every executed
-   rollout (the initial policy, exploratory and evaluation rollouts) / wall seconds of the run.
+   bridges that also run their live simulation): learning throughput = simulated seconds of every
+   executed rollout (the initial policy, exploratory and evaluation rollouts) / wall seconds of the
+   run.
+2. The bridges' own in-process real-time factor, measured in the bridges during that run: each
+   bridge times `execute_rollout` in its worker process (the same call, in-process, no ROS) and
+   reports it with every rollout; RTF = simulated / mean wall seconds per rollout.
 3. ``learning_throughput_ratio`` = throughput / (RTF * N), the share of the bridges' capacity the
-   learning uses; the last line of the output.
+   learning uses (the time the bridges spend simulating over N times the run's wall time); the
+   last line of the output.
+
+Also measured, for context: the same rollout in this process before and after the learning run
+(median of 5 each), and the ratio against their mean (``learning_throughput_ratio_vs_standalone``).
+On this 2-core VM that standalone pace moves between 3.1x and 5.6x within minutes, so a capacity
+measured at another time than the run is off by up to +-30 % either way; the bridges' own timing is
+taken at the same time as the learning and on the same cores. Their ratio
+(``bridge_rtf_over_standalone``) shows whether the bridges simulated slower during the run than
+alone (contention with the learner, DDS).
 
 Everything started here is stopped at the end, also on failure.
 """
@@ -71,10 +81,11 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     from sim_bridge.testing import Processes, new_domain_id, ros_env_for
 
-    # the in-process pace before and after the learning run: this machine's speed drifts (the
-    # pace moved between 3.2x and 5.4x within minutes), so the capacity is their mean
+    # the standalone pace before and after the learning run, for context (the ratio itself uses the
+    # bridges' own timing during the run: this machine's speed drifts 3.1x-5.6x within minutes)
     rtf_before, rollout_sim_s = in_process_rtf()
-    print(f"bridge in-process: one ball-drop rollout simulates {rollout_sim_s:.2f} s at {rtf_before:.2f}x real time")
+    print(f"standalone, in this process: one ball-drop rollout simulates {rollout_sim_s:.2f} s at "
+          f"{rtf_before:.2f}x real time")
     domain = new_domain_id()
     env = ros_env_for(domain)
     names = [f"bl{i}" for i in range(a.bridges)]
@@ -91,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         print(err, file=sys.stderr)
         return 1
     rtf_after, _ = in_process_rtf()
-    print(f"bridge in-process after the learning: {rtf_after:.2f}x real time")
+    print(f"standalone after the learning: {rtf_after:.2f}x real time")
     return report(a, skill, wall_total, (rtf_before, rtf_after), rollout_sim_s)
 
 
@@ -110,28 +121,36 @@ def run_learning(a: argparse.Namespace, names: list[str], env: dict, tmp: str) -
 
 def report(a: argparse.Namespace, skill: dict, wall_total: float, rtfs: tuple[float, float],
            rollout_sim_s: float) -> int:
-    rtf = 0.5 * (rtfs[0] + rtfs[1])
+    standalone = 0.5 * (rtfs[0] + rtfs[1])
     records = skill["records"] + ([skill["initial_eval"]] if skill.get("initial_eval") else [])
     n = len(records)
     wall_rollouts = sum(r["wall_time"] for r in records)
     run_wall = float(skill["wall_time_s"])  # the learning session itself (after the bridges answered)
     sim_s = n * rollout_sim_s
     throughput = sim_s / run_wall
-    ratio = throughput / (rtf * a.bridges)
+    bridge_rtf = rollout_sim_s / (wall_rollouts / n)  # the bridges' own in-process pace, during the run
+    ratio = throughput / (bridge_rtf * a.bridges)
+    ratio_standalone = throughput / (standalone * a.bridges)
     out = {
         "bridges": a.bridges, "live_bridges": a.live_bridges, "updates": a.updates, "rollouts_per_update": a.rollouts,
-        "in_process_rtf": rtf, "in_process_rtf_before_after": list(rtfs), "rollouts_executed": n, "simulated_s": sim_s,
-        "learning_wall_s": run_wall, "command_wall_s": wall_total,
+        "rollouts_executed": n, "simulated_s": sim_s, "learning_wall_s": run_wall, "command_wall_s": wall_total,
         "mean_rollout_wall_s_in_bridge": wall_rollouts / n,
-        "bridge_rtf_during_learning": rollout_sim_s / (wall_rollouts / n),
-        "learning_throughput_sim_s_per_s": throughput, "learning_throughput_ratio": ratio,
+        "bridge_rtf_during_learning": bridge_rtf,
+        "standalone_rtf": standalone, "standalone_rtf_before_after": list(rtfs),
+        "bridge_rtf_over_standalone": bridge_rtf / standalone,
+        "learning_throughput_sim_s_per_s": throughput,
+        "learning_throughput_ratio": ratio,
+        "learning_throughput_ratio_vs_standalone": ratio_standalone,
         "load_average": os.getloadavg(),
     }
     print(f"learning: {n} rollouts ({sim_s:.1f} s simulated) in {run_wall:.1f} s over {a.bridges} bridges: "
-          f"{throughput:.2f} simulated s per s; in the bridges a rollout took {out['mean_rollout_wall_s_in_bridge']:.2f} s "
-          f"({out['bridge_rtf_during_learning']:.2f}x real time)")
-    print(f"capacity: {a.bridges} bridges x {rtf:.2f}x (mean of before and after) = {a.bridges * rtf:.2f} "
+          f"{throughput:.2f} simulated s per s")
+    print(f"the bridges' own in-process pace during the run: a rollout took {wall_rollouts / n:.2f} s "
+          f"({bridge_rtf:.2f}x real time); capacity {a.bridges} x {bridge_rtf:.2f} = {a.bridges * bridge_rtf:.2f} "
           f"simulated s per s")
+    print(f"standalone in this process (before, after): {rtfs[0]:.2f}x, {rtfs[1]:.2f}x; the bridges ran at "
+          f"{bridge_rtf / standalone:.2f} of their mean")
+    print(f"learning_throughput_ratio_vs_standalone: {ratio_standalone:.3f}")
     if a.json:
         a.json.write_text(json.dumps(out, indent=2))
     print(f"learning_throughput_ratio: {ratio:.3f}")
