@@ -433,9 +433,40 @@ fn overlapped_evaluations_learn_exactly_the_same() {
     };
     let (mut keep, mut seen) = (Keep(Vec::new()), Seen(Vec::new()));
     let skill = run_session(&t, &mut m, &req, None, &mut keep, &mut seen).unwrap();
-    // initial policy, update 1 alone, then eval + exploration together, the last eval alone
-    assert_eq!(m.batches, [1, 5, 6, 6, 6, 1]);
+    // the initial policy with update 1's exploration, then each update's evaluation with the
+    // next one's exploration, the last evaluation alone
+    assert_eq!(m.batches, [6, 6, 6, 6, 1]);
     assert_eq!(skill.eval_costs.len(), 4);
+    // the initial policy's record is the skill's initial_eval, not one of the learning's; its
+    // cost is that of the initial policy executed alone
+    let init = skill.initial_eval.as_ref().expect("initial eval");
+    assert!(!init.exploratory);
+    assert_eq!(skill.records.len(), 4 * 5 + 4);
+    let mut alone = Model {
+        t: &t,
+        records: Vec::new(),
+        batches: Vec::new(),
+    };
+    let r0 = Rollout {
+        trajectory: t
+            .primitive
+            .rollout(
+                &t.start,
+                &t.goal,
+                &t.rollout_options(),
+                &mut t.coupling().unwrap(),
+            )
+            .unwrap(),
+        theta_norm_sq: t
+            .learner(req.pi2_config(&t.settings.pi2, 0).unwrap())
+            .unwrap()
+            .theta_norm_sq(),
+        exploratory: false,
+    };
+    alone.evaluate(std::slice::from_ref(&r0)).unwrap();
+    assert_eq!(alone.records[0].cost, init.cost);
+    // every checkpoint after update 1 has it
+    assert!(keep.0.iter().all(|k| k.initial_eval.is_some()));
     assert_eq!(
         seen.0.iter().map(|p| p.update).collect::<Vec<_>>(),
         [1, 2, 3, 4]

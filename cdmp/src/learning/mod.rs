@@ -17,10 +17,6 @@ use crate::pi2::{NoiseMode, Pi2Config, Rollout, RolloutEvaluator};
 use crate::tasks::ball_drop::BallDropTask;
 use crate::{CdmpError, Result};
 
-/// The `evaluator` of the [`CdmpError::Evaluation`] returned when the noise-free execution of
-/// the initial policy, before learning, fails.
-pub const INITIAL_POLICY: &str = "initial policy";
-
 /// The learning tasks, by name (`ball_drop`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum TaskKind {
@@ -297,7 +293,9 @@ fn check_resume(s: &Skill, task: &BallDropTask, req: &LearnRequest) -> Result<()
 /// `checkpoint` after every update and telling `observer`; stops between updates when the
 /// observer asks.
 ///
-/// Without `resume`, the initial policy is executed once, noise-free, before learning (Fig. 4c).
+/// Without `resume`, the initial policy is executed once, noise-free (Fig. 4c), in the first
+/// update's batch, which it does not feed (not at all when a stop is requested before the first
+/// update, which saves nothing).
 ///
 /// # Errors
 /// Bad request values, a failed evaluation (the last checkpoint then holds the last finished
@@ -317,13 +315,15 @@ pub fn run_session<E: SessionEvaluator>(
         &task.rollout_options(),
         &mut coupling,
     )?;
-    let (mut skill, mut learner) = match resume {
+    // the initial policy's noise-free rollout (a fresh run): it does not feed any update, so it
+    // runs in the first update's batch (one rollout slot fewer on N > 1 simulators)
+    let (mut skill, mut learner, mut initial_rollout) = match resume {
         Some(s) => {
             check_resume(&s, task, req)?;
             let cfg = req.pi2_config(&task.settings.pi2, s.updates_done)?;
             let l = task.learner_from(cfg, s.primitive.clone())?;
             eval.set_records(s.records.clone());
-            (s, l)
+            (s, l, None)
         }
         None => {
             let cfg = req.pi2_config(&task.settings.pi2, 0)?;
@@ -334,14 +334,8 @@ pub fn run_session<E: SessionEvaluator>(
                 theta_norm_sq: l.theta_norm_sq(),
                 exploratory: false,
             };
-            eval.evaluate(std::slice::from_ref(&r0))
-                .map_err(|e| CdmpError::Evaluation {
-                    evaluator: INITIAL_POLICY.into(),
-                    reason: e.to_string(),
-                })?;
-            let initial_eval = eval.pop_record();
-            let s = new_skill(task, req, &cfg, &l, &initial, initial_eval)?;
-            (s, l)
+            let s = new_skill(task, req, &cfg, &l, &initial, None)?;
+            (s, l, Some(r0))
         }
     };
     skill.updates_total = req.updates;
@@ -349,7 +343,8 @@ pub fn run_session<E: SessionEvaluator>(
     // The noise-free evaluation of update u runs in the batch of update u + 1 (it does not feed
     // it), so each update takes ceil((K + 1) / N) rollout slots on N simulators instead of
     // ceil(K / N) + 1. The skill saved after update u has its evaluation pending; it is filled in
-    // at the next checkpoint (a resumed skill gets it in its first batch).
+    // at the next checkpoint (a resumed skill gets it in its first batch). The initial policy's
+    // rollout joins the first batch the same way.
     let mut pending = skill.eval_costs.len() < skill.updates_done;
     let mut pending_noise = skill.next_noise_std[1] / decay;
     while skill.updates_done < req.updates {
@@ -375,7 +370,22 @@ pub fn run_session<E: SessionEvaluator>(
             });
         }
         let batch = learner.explore(&mut coupling, pending)?;
-        let costs = eval.evaluate(batch.rollouts())?;
+        let costs = match initial_rollout.take() {
+            Some(r0) => {
+                let mut all = Vec::with_capacity(batch.rollouts().len() + 1);
+                all.push(r0);
+                all.extend_from_slice(batch.rollouts());
+                let mut costs = eval.evaluate(&all)?;
+                costs.remove(0);
+                // its record leaves the learning's (it is the skill's initial_eval)
+                let mut records = eval.records().to_vec();
+                let at = records.len() - all.len();
+                skill.initial_eval = Some(records.remove(at));
+                eval.set_records(records);
+                costs
+            }
+            None => eval.evaluate(batch.rollouts())?,
+        };
         let (rep, ev) = learner.apply(batch, costs)?;
         if let Some(ev) = ev {
             record_evaluation(

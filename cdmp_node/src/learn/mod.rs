@@ -19,9 +19,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context as _, Result};
-use cdmp::learning::{
-    run_session, Checkpoint, LearnRequest, Observer, Progress, Skill, TaskKind, INITIAL_POLICY,
-};
+use cdmp::learning::{run_session, Checkpoint, LearnRequest, Observer, Progress, Skill, TaskKind};
 use cdmp::tasks::ball_drop::{BallDropScene, BallDropSettings, BallDropTask};
 use cdmp::{CdmpError, RobotConfig};
 use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions};
@@ -279,9 +277,6 @@ pub fn learn<T: Transport>(
                 req.updates,
                 skill_path.display()
             );
-        }
-        if matches!(&e, CdmpError::Evaluation { evaluator, .. } if evaluator == INITIAL_POLICY) {
-            return why.context("executing the initial policy failed");
         }
         why.context(format!(
             "update {} of {} failed; the skill file {} holds update {saved}",
