@@ -610,6 +610,23 @@ mod tests {
             unsafe { avx2::advance(2e-3, 50.0, 15.0, &acc_s, &mut zv, &mut xv) };
             same_bits(&zs, &zv, "z", n);
             same_bits(&xs, &xv, "x", n);
+            // the forcing scale (kf, ka as DofScaling gives them: 1, 0 or 0, 1 / amplitude)
+            let kf: Vec<f64> = (0..n).map(|k| (k % 2) as f64).collect();
+            let ka: Vec<f64> = (0..n)
+                .map(|k| {
+                    if k % 2 == 0 {
+                        1.0 / (0.3 + k as f64)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let s_phase = value(&mut seed, 1.0).abs();
+            let (mut fs, mut fv) = (acc0.clone(), acc0.clone());
+            scalar::scale_forcing(s_phase, &g, &x, &kf, &ka, &mut fs);
+            // SAFETY: as above
+            unsafe { avx2::scale_forcing(s_phase, &g, &x, &kf, &ka, &mut fv) };
+            same_bits(&fs, &fv, "f", n);
         }
     }
 
