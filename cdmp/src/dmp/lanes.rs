@@ -500,8 +500,13 @@ mod tests {
         }
     }
 
+    /// The same bits, a NaN's sign and payload aside (which operand's NaN an operation passes on
+    /// is the compiler's choice of operand order; the integrator maps any NaN to 0).
     fn same_bits(a: &[f64], b: &[f64], what: &str, n: usize) {
         for (k, (p, q)) in a.iter().zip(b).enumerate() {
+            if p.is_nan() && q.is_nan() {
+                continue;
+            }
             assert_eq!(
                 p.to_bits(),
                 q.to_bits(),
