@@ -311,7 +311,7 @@ impl Integrator {
     }
 
     /// The normalised activations at the current phase into `phi`; returns the window.
-    #[inline]
+    #[inline(always)]
     fn activations(&mut self) -> (usize, usize) {
         if let Some(tab) = &self.table {
             if self.step_k < tab.len() {
@@ -468,11 +468,60 @@ impl Integrator {
     /// and the state's (`tanh`, Jacobian) runs beside it (a CDMP step 1.43x -> 1.33x a DMP step).
     #[inline(always)]
     fn evaluate<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
+        self.evaluate_state(coupling);
+        self.accelerations();
+    }
+
+    /// [`Self::evaluate`] up to the accelerations: the forcing terms into `acc`, the joint state,
+    /// the coupling.
+    #[inline(always)]
+    fn evaluate_state<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
         let (lo, hi) = self.activations();
         self.forcing(lo, hi);
         self.joint_state();
         self.couple(coupling);
-        self.accelerations();
+    }
+
+    /// Whether a step of `dt` can take [`Self::accelerate_and_advance`]: a CDMP without velocity
+    /// and acceleration limits, a usable `dt`.
+    #[inline(always)]
+    fn fused_step(&self, dt: f64) -> bool {
+        self.limits.is_some() && self.kin.is_none() && dt.is_finite() && dt > 0.0
+    }
+
+    /// [`Self::accelerations`] then [`Self::advance`] of a CDMP without kinematic limits, in one
+    /// pass over the DoFs (the same values).
+    #[inline(always)]
+    fn accelerate_and_advance(&mut self, dt: f64) {
+        let n = self.n;
+        let tau2 = self.tau * self.tau;
+        let inv_tau = self.inv_tau;
+        let k = dt / self.tau;
+        lanes::accelerate_and_advance(
+            &lanes::StepIn {
+                g: &self.g[..n],
+                cpl: &self.cpl[..n],
+                half: &self.half[..n],
+                th: &self.th[..n],
+                jac: &self.jac[..n],
+            },
+            lanes::AccelConsts {
+                alpha_z: self.alpha_z,
+                beta_z: self.beta_z,
+                tau2,
+                inv_tau,
+                inv_tau2: inv_tau * inv_tau,
+                a_max: DDXI_MAX * tau2,
+            },
+            k,
+            DXI_MAX * self.tau,
+            XI_MAX,
+            &mut self.acc[..n],
+            &mut self.ddy[..n],
+            &mut self.z[..n],
+            &mut self.x[..n],
+        );
+        self.advance_clocks(dt, k);
     }
 
     /// Joint-space position and velocity (and the Jacobian `d (1 - tanh^2 xi)` of a CDMP) of
@@ -556,14 +605,17 @@ impl Integrator {
                 &mut self.acc[..n],
             );
         }
-        lanes::scale_forcing(
-            self.s,
-            &self.g[..n],
-            &self.x0[..n],
-            &self.k_fixed[..n],
-            &self.k_inv_amp[..n],
-            &mut self.acc[..n],
-        );
+        let (g, x0) = (&self.g[..n], &self.x0[..n]);
+        let (kf, ka) = (&self.k_fixed[..n], &self.k_inv_amp[..n]);
+        if self.limits.is_some() {
+            // vector stores, which the bounded accelerations' vector loads are forwarded from
+            lanes::scale_forcing(self.s, g, x0, kf, ka, &mut self.acc[..n]);
+        } else {
+            let s = self.s;
+            for (i, f) in self.acc[..n].iter_mut().enumerate() {
+                *f *= s * (kf[i] + (g[i] - x0[i]) * ka[i]);
+            }
+        }
     }
 
     /// The DMP-space accelerations into `acc` (holding the forcing terms) and the joint-space
@@ -709,16 +761,20 @@ impl Integrator {
                 self.joint_state();
                 self.couple(coupling);
                 self.acc[..n].copy_from_slice(&forcing[r * n..(r + 1) * n]);
-                self.accelerations();
-                if e < total {
-                    if self.kin.is_some() {
-                        self.advance_limited(h);
-                    } else {
-                        self.advance(h);
-                    }
-                } else if let Some(kl) = &self.kin {
-                    for (a, &mx) in self.ddy.iter_mut().zip(kl.a_max()) {
-                        *a = a.clamp(-mx, mx);
+                if e < total && self.fused_step(h) {
+                    self.accelerate_and_advance(h);
+                } else {
+                    self.accelerations();
+                    if e < total {
+                        if self.kin.is_some() {
+                            self.advance_limited(h);
+                        } else {
+                            self.advance(h);
+                        }
+                    } else if let Some(kl) = &self.kin {
+                        for (a, &mx) in self.ddy.iter_mut().zip(kl.a_max()) {
+                            *a = a.clamp(-mx, mx);
+                        }
                     }
                 }
                 if e % substeps == 0 {
@@ -756,12 +812,17 @@ impl Integrator {
     ///
     /// Non-allocating. A non-finite or non-positive `dt` does not advance the state.
     pub fn step<C: Coupling + ?Sized>(&mut self, dt: f64, coupling: &mut C) -> StepOutput<'_> {
-        self.evaluate(coupling);
-        if dt.is_finite() && dt > 0.0 {
-            if self.kin.is_some() {
-                self.advance_limited(dt);
-            } else {
-                self.advance(dt);
+        self.evaluate_state(coupling);
+        if self.fused_step(dt) {
+            self.accelerate_and_advance(dt);
+        } else {
+            self.accelerations();
+            if dt.is_finite() && dt > 0.0 {
+                if self.kin.is_some() {
+                    self.advance_limited(dt);
+                } else {
+                    self.advance(dt);
+                }
             }
         }
         StepOutput {
@@ -787,6 +848,13 @@ impl Integrator {
                 x[i] += k * zi;
             }
         }
+        self.advance_clocks(dt, k);
+    }
+
+    /// The rest of [`Self::advance`] after the state: goal and phase systems, time, the table's
+    /// step (`k = dt / tau`).
+    #[inline(always)]
+    fn advance_clocks(&mut self, dt: f64, k: f64) {
         if dt != self.decay.0 {
             self.decay = (dt, (-self.alpha_g * k).exp(), (-self.alpha_s * k).exp());
         }

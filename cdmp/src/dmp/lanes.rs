@@ -41,8 +41,18 @@ pub(crate) struct AccelIn<'a> {
     pub jac: &'a [f64],
 }
 
-/// The scalars of [`accelerations`], passed in registers (read from the stack as one 16-byte
-/// load, fields stored one by one stall store forwarding).
+/// The read-only inputs of [`accelerate_and_advance`] (its state `x`, `z` is updated in place).
+pub(crate) struct StepIn<'a> {
+    pub g: &'a [f64],
+    pub cpl: &'a [f64],
+    pub half: &'a [f64],
+    pub th: &'a [f64],
+    pub jac: &'a [f64],
+}
+
+/// The scalars of [`accelerations`] and [`accelerate_and_advance`] (kept out of the input structs,
+/// whose fields the callee might read with one wide load from the caller's narrow stores, which
+/// stalls store forwarding).
 #[derive(Clone, Copy)]
 pub(crate) struct AccelConsts {
     pub alpha_z: f64,
@@ -92,14 +102,44 @@ pub(crate) fn accelerations(i: &AccelIn<'_>, k: AccelConsts, acc: &mut [f64], dd
     #[cfg(target_arch = "x86_64")]
     if avx2_for(acc.len()) {
         // SAFETY: as in joint_state
-        unsafe {
-            avx2::accelerations(
-                i, k.alpha_z, k.beta_z, k.tau2, k.inv_tau, k.inv_tau2, k.a_max, acc, ddy,
-            )
-        };
+        unsafe { avx2::accelerations(i, &k, acc, ddy) };
         return;
     }
     scalar::accelerations(i, k, acc, ddy);
+}
+
+/// [`accelerations`] then [`advance`] by `k = dt / tau`, in one pass over the DoFs (the step
+/// of a CDMP without velocity and acceleration limits).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn accelerate_and_advance(
+    i: &StepIn<'_>,
+    c: AccelConsts,
+    k: f64,
+    z_max: f64,
+    xi_max: f64,
+    acc: &mut [f64],
+    ddy: &mut [f64],
+    z: &mut [f64],
+    x: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2_for(acc.len()) {
+        // SAFETY: as in joint_state
+        unsafe { avx2::accelerate_and_advance(i, &c, k, z_max, xi_max, acc, ddy, z, x) };
+        return;
+    }
+    let ai = AccelIn {
+        x,
+        z,
+        g: i.g,
+        cpl: i.cpl,
+        half: i.half,
+        th: i.th,
+        jac: i.jac,
+    };
+    scalar::accelerations(&ai, c, acc, ddy);
+    scalar::advance(k, z_max, xi_max, acc, z, x);
 }
 
 /// Semi-implicit Euler in exogenous space with the caps: `z += k acc` then `x += k z`, `z`
@@ -233,7 +273,7 @@ mod scalar {
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{AccelIn, JointStateIn, JointStateOut};
+    use super::{AccelConsts, AccelIn, JointStateIn, JointStateOut, StepIn};
     use crate::fastmath::avx2::tanh4;
     use std::arch::x86_64::*;
 
@@ -348,16 +388,124 @@ mod avx2 {
         }
     }
 
+    /// The constants of [`accel4`], broadcast once.
+    struct AccelV {
+        az: __m256d,
+        bz: __m256d,
+        tau2: __m256d,
+        inv_tau: __m256d,
+        inv_tau2: __m256d,
+        a_hi: __m256d,
+        a_lo: __m256d,
+    }
+
+    impl AccelV {
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn new(k: &AccelConsts) -> Self {
+            Self {
+                az: _mm256_set1_pd(k.alpha_z),
+                bz: _mm256_set1_pd(k.beta_z),
+                tau2: _mm256_set1_pd(k.tau2),
+                inv_tau: _mm256_set1_pd(k.inv_tau),
+                inv_tau2: _mm256_set1_pd(k.inv_tau2),
+                a_hi: _mm256_set1_pd(k.a_max),
+                a_lo: _mm256_set1_pd(-k.a_max),
+            }
+        }
+    }
+
+    /// One vector of the DMP-space acceleration and Eq. 29 (`scalar::accelerations`, lane for
+    /// lane): `(a, ddy)` from the forcing term `f`, the coupling `cpl`, `d`, the Jacobian `j`,
+    /// the state `x`, `z`, the goal `g` and `t = tanh(x)`.
+    #[inline]
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
+    fn accel4(
+        c: &AccelV,
+        f: __m256d,
+        cpl: __m256d,
+        d: __m256d,
+        j: __m256d,
+        x: __m256d,
+        z: __m256d,
+        g: __m256d,
+        t: __m256d,
+    ) -> (__m256d, __m256d) {
+        let (zero, one, two) = (
+            _mm256_setzero_pd(),
+            _mm256_set1_pd(1.0),
+            _mm256_set1_pd(2.0),
+        );
+        // bounded::joint_acc_to_exogenous_with_jacobian, lane by lane
+        let is_zero = _mm256_cmp_pd::<_CMP_EQ_OQ>(cpl, zero);
+        let cx = if _mm256_movemask_pd(is_zero) == 0b1111 {
+            // uncoupled: a zero maps to itself, without the division
+            cpl
+        } else {
+            let floor = _mm256_mul_pd(d, _mm256_set1_pd(crate::bounded::JACOBIAN_FLOOR));
+            // f64::max(j, floor) is floor for a NaN j, as maxpd's second operand
+            let v = _mm256_div_pd(cpl, _mm256_max_pd(j, floor));
+            let v = _mm256_and_pd(v, finite(v));
+            let v = _mm256_and_pd(v, finite(cpl));
+            _mm256_blendv_pd(v, cpl, is_zero)
+        };
+        // a = a_z (b_z (g - x) - z) + f + tau^2 c; 0 if not finite; clamped
+        let spring = _mm256_mul_pd(
+            c.az,
+            _mm256_sub_pd(_mm256_mul_pd(c.bz, _mm256_sub_pd(g, x)), z),
+        );
+        let a = _mm256_add_pd(_mm256_add_pd(spring, f), _mm256_mul_pd(c.tau2, cx));
+        let a = _mm256_and_pd(a, finite(a));
+        let a = clamp(a, c.a_lo, c.a_hi);
+        // Eq. 29: jac ddxi - 2 d t (1 - t t) dxi dxi
+        let dxi = _mm256_mul_pd(z, c.inv_tau);
+        let ddxi = _mm256_mul_pd(a, c.inv_tau2);
+        let curv = _mm256_mul_pd(
+            _mm256_mul_pd(
+                _mm256_mul_pd(_mm256_mul_pd(two, d), t),
+                _mm256_sub_pd(one, _mm256_mul_pd(t, t)),
+            ),
+            dxi,
+        );
+        let dd = _mm256_sub_pd(_mm256_mul_pd(j, ddxi), _mm256_mul_pd(curv, dxi));
+        (a, dd)
+    }
+
+    /// One vector of the capped semi-implicit Euler step (`scalar::advance`, lane for lane):
+    /// the next `(z, x)` from `z0`, `x0` and the acceleration `a`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn advance4(
+        k: f64,
+        z_max: f64,
+        xi_max: f64,
+        z0: __m256d,
+        x0: __m256d,
+        a: __m256d,
+    ) -> (__m256d, __m256d) {
+        let kv = _mm256_set1_pd(k);
+        let (z_hi, z_lo) = (_mm256_set1_pd(z_max), _mm256_set1_pd(-z_max));
+        let (x_hi, x_lo) = (_mm256_set1_pd(xi_max), _mm256_set1_pd(-xi_max));
+        let zero = _mm256_setzero_pd();
+        let zu = _mm256_add_pd(z0, _mm256_mul_pd(kv, a));
+        let xi = _mm256_add_pd(x0, _mm256_mul_pd(kv, zu));
+        let zi = clamp(zu, z_lo, z_hi);
+        // past the cap: x on it and z not pointing further out (minpd / maxpd give their
+        // second operand, 0, unless z < 0 / z > 0; the scalar form says the same)
+        let over = _mm256_cmp_pd::<_CMP_GT_OQ>(xi, x_hi);
+        let under = _mm256_cmp_pd::<_CMP_LT_OQ>(xi, x_lo);
+        let zi = _mm256_blendv_pd(zi, _mm256_min_pd(zi, zero), over);
+        let zi = _mm256_blendv_pd(zi, _mm256_max_pd(zi, zero), under);
+        let xi = _mm256_blendv_pd(xi, x_hi, over);
+        let xi = _mm256_blendv_pd(xi, x_lo, under);
+        (zi, xi)
+    }
+
+    #[target_feature(enable = "avx2")]
     pub(super) unsafe fn accelerations(
         i: &AccelIn<'_>,
-        alpha_z: f64,
-        beta_z: f64,
-        tau2: f64,
-        inv_tau: f64,
-        inv_tau2: f64,
-        a_max: f64,
+        k: &AccelConsts,
         acc: &mut [f64],
         ddy: &mut [f64],
     ) {
@@ -367,18 +515,7 @@ mod avx2 {
             assert_eq!(s.len(), n);
         }
         assert_eq!(ddy.len(), n);
-        let (az, bz) = (_mm256_set1_pd(alpha_z), _mm256_set1_pd(beta_z));
-        let (tau2, inv_tau, inv_tau2) = (
-            _mm256_set1_pd(tau2),
-            _mm256_set1_pd(inv_tau),
-            _mm256_set1_pd(inv_tau2),
-        );
-        let (a_hi, a_lo) = (_mm256_set1_pd(a_max), _mm256_set1_pd(-a_max));
-        let (zero, one, two) = (
-            _mm256_setzero_pd(),
-            _mm256_set1_pd(1.0),
-            _mm256_set1_pd(2.0),
-        );
+        let c = AccelV::new(k);
         // `acc` is updated in place: the overlapping last vector's forcing terms are read first
         // SAFETY: n >= 4
         let tail = (n % 4 != 0).then(|| unsafe { ld(acc, n - 4) });
@@ -389,40 +526,18 @@ mod avx2 {
                     Some(t) if at == n - 4 => t,
                     _ => ld(acc, at),
                 };
-                let (cpl, d, j) = (ld(i.cpl, at), ld(i.half, at), ld(i.jac, at));
-                // bounded::joint_acc_to_exogenous_with_jacobian, lane by lane
-                let is_zero = _mm256_cmp_pd::<_CMP_EQ_OQ>(cpl, zero);
-                let c = if _mm256_movemask_pd(is_zero) == 0b1111 {
-                    // uncoupled: a zero maps to itself, without the division
-                    cpl
-                } else {
-                    let floor = _mm256_mul_pd(d, _mm256_set1_pd(crate::bounded::JACOBIAN_FLOOR));
-                    // f64::max(j, floor) is floor for a NaN j, as maxpd's second operand
-                    let v = _mm256_div_pd(cpl, _mm256_max_pd(j, floor));
-                    let v = _mm256_and_pd(v, finite(v));
-                    let v = _mm256_and_pd(v, finite(cpl));
-                    _mm256_blendv_pd(v, cpl, is_zero)
-                };
-                let (x, z, g) = (ld(i.x, at), ld(i.z, at), ld(i.g, at));
-                // a = a_z (b_z (g - x) - z) + f + tau^2 c; 0 if not finite; clamped
-                let spring =
-                    _mm256_mul_pd(az, _mm256_sub_pd(_mm256_mul_pd(bz, _mm256_sub_pd(g, x)), z));
-                let a = _mm256_add_pd(_mm256_add_pd(spring, f), _mm256_mul_pd(tau2, c));
-                let a = _mm256_and_pd(a, finite(a));
-                let a = clamp(a, a_lo, a_hi);
-                st(acc, at, a);
-                // Eq. 29: jac ddxi - 2 d t (1 - t t) dxi dxi
-                let t = ld(i.th, at);
-                let dxi = _mm256_mul_pd(z, inv_tau);
-                let ddxi = _mm256_mul_pd(a, inv_tau2);
-                let curv = _mm256_mul_pd(
-                    _mm256_mul_pd(
-                        _mm256_mul_pd(_mm256_mul_pd(two, d), t),
-                        _mm256_sub_pd(one, _mm256_mul_pd(t, t)),
-                    ),
-                    dxi,
+                let (a, dd) = accel4(
+                    &c,
+                    f,
+                    ld(i.cpl, at),
+                    ld(i.half, at),
+                    ld(i.jac, at),
+                    ld(i.x, at),
+                    ld(i.z, at),
+                    ld(i.g, at),
+                    ld(i.th, at),
                 );
-                let dd = _mm256_sub_pd(_mm256_mul_pd(j, ddxi), _mm256_mul_pd(curv, dxi));
+                st(acc, at, a);
                 st(ddy, at, dd);
             }
         }
@@ -439,10 +554,6 @@ mod avx2 {
     ) {
         let n = acc.len();
         assert!(n >= 4 && z.len() == n && x.len() == n);
-        let kv = _mm256_set1_pd(k);
-        let (z_hi, z_lo) = (_mm256_set1_pd(z_max), _mm256_set1_pd(-z_max));
-        let (x_hi, x_lo) = (_mm256_set1_pd(xi_max), _mm256_set1_pd(-xi_max));
-        let zero = _mm256_setzero_pd();
         // `z` and `x` are updated in place: the overlapping last vector's are read first
         // SAFETY: n >= 4
         let tail = (n % 4 != 0).then(|| unsafe { (ld(z, n - 4), ld(x, n - 4)) });
@@ -453,17 +564,56 @@ mod avx2 {
                     Some(t) if at == n - 4 => t,
                     _ => (ld(z, at), ld(x, at)),
                 };
-                let zu = _mm256_add_pd(z0, _mm256_mul_pd(kv, ld(acc, at)));
-                let xi = _mm256_add_pd(x0, _mm256_mul_pd(kv, zu));
-                let zi = clamp(zu, z_lo, z_hi);
-                // past the cap: x on it and z not pointing further out (minpd / maxpd give their
-                // second operand, 0, unless z < 0 / z > 0; the scalar form says the same)
-                let over = _mm256_cmp_pd::<_CMP_GT_OQ>(xi, x_hi);
-                let under = _mm256_cmp_pd::<_CMP_LT_OQ>(xi, x_lo);
-                let zi = _mm256_blendv_pd(zi, _mm256_min_pd(zi, zero), over);
-                let zi = _mm256_blendv_pd(zi, _mm256_max_pd(zi, zero), under);
-                let xi = _mm256_blendv_pd(xi, x_hi, over);
-                let xi = _mm256_blendv_pd(xi, x_lo, under);
+                let (zi, xi) = advance4(k, z_max, xi_max, z0, x0, ld(acc, at));
+                st(z, at, zi);
+                st(x, at, xi);
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn accelerate_and_advance(
+        i: &StepIn<'_>,
+        c: &AccelConsts,
+        k: f64,
+        z_max: f64,
+        xi_max: f64,
+        acc: &mut [f64],
+        ddy: &mut [f64],
+        z: &mut [f64],
+        x: &mut [f64],
+    ) {
+        let n = acc.len();
+        assert!(n >= 4 && ddy.len() == n && z.len() == n && x.len() == n);
+        for s in [i.g, i.cpl, i.half, i.th, i.jac] {
+            assert_eq!(s.len(), n);
+        }
+        let cv = AccelV::new(c);
+        // `acc`, `z` and `x` are updated in place: the overlapping last vector's are read first
+        // SAFETY: n >= 4
+        let tail = (n % 4 != 0).then(|| unsafe { (ld(acc, n - 4), ld(z, n - 4), ld(x, n - 4)) });
+        for at in starts(n) {
+            // SAFETY: every start leaves four lanes inside the slices (asserted lengths)
+            unsafe {
+                let (f, z0, x0) = match tail {
+                    Some(t) if at == n - 4 => t,
+                    _ => (ld(acc, at), ld(z, at), ld(x, at)),
+                };
+                let (a, dd) = accel4(
+                    &cv,
+                    f,
+                    ld(i.cpl, at),
+                    ld(i.half, at),
+                    ld(i.jac, at),
+                    x0,
+                    z0,
+                    ld(i.g, at),
+                    ld(i.th, at),
+                );
+                st(acc, at, a);
+                st(ddy, at, dd);
+                let (zi, xi) = advance4(k, z_max, xi_max, z0, x0, a);
                 st(z, at, zi);
                 st(x, at, xi);
             }
@@ -593,19 +743,7 @@ mod tests {
             scalar::accelerations(&ai, kc, &mut acc_s, &mut ddy_s);
             let (mut acc_v, mut ddy_v) = (acc0.clone(), vec![0.0; n]);
             // SAFETY: as above
-            unsafe {
-                avx2::accelerations(
-                    &ai,
-                    kc.alpha_z,
-                    kc.beta_z,
-                    kc.tau2,
-                    kc.inv_tau,
-                    kc.inv_tau2,
-                    kc.a_max,
-                    &mut acc_v,
-                    &mut ddy_v,
-                )
-            };
+            unsafe { avx2::accelerations(&ai, &kc, &mut acc_v, &mut ddy_v) };
             same_bits(&acc_s, &acc_v, "acc", n);
             same_bits(&ddy_s, &ddy_v, "ddy", n);
             let (mut zs, mut xs) = (z.clone(), x.clone());
@@ -615,6 +753,26 @@ mod tests {
             unsafe { avx2::advance(2e-3, 50.0, 15.0, &acc_s, &mut zv, &mut xv) };
             same_bits(&zs, &zv, "z", n);
             same_bits(&xs, &xv, "x", n);
+            // both in one pass, as a step without kinematic limits takes them
+            let si = StepIn {
+                g: &g,
+                cpl: &cpl,
+                half: &half,
+                th,
+                jac,
+            };
+            let (mut acc_f, mut ddy_f, mut zf, mut xf) =
+                (acc0.clone(), vec![0.0; n], z.clone(), x.clone());
+            // SAFETY: as above
+            unsafe {
+                avx2::accelerate_and_advance(
+                    &si, &kc, 2e-3, 50.0, 15.0, &mut acc_f, &mut ddy_f, &mut zf, &mut xf,
+                )
+            };
+            same_bits(&acc_s, &acc_f, "fused acc", n);
+            same_bits(&ddy_s, &ddy_f, "fused ddy", n);
+            same_bits(&zs, &zf, "fused z", n);
+            same_bits(&xs, &xf, "fused x", n);
             // the forcing scale (kf, ka as DofScaling gives them: 1, 0 or 0, 1 / amplitude)
             let kf: Vec<f64> = (0..n).map(|k| (k % 2) as f64).collect();
             let ka: Vec<f64> = (0..n)
