@@ -489,30 +489,36 @@ impl Integrator {
         self.limits.is_some() && self.kin.is_none() && dt.is_finite() && dt > 0.0
     }
 
+    /// The scalars of a CDMP's accelerations (`tau^2`, `1 / tau`, `1 / tau^2`, the cap on `a`).
+    #[inline(always)]
+    fn accel_consts(&self) -> lanes::AccelConsts {
+        let tau2 = self.tau * self.tau;
+        let inv_tau = self.inv_tau;
+        lanes::AccelConsts {
+            alpha_z: self.alpha_z,
+            beta_z: self.beta_z,
+            tau2,
+            inv_tau,
+            inv_tau2: inv_tau * inv_tau,
+            a_max: DDXI_MAX * tau2,
+        }
+    }
+
     /// [`Self::accelerations`] then [`Self::advance`] of a CDMP without kinematic limits, in one
     /// pass over the DoFs (the same values).
     #[inline(always)]
     fn accelerate_and_advance(&mut self, dt: f64) {
         let n = self.n;
-        let tau2 = self.tau * self.tau;
-        let inv_tau = self.inv_tau;
         let k = dt / self.tau;
         lanes::accelerate_and_advance(
-            &lanes::StepIn {
+            &lanes::AccelIn {
                 g: &self.g[..n],
                 cpl: &self.cpl[..n],
                 half: &self.half[..n],
                 th: &self.th[..n],
                 jac: &self.jac[..n],
             },
-            lanes::AccelConsts {
-                alpha_z: self.alpha_z,
-                beta_z: self.beta_z,
-                tau2,
-                inv_tau,
-                inv_tau2: inv_tau * inv_tau,
-                a_max: DDXI_MAX * tau2,
-            },
+            self.accel_consts(),
             k,
             DXI_MAX * self.tau,
             XI_MAX,
@@ -629,26 +635,17 @@ impl Integrator {
         let inv_tau2 = inv_tau * inv_tau;
         let (az, bz) = (self.alpha_z, self.beta_z);
         let (x, z, g, cpl) = (&self.x[..n], &self.z[..n], &self.g[..n], &self.cpl[..n]);
+        let consts = self.accel_consts();
         let (acc, ddy) = (&mut self.acc[..n], &mut self.ddy[..n]);
         if self.limits.is_some() {
             let input = lanes::AccelIn {
-                x,
-                z,
                 g,
                 cpl,
                 half: &self.half[..n],
                 th: &self.th[..n],
                 jac: &self.jac[..n],
             };
-            let k = lanes::AccelConsts {
-                alpha_z: az,
-                beta_z: bz,
-                tau2,
-                inv_tau,
-                inv_tau2,
-                a_max: DDXI_MAX * tau2,
-            };
-            lanes::accelerations(&input, k, acc, ddy);
+            lanes::accelerations(&input, x, z, consts, acc, ddy);
         } else {
             for i in 0..n {
                 let c = if cpl[i].is_finite() { cpl[i] } else { 0.0 };

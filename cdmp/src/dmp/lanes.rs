@@ -30,19 +30,9 @@ pub(crate) struct JointStateOut<'a> {
     pub dy: &'a mut [f64],
 }
 
-/// Inputs of [`accelerations`] (slices of length `n`).
+/// The inputs of [`accelerations`] and [`accelerate_and_advance`] besides the state `x`, `z`
+/// (slices of length `n`).
 pub(crate) struct AccelIn<'a> {
-    pub x: &'a [f64],
-    pub z: &'a [f64],
-    pub g: &'a [f64],
-    pub cpl: &'a [f64],
-    pub half: &'a [f64],
-    pub th: &'a [f64],
-    pub jac: &'a [f64],
-}
-
-/// The read-only inputs of [`accelerate_and_advance`] (its state `x`, `z` is updated in place).
-pub(crate) struct StepIn<'a> {
     pub g: &'a [f64],
     pub cpl: &'a [f64],
     pub half: &'a [f64],
@@ -98,14 +88,21 @@ pub(crate) fn joint_state(
 /// The DMP-space accelerations into `acc` (holding the forcing terms on entry) and Eq. 29's
 /// joint accelerations into `ddy`.
 #[inline(always)]
-pub(crate) fn accelerations(i: &AccelIn<'_>, k: AccelConsts, acc: &mut [f64], ddy: &mut [f64]) {
+pub(crate) fn accelerations(
+    i: &AccelIn<'_>,
+    x: &[f64],
+    z: &[f64],
+    k: AccelConsts,
+    acc: &mut [f64],
+    ddy: &mut [f64],
+) {
     #[cfg(target_arch = "x86_64")]
     if avx2_for(acc.len()) {
         // SAFETY: as in joint_state
-        unsafe { avx2::accelerations(i, &k, acc, ddy) };
+        unsafe { avx2::accelerations(i, x, z, &k, acc, ddy) };
         return;
     }
-    scalar::accelerations(i, k, acc, ddy);
+    scalar::accelerations(i, x, z, k, acc, ddy);
 }
 
 /// [`accelerations`] then [`advance`] by `k = dt / tau`, in one pass over the DoFs (the step
@@ -113,7 +110,7 @@ pub(crate) fn accelerations(i: &AccelIn<'_>, k: AccelConsts, acc: &mut [f64], dd
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn accelerate_and_advance(
-    i: &StepIn<'_>,
+    i: &AccelIn<'_>,
     c: AccelConsts,
     k: f64,
     z_max: f64,
@@ -129,16 +126,7 @@ pub(crate) fn accelerate_and_advance(
         unsafe { avx2::accelerate_and_advance(i, &c, k, z_max, xi_max, acc, ddy, z, x) };
         return;
     }
-    let ai = AccelIn {
-        x,
-        z,
-        g: i.g,
-        cpl: i.cpl,
-        half: i.half,
-        th: i.th,
-        jac: i.jac,
-    };
-    scalar::accelerations(&ai, c, acc, ddy);
+    scalar::accelerations(i, x, z, c, acc, ddy);
     scalar::advance(k, z_max, xi_max, acc, z, x);
 }
 
@@ -219,9 +207,16 @@ mod scalar {
     }
 
     #[inline(always)]
-    pub(super) fn accelerations(i: &AccelIn<'_>, k: AccelConsts, acc: &mut [f64], ddy: &mut [f64]) {
+    pub(super) fn accelerations(
+        i: &AccelIn<'_>,
+        x: &[f64],
+        z: &[f64],
+        k: AccelConsts,
+        acc: &mut [f64],
+        ddy: &mut [f64],
+    ) {
         let n = acc.len();
-        let (x, z, g, cpl) = (&i.x[..n], &i.z[..n], &i.g[..n], &i.cpl[..n]);
+        let (x, z, g, cpl) = (&x[..n], &z[..n], &i.g[..n], &i.cpl[..n]);
         let (d, th, jac, ddy) = (&i.half[..n], &i.th[..n], &i.jac[..n], &mut ddy[..n]);
         let (az, bz, tau2, a_max) = (k.alpha_z, k.beta_z, k.tau2, k.a_max);
         for q in 0..n {
@@ -273,7 +268,7 @@ mod scalar {
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{AccelConsts, AccelIn, JointStateIn, JointStateOut, StepIn};
+    use super::{AccelConsts, AccelIn, JointStateIn, JointStateOut};
     use crate::fastmath::avx2::tanh4;
     use std::arch::x86_64::*;
 
@@ -505,13 +500,15 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn accelerations(
         i: &AccelIn<'_>,
+        x: &[f64],
+        z: &[f64],
         k: &AccelConsts,
         acc: &mut [f64],
         ddy: &mut [f64],
     ) {
         let n = acc.len();
         assert!(n >= 4);
-        for s in [i.x, i.z, i.g, i.cpl, i.half, i.th, i.jac] {
+        for s in [x, z, i.g, i.cpl, i.half, i.th, i.jac] {
             assert_eq!(s.len(), n);
         }
         assert_eq!(ddy.len(), n);
@@ -532,8 +529,8 @@ mod avx2 {
                     ld(i.cpl, at),
                     ld(i.half, at),
                     ld(i.jac, at),
-                    ld(i.x, at),
-                    ld(i.z, at),
+                    ld(x, at),
+                    ld(z, at),
                     ld(i.g, at),
                     ld(i.th, at),
                 );
@@ -574,7 +571,7 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
     pub(super) unsafe fn accelerate_and_advance(
-        i: &StepIn<'_>,
+        i: &AccelIn<'_>,
         c: &AccelConsts,
         k: f64,
         z_max: f64,
@@ -723,8 +720,6 @@ mod tests {
             }
             let [th, jac, _, _] = &outs[0];
             let ai = AccelIn {
-                x: &x,
-                z: &z,
                 g: &g,
                 cpl: &cpl,
                 half: &half,
@@ -740,10 +735,10 @@ mod tests {
                 a_max: 1e5,
             };
             let (mut acc_s, mut ddy_s) = (acc0.clone(), vec![0.0; n]);
-            scalar::accelerations(&ai, kc, &mut acc_s, &mut ddy_s);
+            scalar::accelerations(&ai, &x, &z, kc, &mut acc_s, &mut ddy_s);
             let (mut acc_v, mut ddy_v) = (acc0.clone(), vec![0.0; n]);
             // SAFETY: as above
-            unsafe { avx2::accelerations(&ai, &kc, &mut acc_v, &mut ddy_v) };
+            unsafe { avx2::accelerations(&ai, &x, &z, &kc, &mut acc_v, &mut ddy_v) };
             same_bits(&acc_s, &acc_v, "acc", n);
             same_bits(&ddy_s, &ddy_v, "ddy", n);
             let (mut zs, mut xs) = (z.clone(), x.clone());
@@ -754,19 +749,12 @@ mod tests {
             same_bits(&zs, &zv, "z", n);
             same_bits(&xs, &xv, "x", n);
             // both in one pass, as a step without kinematic limits takes them
-            let si = StepIn {
-                g: &g,
-                cpl: &cpl,
-                half: &half,
-                th,
-                jac,
-            };
             let (mut acc_f, mut ddy_f, mut zf, mut xf) =
                 (acc0.clone(), vec![0.0; n], z.clone(), x.clone());
             // SAFETY: as above
             unsafe {
                 avx2::accelerate_and_advance(
-                    &si, &kc, 2e-3, 50.0, 15.0, &mut acc_f, &mut ddy_f, &mut zf, &mut xf,
+                    &ai, &kc, 2e-3, 50.0, 15.0, &mut acc_f, &mut ddy_f, &mut zf, &mut xf,
                 )
             };
             same_bits(&acc_s, &acc_f, "fused acc", n);
