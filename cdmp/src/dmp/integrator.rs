@@ -465,7 +465,7 @@ impl Integrator {
     /// outputs. For a CDMP `tanh(xi)` is computed once per DoF and reused (Eq. 27-29 and the
     /// inverse Jacobian of the coupling term). The forcing terms come first: they depend on the
     /// phase only, so their long chain (exponentials, normalisation, dot products) starts at once
-    /// and the state's (`tanh`, Jacobian) runs beside it (a CDMP step 1.43x -> 1.33x a DMP step).
+    /// and the state's (`tanh`, Jacobian) runs beside it.
     #[inline(always)]
     fn evaluate<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
         self.evaluate_state(coupling);

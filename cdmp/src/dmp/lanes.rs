@@ -2,7 +2,8 @@
 //!
 //! Each function is the integrator's scalar loop, lane for lane: the same operations in the same
 //! order without fused multiply-adds, comparisons and blends in place of branches (the same
-//! results, NaN included), so a CDMP's references do not depend on the CPU. Vectors cover DoFs
+//! results; a NaN for a NaN, whose payload may differ and which the integrator maps to 0), so a
+//! CDMP's references do not depend on the CPU. Vectors cover DoFs
 //! `0..4, 4..8, ...`; the last one overlaps the one before when `n` is not a multiple of four
 //! (`n - 4..n`: its lanes are computed twice, alike), and the values a function updates in place
 //! are read for it before anything is written. Used for `n >= 4` on CPUs with AVX2; the scalar
