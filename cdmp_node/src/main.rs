@@ -51,7 +51,31 @@ enum ToyArg {
     Steep,
 }
 
+/// Keeps freed memory in the process instead of returning it to the kernel at once.
+///
+/// glibc trims the top of its heap as soon as more than 128 KiB there is free, and maps blocks
+/// from 128 KiB up (a threshold it raises as such blocks are freed) afresh. A rollout allocates
+/// and frees its trajectory (336 KiB for 2000 steps of 7 DoFs) and the planner, the learner and
+/// the benchmarks roll out thousands of times, so each rollout faulted its pages back in: 12
+/// page faults per 2000-step rollout, 10-35 % of its time on our 2-core VM (a page fault costs
+/// more there when the host is busy). Freed memory up to 64 MiB is now kept, and blocks up to
+/// 16 MiB come from the heap. A `GLIBC_TUNABLES` setting of malloc's own takes precedence.
+fn tune_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        let user_set = std::env::var("GLIBC_TUNABLES").is_ok_and(|t| t.contains("glibc.malloc."));
+        if !user_set {
+            // SAFETY: mallopt only sets malloc's parameters; it runs before any other thread
+            unsafe {
+                libc::mallopt(libc::M_TRIM_THRESHOLD, 64 << 20);
+                libc::mallopt(libc::M_MMAP_THRESHOLD, 16 << 20);
+            }
+        }
+    }
+}
+
 fn main() -> Result<()> {
+    tune_allocator();
     // `--ros-args ... [--]` sections (the standard ROS 2 command line) are for the node
     let mut argv = std::env::args();
     let program = argv.next().unwrap_or_else(|| "cdmp".into());

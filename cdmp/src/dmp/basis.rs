@@ -188,6 +188,12 @@ impl Basis {
         for v in win.iter() {
             sum += *v;
         }
+        Self::scale_window(win, sum);
+    }
+
+    /// The rest of [`Basis::normalize_window`] once the window's `sum` is known.
+    #[inline]
+    pub(crate) fn scale_window(win: &mut [f64], sum: f64) {
         let inv = 1.0 / sum;
         for v in win.iter_mut() {
             *v *= inv;

@@ -86,6 +86,83 @@ fn forcing_dots(phi: &[f64], wt: &[f64], n_basis: usize, lo: usize, out: &mut [f
     forcing_dots_generic(phi, wt, n_basis, lo, out)
 }
 
+/// The sums of the windows' exponentials (the evaluations of `rows` whose activations are in
+/// `args`; 0 for the others), each in index order as [`Basis::normalize_window`] sums them, four
+/// windows at a time: four independent chains of additions instead of one.
+fn window_sums(args: &[f64], rows: &[(usize, usize, Option<usize>)], sums: &mut [f64]) {
+    let win = |r: usize| -> &[f64] {
+        match rows[r] {
+            (lo, hi, Some(off)) => &args[off..off + hi - lo],
+            _ => &[],
+        }
+    };
+    let m = rows.len().min(sums.len());
+    let mut r = 0;
+    while r + 4 <= m {
+        let w = [win(r), win(r + 1), win(r + 2), win(r + 3)];
+        let common = w.iter().map(|v| v.len()).min().unwrap_or(0);
+        let mut acc = [0.0f64; 4];
+        let (w0, w1, w2, w3) = (
+            &w[0][..common],
+            &w[1][..common],
+            &w[2][..common],
+            &w[3][..common],
+        );
+        for (((&a, &b), &c), &d) in w0.iter().zip(w1).zip(w2).zip(w3) {
+            acc[0] += a;
+            acc[1] += b;
+            acc[2] += c;
+            acc[3] += d;
+        }
+        for q in 0..4 {
+            for &v in &w[q][common..] {
+                acc[q] += v;
+            }
+            sums[r + q] = acc[q];
+        }
+        r += 4;
+    }
+    for (r, out) in sums.iter_mut().enumerate().take(m).skip(r) {
+        let mut acc = 0.0;
+        for &v in win(r) {
+            acc += v;
+        }
+        *out = acc;
+    }
+}
+
+/// Appends `src` to `v` with a few vector moves instead of a call to `memcpy` (the state of one
+/// sample is a handful of values: the call would cost more than the copy).
+#[inline(always)]
+fn extend_short(v: &mut Vec<f64>, src: &[f64]) {
+    let n = src.len();
+    v.reserve(n);
+    let len = v.len();
+    let dst = &mut v.spare_capacity_mut()[..n];
+    let copy4 = |dst: &mut [std::mem::MaybeUninit<f64>], i: usize| {
+        let a: [f64; 4] = src[i..i + 4].try_into().expect("four values");
+        for (d, a) in dst[i..i + 4].iter_mut().zip(a) {
+            d.write(a);
+        }
+    };
+    if n >= 4 {
+        // chunks of four, the last one overlapping the one before
+        let mut i = 0;
+        while i + 4 < n {
+            copy4(dst, i);
+            i += 4;
+        }
+        copy4(dst, n - 4);
+    } else {
+        for (d, &a) in dst.iter_mut().zip(src) {
+            d.write(a);
+        }
+    }
+    // SAFETY: the `n` values after `len` are within the capacity reserved above and were all
+    // written just above
+    unsafe { v.set_len(len + n) };
+}
+
 /// The weights (row-major `n x n_basis`) in the blocked transposed layout of [`forcing_dots`].
 fn transpose_weights(w: &[f64], n: usize, n_basis: usize, wt: &mut Vec<f64>) {
     wt.clear();
@@ -508,8 +585,20 @@ impl Integrator {
     /// pass over the DoFs (the same values).
     #[inline(always)]
     fn accelerate_and_advance(&mut self, dt: f64) {
+        self.accelerate_and_advance_in(dt, None);
+    }
+
+    /// [`Self::accelerate_and_advance`] with the forcing terms in `acc` (then the accelerations)
+    /// instead of the integrator's own when given.
+    #[inline(always)]
+    fn accelerate_and_advance_in(&mut self, dt: f64, acc: Option<&mut [f64]>) {
         let n = self.n;
         let k = dt / self.tau;
+        let consts = self.accel_consts();
+        let acc = match acc {
+            Some(a) => &mut a[..n],
+            None => &mut self.acc[..n],
+        };
         lanes::accelerate_and_advance(
             &lanes::AccelIn {
                 g: &self.g[..n],
@@ -518,16 +607,45 @@ impl Integrator {
                 th: &self.th[..n],
                 jac: &self.jac[..n],
             },
-            self.accel_consts(),
+            consts,
             k,
             DXI_MAX * self.tau,
             XI_MAX,
-            &mut self.acc[..n],
+            acc,
             &mut self.ddy[..n],
             &mut self.z[..n],
             &mut self.x[..n],
         );
         self.advance_clocks(dt, k);
+    }
+
+    /// [`Self::accelerations`] then [`Self::advance`] of a plain DMP in one pass over the DoFs,
+    /// the forcing terms read from `f` (the same values; `acc` is left as it was).
+    #[inline(always)]
+    fn dmp_accelerate_and_advance(&mut self, f: &[f64], dt: f64) {
+        let n = self.n;
+        let k = dt / self.tau;
+        self.update_decay(dt, k);
+        let eg = self.decay.1;
+        let tau2 = self.tau * self.tau;
+        let inv_tau2 = self.inv_tau * self.inv_tau;
+        let (az, bz) = (self.alpha_z, self.beta_z);
+        let (f, cpl, g0) = (&f[..n], &self.cpl[..n], &self.g0[..n]);
+        let (x, z, g) = (&mut self.x[..n], &mut self.z[..n], &mut self.g[..n]);
+        let ddy = &mut self.ddy[..n];
+        for i in 0..n {
+            let c = if cpl[i].is_finite() { cpl[i] } else { 0.0 };
+            let mut a = az * (bz * (g[i] - x[i]) - z[i]) + f[i] + tau2 * c;
+            if !a.is_finite() {
+                a = 0.0;
+            }
+            ddy[i] = a * inv_tau2;
+            let zi = z[i] + k * a;
+            z[i] = zi;
+            x[i] += k * zi;
+            g[i] = g0[i] + (g[i] - g0[i]) * eg;
+        }
+        self.advance_phase(dt);
     }
 
     /// Joint-space position and velocity (and the Jacobian `d (1 - tanh^2 xi)` of a CDMP) of
@@ -683,9 +801,11 @@ impl Integrator {
         let mut forcing = vec![0.0; GRID_BLOCK * n];
         let mut scale = vec![0.0; GRID_BLOCK * n];
         let mut args: Vec<f64> = Vec::new();
+        let mut sums = vec![0.0; GRID_BLOCK];
         // per evaluation: window and where its activations are (None: the phase table)
         let mut rows: Vec<(usize, usize, Option<usize>)> = Vec::with_capacity(GRID_BLOCK);
         let mut g = self.g.clone();
+        let (mut sample, mut sub) = (0usize, 0usize);
         let mut e0 = 0;
         while e0 <= total {
             let m = GRID_BLOCK.min(total + 1 - e0);
@@ -695,6 +815,9 @@ impl Integrator {
             let (mut s, mut window, mut step_k) = (self.s, self.window, self.step_k);
             let mut table = self.table.clone();
             g.copy_from_slice(&self.g);
+            let g = &mut g[..n];
+            let (kf, ka) = (&self.k_fixed[..n], &self.k_inv_amp[..n]);
+            let (x0, g0) = (&self.x0[..n], &self.g0[..n]);
             for r in 0..m {
                 match table.as_ref().filter(|t| step_k < t.len()) {
                     Some(t) => {
@@ -713,13 +836,13 @@ impl Integrator {
                     }
                 }
                 let sc = &mut scale[r * n..(r + 1) * n];
-                for (i, v) in sc.iter_mut().enumerate() {
-                    *v = s * (self.k_fixed[i] + (g[i] - self.x0[i]) * self.k_inv_amp[i]);
+                for i in 0..n {
+                    sc[i] = s * (kf[i] + (g[i] - x0[i]) * ka[i]);
                 }
                 // the advance that follows this evaluation (none after the last)
                 if e0 + r < total {
-                    for (gi, &g0) in g.iter_mut().zip(&self.g0) {
-                        *gi = g0 + (*gi - g0) * eg;
+                    for i in 0..n {
+                        g[i] = g0[i] + (g[i] - g0[i]) * eg;
                     }
                     s *= es;
                     if let Some(t) = &table {
@@ -732,6 +855,7 @@ impl Integrator {
                 }
             }
             crate::fastmath::exp_batch(&mut args);
+            window_sums(&args, &rows, &mut sums[..m]);
             self.refresh_transposed_weights();
             let nb = self.n_basis;
             for (r, &(lo, hi, off)) in rows.iter().enumerate() {
@@ -739,7 +863,7 @@ impl Integrator {
                 match off {
                     Some(off) => {
                         let win = &mut args[off..off + hi - lo];
-                        Basis::normalize_window(win);
+                        Basis::scale_window(win, sums[r]);
                         forcing_dots(win, &self.weights_t, nb, lo, f);
                     }
                     None => {
@@ -755,12 +879,16 @@ impl Integrator {
             // pass 2: the state
             for r in 0..m {
                 let e = e0 + r;
+                let f = &mut forcing[r * n..(r + 1) * n];
                 self.joint_state();
                 self.couple(coupling);
-                self.acc[..n].copy_from_slice(&forcing[r * n..(r + 1) * n]);
-                if e < total && self.fused_step(h) {
-                    self.accelerate_and_advance(h);
+                if e < total && self.limits.is_none() {
+                    self.dmp_accelerate_and_advance(f, h);
+                } else if e < total && self.fused_step(h) {
+                    // the forcing terms become the accelerations in place
+                    self.accelerate_and_advance_in(h, Some(f));
                 } else {
+                    self.acc[..n].copy_from_slice(f);
                     self.accelerations();
                     if e < total {
                         if self.kin.is_some() {
@@ -774,11 +902,18 @@ impl Integrator {
                         }
                     }
                 }
-                if e % substeps == 0 {
-                    tr.times.push((e / substeps) as f64 * sample_dt);
-                    tr.positions.extend_from_slice(&self.y);
-                    tr.velocities.extend_from_slice(&self.dy);
-                    tr.accelerations.extend_from_slice(&self.ddy);
+                // e is sample `sample` and `sub` steps after it (no division per step)
+                let sampled = sub == 0;
+                sub += 1;
+                if sub == substeps {
+                    sub = 0;
+                }
+                if sampled {
+                    tr.times.push(sample as f64 * sample_dt);
+                    sample += 1;
+                    extend_short(&mut tr.positions, &self.y);
+                    extend_short(&mut tr.velocities, &self.dy);
+                    extend_short(&mut tr.accelerations, &self.ddy);
                 }
             }
             self.window = window;
@@ -860,6 +995,30 @@ impl Integrator {
             self.g[i] = self.g0[i] + (self.g[i] - self.g0[i]) * eg;
         }
         self.s *= es;
+        self.t += dt;
+        if let Some(tab) = &self.table {
+            if dt == tab.dt() {
+                self.step_k += 1;
+            } else {
+                // off the grid from here on
+                self.table = None;
+            }
+        }
+    }
+
+    /// The goal and phase systems' factors for a step of `dt` (`k = dt / tau`), kept from the
+    /// last step when `dt` is the same.
+    #[inline(always)]
+    fn update_decay(&mut self, dt: f64, k: f64) {
+        if dt != self.decay.0 {
+            self.decay = (dt, (-self.alpha_g * k).exp(), (-self.alpha_s * k).exp());
+        }
+    }
+
+    /// The rest of [`Self::advance_clocks`] after the goal system: phase, time, the table's step.
+    #[inline(always)]
+    fn advance_phase(&mut self, dt: f64) {
+        self.s *= self.decay.2;
         self.t += dt;
         if let Some(tab) = &self.table {
             if dt == tab.dt() {
