@@ -180,6 +180,23 @@ impl Basis {
         }
     }
 
+    /// [`Basis::window_exponents`] appended to `out` (no zeros written first).
+    #[inline]
+    pub(crate) fn push_window_exponents(
+        &self,
+        s: f64,
+        lo: usize,
+        hi: usize,
+        e_min: f64,
+        out: &mut Vec<f64>,
+    ) {
+        let (c, w) = (&self.centres[lo..hi], &self.widths[lo..hi]);
+        out.extend(c.iter().zip(w).map(|(&c, &w)| {
+            let d = s - c;
+            e_min - w * d * d
+        }));
+    }
+
     /// The window's normalised activations from its exponentials (in place), summed in index
     /// order.
     #[inline]

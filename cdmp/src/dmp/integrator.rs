@@ -785,7 +785,50 @@ impl Integrator {
     /// goal systems do not depend on the state, so their activations, exponentials and dot
     /// products are independent of each other and pipeline), then the state one step at a
     /// time. Consumes the integrator (its activations are not kept).
+    ///
+    /// Compiled for AVX2 too when the CPU has it (the loops over DoFs and kernels then take
+    /// four values at a time): the same bits, as no multiplication and addition are fused.
     pub(crate) fn run_grid<C: Coupling + ?Sized>(
+        self,
+        h: f64,
+        steps: usize,
+        substeps: usize,
+        sample_dt: f64,
+        coupling: &mut C,
+        tr: &mut Trajectory,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above)
+                unsafe { self.run_grid_avx2(h, steps, substeps, sample_dt, coupling, tr) };
+                return;
+            }
+        }
+        self.run_grid_generic(h, steps, substeps, sample_dt, coupling, tr)
+    }
+
+    /// [`Self::run_grid_generic`] compiled for AVX2 (no FMA: the same bits).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_grid_avx2<C: Coupling + ?Sized>(
+        self,
+        h: f64,
+        steps: usize,
+        substeps: usize,
+        sample_dt: f64,
+        coupling: &mut C,
+        tr: &mut Trajectory,
+    ) {
+        self.run_grid_generic(h, steps, substeps, sample_dt, coupling, tr)
+    }
+
+    /// [`Self::run_grid`] for any CPU.
+    #[inline(always)]
+    fn run_grid_generic<C: Coupling + ?Sized>(
         mut self,
         h: f64,
         steps: usize,
@@ -828,9 +871,8 @@ impl Integrator {
                     None => {
                         let (lo, hi, e_min) = self.basis.find_window(s, window);
                         let off = args.len();
-                        args.resize(off + hi - lo, 0.0);
                         self.basis
-                            .window_exponents(s, lo, hi, e_min, &mut args[off..]);
+                            .push_window_exponents(s, lo, hi, e_min, &mut args);
                         rows.push((lo, hi, Some(off)));
                         window = (lo, hi);
                     }
