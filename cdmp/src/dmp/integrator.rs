@@ -1144,6 +1144,68 @@ mod tests {
     use super::*;
 
     #[test]
+    fn window_sums_give_the_bits_of_the_sequential_sums() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut r = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for case in 0..400 {
+            let m = 1 + (r() * 37.0) as usize;
+            let (mut args, mut rows) = (Vec::new(), Vec::new());
+            for _ in 0..m {
+                if r() < 0.2 {
+                    rows.push((0, 3, None));
+                    continue;
+                }
+                let lo = (r() * 20.0) as usize;
+                let len = (r() * 15.0) as usize;
+                rows.push((lo, lo + len, Some(args.len())));
+                // exponentials of all magnitudes, underflowed ones (0) and subnormals among them
+                args.extend((0..len).map(|_| (-800.0 * r() * r()).exp()));
+            }
+            let mut sums = vec![f64::NAN; m];
+            window_sums(&args, &rows, &mut sums);
+            for (k, &(lo, hi, off)) in rows.iter().enumerate() {
+                let mut want = 0.0;
+                if let Some(off) = off {
+                    let mut win = args[off..off + hi - lo].to_vec();
+                    for v in &win {
+                        want += *v;
+                    }
+                    // and normalize_window divides by that sum
+                    let mut scaled = win.clone();
+                    Basis::scale_window(&mut scaled, sums[k]);
+                    Basis::normalize_window(&mut win);
+                    assert!(win
+                        .iter()
+                        .zip(&scaled)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()));
+                }
+                assert_eq!(sums[k].to_bits(), want.to_bits(), "case {case} row {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn extend_short_appends_like_extend_from_slice() {
+        for n in 0..=21 {
+            for before in [0usize, 1, 5] {
+                let src: Vec<f64> = (0..n).map(|i| i as f64 * 1.5 - 3.0).collect();
+                let mut a: Vec<f64> = (0..before).map(|i| -(i as f64)).collect();
+                let mut b = a.clone();
+                // no capacity reserved: extend_short reserves itself
+                a.shrink_to_fit();
+                extend_short(&mut a, &src);
+                b.extend_from_slice(&src);
+                assert_eq!(a, b, "n={n} before={before}");
+            }
+        }
+    }
+
+    #[test]
     fn forcing_dots_give_the_bits_of_the_scalar_dot_product_for_any_size() {
         let mut seed = 0x2545_f491_4f6c_dd1du64;
         let mut r = || {
