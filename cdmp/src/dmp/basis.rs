@@ -111,7 +111,7 @@ impl Basis {
 
     /// The window `(lo, hi)` of phase `s` searched from `prev` (see
     /// [`Basis::normalized_window`]), and the smallest exponent.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn find_window(&self, s: f64, prev: (usize, usize)) -> (usize, usize, f64) {
         let n = self.centres.len();
         let hint = (prev.0 + prev.1) / 2;

@@ -31,6 +31,20 @@ const LANES: usize = 8;
 /// vectorised across DoFs, each lane rounds exactly as the scalar loop would.
 #[inline(always)]
 fn forcing_dots_generic(phi: &[f64], wt: &[f64], n_basis: usize, lo: usize, out: &mut [f64]) {
+    forcing_dots_scaled(phi, wt, n_basis, lo, None, out)
+}
+
+/// [`forcing_dots_generic`], each result then multiplied by `scale[i]` when given (the same
+/// bits as multiplying afterwards, without storing and reloading the dot products).
+#[inline(always)]
+fn forcing_dots_scaled(
+    phi: &[f64],
+    wt: &[f64],
+    n_basis: usize,
+    lo: usize,
+    scale: Option<&[f64]>,
+    out: &mut [f64],
+) {
     let len = phi.len();
     let chunks = len / 4;
     for (b, out) in out.chunks_mut(LANES).enumerate() {
@@ -57,8 +71,18 @@ fn forcing_dots_generic(phi: &[f64], wt: &[f64], n_basis: usize, lo: usize, out:
                 tail[q] += p * r[q];
             }
         }
-        for (q, o) in out.iter_mut().enumerate() {
-            *o = (acc[0][q] + acc[1][q]) + (acc[2][q] + acc[3][q]) + tail[q];
+        match scale {
+            Some(c) => {
+                let c = &c[b * LANES..b * LANES + out.len()];
+                for (q, (o, &c)) in out.iter_mut().zip(c).enumerate() {
+                    *o = ((acc[0][q] + acc[1][q]) + (acc[2][q] + acc[3][q]) + tail[q]) * c;
+                }
+            }
+            None => {
+                for (q, o) in out.iter_mut().enumerate() {
+                    *o = (acc[0][q] + acc[1][q]) + (acc[2][q] + acc[3][q]) + tail[q];
+                }
+            }
         }
     }
 }
@@ -902,20 +926,19 @@ impl Integrator {
             let nb = self.n_basis;
             for (r, &(lo, hi, off)) in rows.iter().enumerate() {
                 let f = &mut forcing[r * n..(r + 1) * n];
+                // (the generic form inlined here: compiled for AVX2 with this loop)
+                let sc = Some(&scale[r * n..(r + 1) * n]);
                 match off {
                     Some(off) => {
                         let win = &mut args[off..off + hi - lo];
                         Basis::scale_window(win, sums[r]);
-                        forcing_dots(win, &self.weights_t, nb, lo, f);
+                        forcing_dots_scaled(win, &self.weights_t, nb, lo, sc, f);
                     }
                     None => {
                         let t = self.table.as_ref().expect("rows from the table have one");
                         let (_, _, v) = t.row(self.step_k + r);
-                        forcing_dots(v, &self.weights_t, nb, lo, f);
+                        forcing_dots_scaled(v, &self.weights_t, nb, lo, sc, f);
                     }
-                }
-                for (v, &c) in f.iter_mut().zip(&scale[r * n..(r + 1) * n]) {
-                    *v *= c;
                 }
             }
             // pass 2: the state
