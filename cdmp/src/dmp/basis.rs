@@ -92,7 +92,7 @@ impl Basis {
     /// bounds move by a kernel at most, so a few exponents decide the new ones); the same
     /// window and values for any `prev`. `out` outside the window is left as it was (the
     /// integrator clears only what its previous window set).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn normalized_window(
         &self,
         s: f64,
