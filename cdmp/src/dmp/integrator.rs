@@ -1009,6 +1009,44 @@ impl Integrator {
     ///
     /// Non-allocating. A non-finite or non-positive `dt` does not advance the state.
     pub fn step<C: Coupling + ?Sized>(&mut self, dt: f64, coupling: &mut C) -> StepOutput<'_> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above)
+                unsafe { self.step_state_avx2(dt, coupling) };
+                return self.step_output(dt);
+            }
+        }
+        self.step_state(dt, coupling);
+        self.step_output(dt)
+    }
+
+    /// [`Self::step_state`] compiled for AVX2 (no FMA: the same bits), the vector forms of
+    /// [`lanes`] inlined into it.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn step_state_avx2<C: Coupling + ?Sized>(&mut self, dt: f64, coupling: &mut C) {
+        self.step_state(dt, coupling)
+    }
+
+    /// What [`Self::step`] returns after its state update.
+    #[inline(always)]
+    fn step_output(&self, dt: f64) -> StepOutput<'_> {
+        StepOutput {
+            t: self.t - if dt.is_finite() && dt > 0.0 { dt } else { 0.0 },
+            s: self.s,
+            y: &self.y,
+            dy: &self.dy,
+            ddy: &self.ddy,
+        }
+    }
+
+    /// [`Self::step`]'s evaluation and advance.
+    #[inline(always)]
+    fn step_state<C: Coupling + ?Sized>(&mut self, dt: f64, coupling: &mut C) {
         self.evaluate_state(coupling);
         if self.fused_step(dt) {
             self.accelerate_and_advance(dt);
@@ -1021,13 +1059,6 @@ impl Integrator {
                     self.advance(dt);
                 }
             }
-        }
-        StepOutput {
-            t: self.t - if dt.is_finite() && dt > 0.0 { dt } else { 0.0 },
-            s: self.s,
-            y: &self.y,
-            dy: &self.dy,
-            ddy: &self.ddy,
         }
     }
 
