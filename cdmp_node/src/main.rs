@@ -57,9 +57,9 @@ enum ToyArg {
 /// from 128 KiB up (a threshold it raises as such blocks are freed) afresh. A rollout allocates
 /// and frees its trajectory (336 KiB for 2000 steps of 7 DoFs) and the planner, the learner and
 /// the benchmarks roll out thousands of times, so each rollout faulted its pages back in: 12
-/// page faults per 2000-step rollout, 10-35 % of its time on our 2-core VM (a page fault costs
-/// more there when the host is busy). Freed memory up to 64 MiB is now kept, and blocks up to
-/// 16 MiB come from the heap. A `GLIBC_TUNABLES` setting of malloc's own takes precedence.
+/// page faults per 2000-step rollout, and a rollout repeated on one grid took twice as long on
+/// our 2-core VM (README, Speed). Freed memory up to 64 MiB is now kept, and blocks up to 16 MiB
+/// come from the heap. A `GLIBC_TUNABLES` setting of malloc's own takes precedence.
 fn tune_allocator() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
