@@ -173,11 +173,28 @@ impl Basis {
         e_min: f64,
         out: &mut [f64],
     ) {
-        let (c, w) = (&self.centres[lo..hi], &self.widths[lo..hi]);
-        for ((v, &c), &w) in out[..hi - lo].iter_mut().zip(c).zip(w) {
-            let d = s - c;
-            *v = e_min - w * d * d;
+        for (v, e) in out[..hi - lo]
+            .iter_mut()
+            .zip(self.exponents(s, lo, hi, e_min))
+        {
+            *v = e;
         }
+    }
+
+    /// The exponents of [`Basis::window_exponents`], one per kernel of `lo..hi`.
+    #[inline(always)]
+    fn exponents(
+        &self,
+        s: f64,
+        lo: usize,
+        hi: usize,
+        e_min: f64,
+    ) -> impl Iterator<Item = f64> + '_ {
+        let (c, w) = (&self.centres[lo..hi], &self.widths[lo..hi]);
+        c.iter().zip(w).map(move |(&c, &w)| {
+            let d = s - c;
+            e_min - w * d * d
+        })
     }
 
     /// [`Basis::window_exponents`] appended to `out` (no zeros written first).
@@ -190,11 +207,7 @@ impl Basis {
         e_min: f64,
         out: &mut Vec<f64>,
     ) {
-        let (c, w) = (&self.centres[lo..hi], &self.widths[lo..hi]);
-        out.extend(c.iter().zip(w).map(|(&c, &w)| {
-            let d = s - c;
-            e_min - w * d * d
-        }));
+        out.extend(self.exponents(s, lo, hi, e_min));
     }
 
     /// The window's normalised activations from its exponentials (in place), summed in index

@@ -110,6 +110,27 @@ fn forcing_dots(phi: &[f64], wt: &[f64], n_basis: usize, lo: usize, out: &mut [f
     forcing_dots_generic(phi, wt, n_basis, lo, out)
 }
 
+/// A plain DMP's DMP-space acceleration `tau dz = a_z (b_z (g - x) - z) + f + tau^2 c`, a
+/// non-finite coupling `c` taken as 0 and a non-finite result as 0.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn dmp_acceleration(az: f64, bz: f64, tau2: f64, g: f64, x: f64, z: f64, f: f64, c: f64) -> f64 {
+    let c = if c.is_finite() { c } else { 0.0 };
+    let a = az * (bz * (g - x) - z) + f + tau2 * c;
+    if a.is_finite() {
+        a
+    } else {
+        0.0
+    }
+}
+
+/// A plain DMP's semi-implicit Euler step of `(z, x)` with acceleration `a` (`k = dt / tau`).
+#[inline(always)]
+fn euler_step(k: f64, a: f64, z: f64, x: f64) -> (f64, f64) {
+    let zi = z + k * a;
+    (zi, x + k * zi)
+}
+
 /// The sums of the windows' exponentials (the evaluations of `rows` whose activations are in
 /// `args`; 0 for the others), each in index order as [`Basis::normalize_window`] sums them, four
 /// windows at a time: four independent chains of additions instead of one.
@@ -658,15 +679,9 @@ impl Integrator {
         let (x, z, g) = (&mut self.x[..n], &mut self.z[..n], &mut self.g[..n]);
         let ddy = &mut self.ddy[..n];
         for i in 0..n {
-            let c = if cpl[i].is_finite() { cpl[i] } else { 0.0 };
-            let mut a = az * (bz * (g[i] - x[i]) - z[i]) + f[i] + tau2 * c;
-            if !a.is_finite() {
-                a = 0.0;
-            }
+            let a = dmp_acceleration(az, bz, tau2, g[i], x[i], z[i], f[i], cpl[i]);
             ddy[i] = a * inv_tau2;
-            let zi = z[i] + k * a;
-            z[i] = zi;
-            x[i] += k * zi;
+            (z[i], x[i]) = euler_step(k, a, z[i], x[i]);
             g[i] = g0[i] + (g[i] - g0[i]) * eg;
         }
         self.advance_phase(dt);
@@ -790,11 +805,7 @@ impl Integrator {
             lanes::accelerations(&input, x, z, consts, acc, ddy);
         } else {
             for i in 0..n {
-                let c = if cpl[i].is_finite() { cpl[i] } else { 0.0 };
-                let mut a = az * (bz * (g[i] - x[i]) - z[i]) + acc[i] + tau2 * c;
-                if !a.is_finite() {
-                    a = 0.0;
-                }
+                let a = dmp_acceleration(az, bz, tau2, g[i], x[i], z[i], acc[i], cpl[i]);
                 acc[i] = a;
                 ddy[i] = a * inv_tau2;
             }
@@ -1071,9 +1082,7 @@ impl Integrator {
             lanes::advance(k, DXI_MAX * self.tau, XI_MAX, acc, z, x);
         } else {
             for i in 0..n {
-                let zi = z[i] + k * acc[i];
-                z[i] = zi;
-                x[i] += k * zi;
+                (z[i], x[i]) = euler_step(k, acc[i], z[i], x[i]);
             }
         }
         self.advance_clocks(dt, k);
@@ -1083,23 +1092,12 @@ impl Integrator {
     /// step (`k = dt / tau`).
     #[inline(always)]
     fn advance_clocks(&mut self, dt: f64, k: f64) {
-        if dt != self.decay.0 {
-            self.decay = (dt, (-self.alpha_g * k).exp(), (-self.alpha_s * k).exp());
-        }
-        let (_, eg, es) = self.decay;
+        self.update_decay(dt, k);
+        let eg = self.decay.1;
         for i in 0..self.n {
             self.g[i] = self.g0[i] + (self.g[i] - self.g0[i]) * eg;
         }
-        self.s *= es;
-        self.t += dt;
-        if let Some(tab) = &self.table {
-            if dt == tab.dt() {
-                self.step_k += 1;
-            } else {
-                // off the grid from here on
-                self.table = None;
-            }
-        }
+        self.advance_phase(dt);
     }
 
     /// The goal and phase systems' factors for a step of `dt` (`k = dt / tau`), kept from the
