@@ -598,14 +598,20 @@ impl Integrator {
     /// the coupling.
     #[inline(always)]
     fn evaluate_state<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
+        self.evaluate_state_with::<false, C>(coupling);
+    }
+
+    /// [`Self::evaluate_state`]; `AVX2` as in [`Self::joint_state_with`].
+    #[inline(always)]
+    fn evaluate_state_with<const AVX2: bool, C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
         let (lo, hi) = self.activations();
         self.forcing(lo, hi);
-        self.joint_state();
+        self.joint_state_with::<AVX2>();
         self.couple(coupling);
     }
 
-    /// Whether a step of `dt` can take [`Self::accelerate_and_advance`]: a CDMP without velocity
-    /// and acceleration limits, a usable `dt`.
+    /// Whether a step of `dt` can take [`Self::accelerate_and_advance_with`]: a CDMP without
+    /// velocity and acceleration limits, a usable `dt`.
     #[inline(always)]
     fn fused_step(&self, dt: f64) -> bool {
         self.limits.is_some() && self.kin.is_none() && dt.is_finite() && dt > 0.0
@@ -627,16 +633,10 @@ impl Integrator {
     }
 
     /// [`Self::accelerations`] then [`Self::advance`] of a CDMP without kinematic limits, in one
-    /// pass over the DoFs (the same values).
+    /// pass over the DoFs (the same values), the forcing terms (then the accelerations) in `acc`
+    /// when given, else in the integrator's own; `AVX2` as in [`Self::joint_state_with`].
     #[inline(always)]
-    fn accelerate_and_advance(&mut self, dt: f64) {
-        self.accelerate_and_advance_in(dt, None);
-    }
-
-    /// [`Self::accelerate_and_advance`] with the forcing terms in `acc` (then the accelerations)
-    /// instead of the integrator's own when given.
-    #[inline(always)]
-    fn accelerate_and_advance_in(&mut self, dt: f64, acc: Option<&mut [f64]>) {
+    fn accelerate_and_advance_with<const AVX2: bool>(&mut self, dt: f64, acc: Option<&mut [f64]>) {
         let n = self.n;
         let k = dt / self.tau;
         let consts = self.accel_consts();
@@ -644,23 +644,26 @@ impl Integrator {
             Some(a) => &mut a[..n],
             None => &mut self.acc[..n],
         };
-        lanes::accelerate_and_advance(
-            &lanes::AccelIn {
-                g: &self.g[..n],
-                cpl: &self.cpl[..n],
-                half: &self.half[..n],
-                th: &self.th[..n],
-                jac: &self.jac[..n],
-            },
-            consts,
-            k,
-            DXI_MAX * self.tau,
-            XI_MAX,
-            acc,
-            &mut self.ddy[..n],
-            &mut self.z[..n],
-            &mut self.x[..n],
-        );
+        let i = lanes::AccelIn {
+            g: &self.g[..n],
+            cpl: &self.cpl[..n],
+            half: &self.half[..n],
+            th: &self.th[..n],
+            jac: &self.jac[..n],
+        };
+        let (z_max, ddy) = (DXI_MAX * self.tau, &mut self.ddy[..n]);
+        let (z, x) = (&mut self.z[..n], &mut self.x[..n]);
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 {
+            // SAFETY: as in joint_state_with
+            unsafe {
+                lanes::accelerate_and_advance_avx2(&i, consts, k, z_max, XI_MAX, acc, ddy, z, x)
+            };
+        } else {
+            lanes::accelerate_and_advance(&i, consts, k, z_max, XI_MAX, acc, ddy, z, x);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        lanes::accelerate_and_advance(&i, consts, k, z_max, XI_MAX, acc, ddy, z, x);
         self.advance_clocks(dt, k);
     }
 
@@ -689,29 +692,36 @@ impl Integrator {
 
     /// Joint-space position and velocity (and the Jacobian `d (1 - tanh^2 xi)` of a CDMP) of
     /// the current state: what the coupling term sees.
+    /// `AVX2`: the vector form inlined, for the callers compiled for AVX2 (`step_state_avx2`,
+    /// `run_grid_avx2`: only they pass `true`, on a CPU with AVX2).
     #[inline(always)]
-    fn joint_state(&mut self) {
+    fn joint_state_with<const AVX2: bool>(&mut self) {
         let n = self.n;
         let inv_tau = self.inv_tau;
         if let Some(l) = &self.limits {
-            lanes::joint_state(
-                &lanes::JointStateIn {
-                    x: &self.x[..n],
-                    z: &self.z[..n],
-                    centre: &self.centre[..n],
-                    half: &self.half[..n],
-                    lower: &l.lower()[..n],
-                    upper: &l.upper()[..n],
-                },
-                inv_tau,
-                self.th_current,
-                &mut lanes::JointStateOut {
-                    th: &mut self.th[..n],
-                    jac: &mut self.jac[..n],
-                    y: &mut self.y[..n],
-                    dy: &mut self.dy[..n],
-                },
-            );
+            let i = lanes::JointStateIn {
+                x: &self.x[..n],
+                z: &self.z[..n],
+                centre: &self.centre[..n],
+                half: &self.half[..n],
+                lower: &l.lower()[..n],
+                upper: &l.upper()[..n],
+            };
+            let mut o = lanes::JointStateOut {
+                th: &mut self.th[..n],
+                jac: &mut self.jac[..n],
+                y: &mut self.y[..n],
+                dy: &mut self.dy[..n],
+            };
+            #[cfg(target_arch = "x86_64")]
+            if AVX2 {
+                // SAFETY: AVX2 is true only in the AVX2 forms, entered on a CPU with AVX2
+                unsafe { lanes::joint_state_avx2(&i, inv_tau, self.th_current, &mut o) };
+            } else {
+                lanes::joint_state(&i, inv_tau, self.th_current, &mut o);
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            lanes::joint_state(&i, inv_tau, self.th_current, &mut o);
             self.th_current = false;
         } else {
             let (x, z) = (&self.x[..n], &self.z[..n]);
@@ -840,7 +850,7 @@ impl Integrator {
                 return;
             }
         }
-        self.run_grid_generic(h, steps, substeps, sample_dt, coupling, tr)
+        self.run_grid_generic::<false, C>(h, steps, substeps, sample_dt, coupling, tr)
     }
 
     /// [`Self::run_grid_generic`] compiled for AVX2 (no FMA: the same bits).
@@ -858,12 +868,12 @@ impl Integrator {
         coupling: &mut C,
         tr: &mut Trajectory,
     ) {
-        self.run_grid_generic(h, steps, substeps, sample_dt, coupling, tr)
+        self.run_grid_generic::<true, C>(h, steps, substeps, sample_dt, coupling, tr)
     }
 
-    /// [`Self::run_grid`] for any CPU.
+    /// [`Self::run_grid`] for any CPU; `AVX2` as in [`Self::joint_state_with`].
     #[inline(always)]
-    fn run_grid_generic<C: Coupling + ?Sized>(
+    fn run_grid_generic<const AVX2: bool, C: Coupling + ?Sized>(
         mut self,
         h: f64,
         steps: usize,
@@ -956,13 +966,13 @@ impl Integrator {
             for r in 0..m {
                 let e = e0 + r;
                 let f = &mut forcing[r * n..(r + 1) * n];
-                self.joint_state();
+                self.joint_state_with::<AVX2>();
                 self.couple(coupling);
                 if e < total && self.limits.is_none() {
                     self.dmp_accelerate_and_advance(f, h);
                 } else if e < total && self.fused_step(h) {
                     // the forcing terms become the accelerations in place
-                    self.accelerate_and_advance_in(h, Some(f));
+                    self.accelerate_and_advance_with::<AVX2>(h, Some(f));
                 } else {
                     self.acc[..n].copy_from_slice(f);
                     self.accelerations();
@@ -1040,7 +1050,7 @@ impl Integrator {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn step_state_avx2<C: Coupling + ?Sized>(&mut self, dt: f64, coupling: &mut C) {
-        self.step_state(dt, coupling)
+        self.step_state_with::<true, C>(dt, coupling)
     }
 
     /// What [`Self::step`] returns after its state update.
@@ -1058,9 +1068,19 @@ impl Integrator {
     /// [`Self::step`]'s evaluation and advance.
     #[inline(always)]
     fn step_state<C: Coupling + ?Sized>(&mut self, dt: f64, coupling: &mut C) {
-        self.evaluate_state(coupling);
+        self.step_state_with::<false, C>(dt, coupling)
+    }
+
+    /// [`Self::step_state`]; `AVX2` as in [`Self::joint_state_with`].
+    #[inline(always)]
+    fn step_state_with<const AVX2: bool, C: Coupling + ?Sized>(
+        &mut self,
+        dt: f64,
+        coupling: &mut C,
+    ) {
+        self.evaluate_state_with::<AVX2, C>(coupling);
         if self.fused_step(dt) {
-            self.accelerate_and_advance(dt);
+            self.accelerate_and_advance_with::<AVX2>(dt, None);
         } else {
             self.accelerations();
             if dt.is_finite() && dt > 0.0 {

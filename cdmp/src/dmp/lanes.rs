@@ -131,6 +131,53 @@ pub(crate) fn accelerate_and_advance(
     scalar::advance(k, z_max, xi_max, acc, z, x);
 }
 
+/// [`joint_state`] for a caller compiled for AVX2: the vector form inlined into it.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) unsafe fn joint_state_avx2(
+    i: &JointStateIn<'_>,
+    inv_tau: f64,
+    th_current: bool,
+    o: &mut JointStateOut<'_>,
+) {
+    if i.x.len() >= 4 {
+        // SAFETY: the CPU has AVX2 (the caller's contract) and n >= 4; lengths asserted inside
+        unsafe { avx2::joint_state_body(i, inv_tau, th_current, o) };
+    } else {
+        scalar::joint_state(i, inv_tau, th_current, o);
+    }
+}
+
+/// [`accelerate_and_advance`] for a caller compiled for AVX2: the vector form inlined into it.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn accelerate_and_advance_avx2(
+    i: &AccelIn<'_>,
+    c: AccelConsts,
+    k: f64,
+    z_max: f64,
+    xi_max: f64,
+    acc: &mut [f64],
+    ddy: &mut [f64],
+    z: &mut [f64],
+    x: &mut [f64],
+) {
+    if acc.len() >= 4 {
+        // SAFETY: as in joint_state_avx2
+        unsafe { avx2::accelerate_and_advance_body(i, &c, k, z_max, xi_max, acc, ddy, z, x) };
+    } else {
+        scalar::accelerations(i, x, z, c, acc, ddy);
+        scalar::advance(k, z_max, xi_max, acc, z, x);
+    }
+}
+
 /// Semi-implicit Euler in exogenous space with the caps: `z += k acc` then `x += k z`, `z`
 /// clamped to `+-z_max`, `x` to `+-xi_max` (the velocity then not pointing further out).
 #[inline(always)]
@@ -348,6 +395,23 @@ mod avx2 {
 
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn joint_state(
+        i: &JointStateIn<'_>,
+        inv_tau: f64,
+        th_current: bool,
+        o: &mut JointStateOut<'_>,
+    ) {
+        // SAFETY: this function is compiled for AVX2 (its callers check the CPU)
+        unsafe { joint_state_body(i, inv_tau, th_current, o) }
+    }
+
+    /// [`joint_state`]'s body, inlined into its AVX2 callers (a `#[target_feature]` function is
+    /// only a hint to inline, which the step did not take).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2; the caller should be compiled for it (else every intrinsic is a
+    /// call).
+    #[inline(always)]
+    pub(super) unsafe fn joint_state_body(
         i: &JointStateIn<'_>,
         inv_tau: f64,
         th_current: bool,
@@ -572,6 +636,28 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
     pub(super) unsafe fn accelerate_and_advance(
+        i: &AccelIn<'_>,
+        c: &AccelConsts,
+        k: f64,
+        z_max: f64,
+        xi_max: f64,
+        acc: &mut [f64],
+        ddy: &mut [f64],
+        z: &mut [f64],
+        x: &mut [f64],
+    ) {
+        // SAFETY: this function is compiled for AVX2 (its callers check the CPU)
+        unsafe { accelerate_and_advance_body(i, c, k, z_max, xi_max, acc, ddy, z, x) }
+    }
+
+    /// [`accelerate_and_advance`]'s body, inlined into its AVX2 callers (see
+    /// [`joint_state_body`]).
+    ///
+    /// # Safety
+    /// As for [`joint_state_body`].
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn accelerate_and_advance_body(
         i: &AccelIn<'_>,
         c: &AccelConsts,
         k: f64,
