@@ -598,15 +598,23 @@ impl Integrator {
     /// the coupling.
     #[inline(always)]
     fn evaluate_state<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
-        self.evaluate_state_with::<false, C>(coupling);
+        // SAFETY: without AVX2 nothing assumes the CPU has it
+        unsafe { self.evaluate_state_with::<false, C>(coupling) };
     }
 
     /// [`Self::evaluate_state`]; `AVX2` as in [`Self::joint_state_with`].
+    ///
+    /// # Safety
+    /// With `AVX2`, the CPU must support AVX2 (it runs the vector forms without checking).
     #[inline(always)]
-    fn evaluate_state_with<const AVX2: bool, C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
+    unsafe fn evaluate_state_with<const AVX2: bool, C: Coupling + ?Sized>(
+        &mut self,
+        coupling: &mut C,
+    ) {
         let (lo, hi) = self.activations();
         self.forcing(lo, hi);
-        self.joint_state_with::<AVX2>();
+        // SAFETY: this function's contract
+        unsafe { self.joint_state_with::<AVX2>() };
         self.couple(coupling);
     }
 
@@ -635,8 +643,15 @@ impl Integrator {
     /// [`Self::accelerations`] then [`Self::advance`] of a CDMP without kinematic limits, in one
     /// pass over the DoFs (the same values), the forcing terms (then the accelerations) in `acc`
     /// when given, else in the integrator's own; `AVX2` as in [`Self::joint_state_with`].
+    ///
+    /// # Safety
+    /// With `AVX2`, the CPU must support AVX2 (it runs the vector forms without checking).
     #[inline(always)]
-    fn accelerate_and_advance_with<const AVX2: bool>(&mut self, dt: f64, acc: Option<&mut [f64]>) {
+    unsafe fn accelerate_and_advance_with<const AVX2: bool>(
+        &mut self,
+        dt: f64,
+        acc: Option<&mut [f64]>,
+    ) {
         let n = self.n;
         let k = dt / self.tau;
         let consts = self.accel_consts();
@@ -655,7 +670,7 @@ impl Integrator {
         let (z, x) = (&mut self.z[..n], &mut self.x[..n]);
         #[cfg(target_arch = "x86_64")]
         if AVX2 {
-            // SAFETY: as in joint_state_with
+            // SAFETY: this function's contract
             unsafe {
                 lanes::accelerate_and_advance_avx2(&i, consts, k, z_max, XI_MAX, acc, ddy, z, x)
             };
@@ -692,10 +707,13 @@ impl Integrator {
 
     /// Joint-space position and velocity (and the Jacobian `d (1 - tanh^2 xi)` of a CDMP) of
     /// the current state: what the coupling term sees.
-    /// `AVX2`: the vector form inlined, for the callers compiled for AVX2 (`step_state_avx2`,
-    /// `run_grid_avx2`: only they pass `true`, on a CPU with AVX2).
+    /// `AVX2`: the vector form inlined, for the callers compiled for AVX2 (`true` comes only from
+    /// `step_state_avx2` and `run_grid_avx2`, through `step_state_with` and `run_grid_generic`).
+    ///
+    /// # Safety
+    /// With `AVX2`, the CPU must support AVX2 (it runs the vector forms without checking).
     #[inline(always)]
-    fn joint_state_with<const AVX2: bool>(&mut self) {
+    unsafe fn joint_state_with<const AVX2: bool>(&mut self) {
         let n = self.n;
         let inv_tau = self.inv_tau;
         if let Some(l) = &self.limits {
@@ -715,7 +733,7 @@ impl Integrator {
             };
             #[cfg(target_arch = "x86_64")]
             if AVX2 {
-                // SAFETY: AVX2 is true only in the AVX2 forms, entered on a CPU with AVX2
+                // SAFETY: this function's contract
                 unsafe { lanes::joint_state_avx2(&i, inv_tau, self.th_current, &mut o) };
             } else {
                 lanes::joint_state(&i, inv_tau, self.th_current, &mut o);
@@ -850,7 +868,8 @@ impl Integrator {
                 return;
             }
         }
-        self.run_grid_generic::<false, C>(h, steps, substeps, sample_dt, coupling, tr)
+        // SAFETY: without AVX2 nothing assumes the CPU has it
+        unsafe { self.run_grid_generic::<false, C>(h, steps, substeps, sample_dt, coupling, tr) }
     }
 
     /// [`Self::run_grid_generic`] compiled for AVX2 (no FMA: the same bits).
@@ -868,12 +887,16 @@ impl Integrator {
         coupling: &mut C,
         tr: &mut Trajectory,
     ) {
-        self.run_grid_generic::<true, C>(h, steps, substeps, sample_dt, coupling, tr)
+        // SAFETY: the CPU supports AVX2 (this function's contract)
+        unsafe { self.run_grid_generic::<true, C>(h, steps, substeps, sample_dt, coupling, tr) }
     }
 
     /// [`Self::run_grid`] for any CPU; `AVX2` as in [`Self::joint_state_with`].
+    ///
+    /// # Safety
+    /// With `AVX2`, the CPU must support AVX2 (it runs the vector forms without checking).
     #[inline(always)]
-    fn run_grid_generic<const AVX2: bool, C: Coupling + ?Sized>(
+    unsafe fn run_grid_generic<const AVX2: bool, C: Coupling + ?Sized>(
         mut self,
         h: f64,
         steps: usize,
@@ -966,13 +989,15 @@ impl Integrator {
             for r in 0..m {
                 let e = e0 + r;
                 let f = &mut forcing[r * n..(r + 1) * n];
-                self.joint_state_with::<AVX2>();
+                // SAFETY: this function's contract
+                unsafe { self.joint_state_with::<AVX2>() };
                 self.couple(coupling);
                 if e < total && self.limits.is_none() {
                     self.dmp_accelerate_and_advance(f, h);
                 } else if e < total && self.fused_step(h) {
                     // the forcing terms become the accelerations in place
-                    self.accelerate_and_advance_with::<AVX2>(h, Some(f));
+                    // SAFETY: this function's contract
+                    unsafe { self.accelerate_and_advance_with::<AVX2>(h, Some(f)) };
                 } else {
                     self.acc[..n].copy_from_slice(f);
                     self.accelerations();
@@ -1050,7 +1075,8 @@ impl Integrator {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn step_state_avx2<C: Coupling + ?Sized>(&mut self, dt: f64, coupling: &mut C) {
-        self.step_state_with::<true, C>(dt, coupling)
+        // SAFETY: the CPU supports AVX2 (this function's contract)
+        unsafe { self.step_state_with::<true, C>(dt, coupling) }
     }
 
     /// What [`Self::step`] returns after its state update.
@@ -1068,19 +1094,24 @@ impl Integrator {
     /// [`Self::step`]'s evaluation and advance.
     #[inline(always)]
     fn step_state<C: Coupling + ?Sized>(&mut self, dt: f64, coupling: &mut C) {
-        self.step_state_with::<false, C>(dt, coupling)
+        // SAFETY: without AVX2 nothing assumes the CPU has it
+        unsafe { self.step_state_with::<false, C>(dt, coupling) }
     }
 
     /// [`Self::step_state`]; `AVX2` as in [`Self::joint_state_with`].
+    ///
+    /// # Safety
+    /// With `AVX2`, the CPU must support AVX2 (it runs the vector forms without checking).
     #[inline(always)]
-    fn step_state_with<const AVX2: bool, C: Coupling + ?Sized>(
+    unsafe fn step_state_with<const AVX2: bool, C: Coupling + ?Sized>(
         &mut self,
         dt: f64,
         coupling: &mut C,
     ) {
-        self.evaluate_state_with::<AVX2, C>(coupling);
+        // SAFETY (both calls): this function's contract
+        unsafe { self.evaluate_state_with::<AVX2, C>(coupling) };
         if self.fused_step(dt) {
-            self.accelerate_and_advance_with::<AVX2>(dt, None);
+            unsafe { self.accelerate_and_advance_with::<AVX2>(dt, None) };
         } else {
             self.accelerations();
             if dt.is_finite() && dt > 0.0 {
