@@ -612,7 +612,8 @@ impl Integrator {
         coupling: &mut C,
     ) {
         let (lo, hi) = self.activations();
-        self.forcing(lo, hi);
+        // SAFETY: this function's contract
+        unsafe { self.forcing_with::<AVX2>(lo, hi) };
         // SAFETY: this function's contract
         unsafe { self.joint_state_with::<AVX2>() };
         self.couple(coupling);
@@ -774,9 +775,12 @@ impl Integrator {
     }
 
     /// The forcing terms `s k (phi . w)` of the current phase (activations in `phi[lo..hi]`),
-    /// into `acc`.
+    /// into `acc`; `AVX2` as in [`Self::joint_state_with`].
+    ///
+    /// # Safety
+    /// With `AVX2`, the CPU must support AVX2 (it runs the vector forms without checking).
     #[inline(always)]
-    fn forcing(&mut self, lo: usize, hi: usize) {
+    unsafe fn forcing_with<const AVX2: bool>(&mut self, lo: usize, hi: usize) {
         let (n, nb) = (self.n, self.n_basis);
         if self.weights_written {
             // written since the last step (maybe at every step): the row-major weights
@@ -800,7 +804,16 @@ impl Integrator {
         let (kf, ka) = (&self.k_fixed[..n], &self.k_inv_amp[..n]);
         if self.limits.is_some() {
             // vector stores, which the bounded accelerations' vector loads are forwarded from
-            lanes::scale_forcing(self.s, g, x0, kf, ka, &mut self.acc[..n]);
+            let f = &mut self.acc[..n];
+            #[cfg(target_arch = "x86_64")]
+            if AVX2 {
+                // SAFETY: this function's contract
+                unsafe { lanes::scale_forcing_avx2(self.s, g, x0, kf, ka, f) };
+            } else {
+                lanes::scale_forcing(self.s, g, x0, kf, ka, f);
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            lanes::scale_forcing(self.s, g, x0, kf, ka, f);
         } else {
             let s = self.s;
             for (i, f) in self.acc[..n].iter_mut().enumerate() {

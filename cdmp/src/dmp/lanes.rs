@@ -205,6 +205,28 @@ pub(crate) fn scale_forcing(s: f64, g: &[f64], x0: &[f64], kf: &[f64], ka: &[f64
     scalar::scale_forcing(s, g, x0, kf, ka, f);
 }
 
+/// [`scale_forcing`] for a caller compiled for AVX2: the vector form inlined into it.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) unsafe fn scale_forcing_avx2(
+    s: f64,
+    g: &[f64],
+    x0: &[f64],
+    kf: &[f64],
+    ka: &[f64],
+    f: &mut [f64],
+) {
+    if f.len() >= 4 {
+        // SAFETY: as in joint_state_avx2
+        unsafe { avx2::scale_forcing_body(s, g, x0, kf, ka, f) };
+    } else {
+        scalar::scale_forcing(s, g, x0, kf, ka, f);
+    }
+}
+
 /// The reference forms, one DoF at a time (any CPU, any `n`).
 mod scalar {
     use super::{AccelConsts, AccelIn, JointStateIn, JointStateOut};
@@ -364,6 +386,23 @@ mod avx2 {
 
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn scale_forcing(
+        s: f64,
+        g: &[f64],
+        x0: &[f64],
+        kf: &[f64],
+        ka: &[f64],
+        f: &mut [f64],
+    ) {
+        // SAFETY: this function is compiled for AVX2 (its callers check the CPU)
+        unsafe { scale_forcing_body(s, g, x0, kf, ka, f) }
+    }
+
+    /// [`scale_forcing`]'s body, inlined into its AVX2 callers (see [`joint_state_body`]).
+    ///
+    /// # Safety
+    /// As for [`joint_state_body`].
+    #[inline(always)]
+    pub(super) unsafe fn scale_forcing_body(
         s: f64,
         g: &[f64],
         x0: &[f64],
