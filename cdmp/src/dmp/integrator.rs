@@ -268,6 +268,11 @@ pub struct StepOutput<'a> {
 #[derive(Debug, Clone)]
 pub struct Integrator {
     n: usize,
+    // length of the per-DoF arrays below (state, goal, scales, limits, scratch and outputs): `n`
+    // rounded up to a multiple of four, the DoFs past `n` zeros that stay zeros (every term of
+    // theirs is 0), so that `lanes` covers them with whole vectors; outside the integrator only
+    // `[..n]` is ever seen
+    np: usize,
     alpha_z: f64,
     beta_z: f64,
     alpha_g: f64,
@@ -288,9 +293,12 @@ pub struct Integrator {
     k_inv_amp: Vec<f64>,
     inv_tau: f64,
     limits: Option<Limits>,
-    // of the limits (empty for a DMP): centre o, half range d; d (1 - tanh^2 xi) of this step
+    // of the limits (empty for a DMP): centre o, half range d, the limits padded to `np` with
+    // zeros; d (1 - tanh^2 xi) of this step
     centre: Vec<f64>,
     half: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
     jac: Vec<f64>,
     boundary: crate::bounded::BoundaryPolicy,
     // state (DMP space)
@@ -337,27 +345,39 @@ impl Integrator {
         tau: f64,
     ) -> Self {
         let n = x_start.len();
+        let np = n.next_multiple_of(4);
+        let pad = |mut v: Vec<f64>| {
+            v.resize(np, 0.0);
+            v
+        };
         let n_basis = basis.len();
-        let (k_fixed, k_inv_amp) = scaling
+        let (k_fixed, k_inv_amp): (Vec<f64>, Vec<f64>) = scaling
             .iter()
             .map(|s| match *s {
                 DofScaling::Amplitude { amplitude } => (0.0, 1.0 / amplitude),
                 DofScaling::Fixed => (1.0, 0.0),
             })
             .unzip();
-        let (centre, half) = match &limits {
-            Some(l) => (0..n).map(|i| (l.centre(i), l.half_range(i))).unzip(),
-            None => (Vec::new(), Vec::new()),
+        let (centre, half, lower, upper, jac) = match &limits {
+            Some(l) => {
+                let (c, h): (Vec<f64>, Vec<f64>) =
+                    (0..n).map(|i| (l.centre(i), l.half_range(i))).unzip();
+                let (lo, hi) = (l.lower().to_vec(), l.upper().to_vec());
+                (pad(c), pad(h), pad(lo), pad(hi), vec![0.0; np])
+            }
+            None => Default::default(),
         };
-        let jac = vec![0.0; if limits.is_some() { n } else { 0 }];
         Self {
-            k_fixed,
-            k_inv_amp,
+            k_fixed: pad(k_fixed),
+            k_inv_amp: pad(k_inv_amp),
             inv_tau: 1.0 / tau,
             centre,
             half,
+            lower,
+            upper,
             jac,
             n,
+            np,
             alpha_z: cfg.alpha_z,
             beta_z: cfg.beta_z,
             alpha_g: cfg.alpha_g,
@@ -377,20 +397,20 @@ impl Integrator {
             boundary: cfg.boundary,
             t: 0.0,
             s: 1.0,
-            z: vec![0.0; n],
-            g: x_goal.clone(),
-            g0: x_goal,
-            x0: x_start.clone(),
-            x: x_start,
+            z: vec![0.0; np],
+            g: pad(x_goal.clone()),
+            g0: pad(x_goal),
+            x0: pad(x_start.clone()),
+            x: pad(x_start),
             phi: vec![0.0; n_basis],
-            acc: vec![0.0; n],
-            cpl: vec![0.0; n],
-            th: vec![0.0; n],
+            acc: vec![0.0; np],
+            cpl: vec![0.0; np],
+            th: vec![0.0; np],
             window: (0, 0),
             decay: (f64::NAN, 1.0, 1.0),
-            y: vec![0.0; n],
-            dy: vec![0.0; n],
-            ddy: vec![0.0; n],
+            y: vec![0.0; np],
+            dy: vec![0.0; np],
+            ddy: vec![0.0; np],
             kin: None,
             activity: BoundActivity::default(),
             phase_cache: None,
@@ -543,7 +563,8 @@ impl Integrator {
 
     /// The DMP-space state `(x, tau*dx, g)` (length `n_dofs` each): `x` is `xi` for a CDMP.
     pub fn dmp_state(&self) -> (&[f64], &[f64], &[f64]) {
-        (&self.x, &self.z, &self.g)
+        let n = self.n;
+        (&self.x[..n], &self.z[..n], &self.g[..n])
     }
 
     /// Sets a new goal (joint space, length `n_dofs`) while moving; the goal state relaxes to it
@@ -564,7 +585,7 @@ impl Integrator {
                 None => mapped[i] = goal[i],
             }
         }
-        self.g0 = mapped;
+        self.g0[..self.n].copy_from_slice(&mapped);
         Ok(adjusted)
     }
 
@@ -653,7 +674,7 @@ impl Integrator {
         dt: f64,
         acc: Option<&mut [f64]>,
     ) {
-        let n = self.n;
+        let n = self.np;
         let k = dt / self.tau;
         let consts = self.accel_consts();
         let acc = match acc {
@@ -715,16 +736,17 @@ impl Integrator {
     /// With `AVX2`, the CPU must support AVX2 (it runs the vector forms without checking).
     #[inline(always)]
     unsafe fn joint_state_with<const AVX2: bool>(&mut self) {
-        let n = self.n;
+        let (n, np) = (self.n, self.np);
         let inv_tau = self.inv_tau;
-        if let Some(l) = &self.limits {
+        if self.limits.is_some() {
+            let n = np;
             let i = lanes::JointStateIn {
                 x: &self.x[..n],
                 z: &self.z[..n],
                 centre: &self.centre[..n],
                 half: &self.half[..n],
-                lower: &l.lower()[..n],
-                upper: &l.upper()[..n],
+                lower: &self.lower[..n],
+                upper: &self.upper[..n],
             };
             let mut o = lanes::JointStateOut {
                 th: &mut self.th[..n],
@@ -755,13 +777,14 @@ impl Integrator {
     /// The coupling term's joint accelerations at the current state, into `cpl`.
     #[inline(always)]
     fn couple<C: Coupling + ?Sized>(&mut self, coupling: &mut C) {
+        let n = self.n;
         let input = CouplingInput {
             t: self.t,
             s: self.s,
-            q: &self.y,
-            dq: &self.dy,
+            q: &self.y[..n],
+            dq: &self.dy[..n],
         };
-        coupling.joint_acceleration(&input, &mut self.cpl);
+        coupling.joint_acceleration(&input, &mut self.cpl[..n]);
     }
 
     /// Makes `weights_t` usable by [`forcing_dots`] (after writes through `weights_mut`).
@@ -792,18 +815,20 @@ impl Integrator {
             self.weights_t_valid = false;
         } else {
             self.refresh_transposed_weights();
+            // the padding DoFs too (zero weights): whole blocks, written as vectors
             forcing_dots(
                 &self.phi[lo..hi],
                 &self.weights_t,
                 nb,
                 lo,
-                &mut self.acc[..n],
+                &mut self.acc[..self.np],
             );
         }
-        let (g, x0) = (&self.g[..n], &self.x0[..n]);
-        let (kf, ka) = (&self.k_fixed[..n], &self.k_inv_amp[..n]);
         if self.limits.is_some() {
             // vector stores, which the bounded accelerations' vector loads are forwarded from
+            let n = self.np;
+            let (g, x0) = (&self.g[..n], &self.x0[..n]);
+            let (kf, ka) = (&self.k_fixed[..n], &self.k_inv_amp[..n]);
             let f = &mut self.acc[..n];
             #[cfg(target_arch = "x86_64")]
             if AVX2 {
@@ -815,6 +840,8 @@ impl Integrator {
             #[cfg(not(target_arch = "x86_64"))]
             lanes::scale_forcing(self.s, g, x0, kf, ka, f);
         } else {
+            let (g, x0) = (&self.g[..n], &self.x0[..n]);
+            let (kf, ka) = (&self.k_fixed[..n], &self.k_inv_amp[..n]);
             let s = self.s;
             for (i, f) in self.acc[..n].iter_mut().enumerate() {
                 *f *= s * (kf[i] + (g[i] - x0[i]) * ka[i]);
@@ -826,7 +853,12 @@ impl Integrator {
     /// ones into `ddy`: `tau dz = a_z (b_z (g - x) - z) + f + tau^2 c`, Eq. 29 for a CDMP.
     #[inline(always)]
     fn accelerations(&mut self) {
-        let n = self.n;
+        // a CDMP's run through `lanes` over the padded arrays
+        let n = if self.limits.is_some() {
+            self.np
+        } else {
+            self.n
+        };
         let tau = self.tau;
         let tau2 = tau * tau;
         let inv_tau = self.inv_tau;
@@ -919,11 +951,14 @@ impl Integrator {
         tr: &mut Trajectory,
     ) {
         let n = self.n;
+        let np = if self.limits.is_some() { self.np } else { n };
         let total = steps * substeps;
         let k = h / self.tau;
         let (eg, es) = ((-self.alpha_g * k).exp(), (-self.alpha_s * k).exp());
-        let mut forcing = vec![0.0; GRID_BLOCK * n];
-        let mut scale = vec![0.0; GRID_BLOCK * n];
+        // a CDMP's rows of `np` (the padding DoFs' forcing terms and scales zero), as the lanes
+        // read them
+        let mut forcing = vec![0.0; GRID_BLOCK * np];
+        let mut scale = vec![0.0; GRID_BLOCK * np];
         let mut args: Vec<f64> = Vec::new();
         let mut sums = vec![0.0; GRID_BLOCK];
         // per evaluation: window and where its activations are (None: the phase table)
@@ -958,7 +993,7 @@ impl Integrator {
                         window = (lo, hi);
                     }
                 }
-                let sc = &mut scale[r * n..(r + 1) * n];
+                let sc = &mut scale[r * np..r * np + n];
                 for i in 0..n {
                     sc[i] = s * (kf[i] + (g[i] - x0[i]) * ka[i]);
                 }
@@ -982,9 +1017,9 @@ impl Integrator {
             self.refresh_transposed_weights();
             let nb = self.n_basis;
             for (r, &(lo, hi, off)) in rows.iter().enumerate() {
-                let f = &mut forcing[r * n..(r + 1) * n];
+                let f = &mut forcing[r * np..(r + 1) * np];
                 // (the generic form inlined here: compiled for AVX2 with this loop)
-                let sc = Some(&scale[r * n..(r + 1) * n]);
+                let sc = Some(&scale[r * np..(r + 1) * np]);
                 match off {
                     Some(off) => {
                         let win = &mut args[off..off + hi - lo];
@@ -1001,7 +1036,7 @@ impl Integrator {
             // pass 2: the state
             for r in 0..m {
                 let e = e0 + r;
-                let f = &mut forcing[r * n..(r + 1) * n];
+                let f = &mut forcing[r * np..(r + 1) * np];
                 // SAFETY: this function's contract
                 unsafe { self.joint_state_with::<AVX2>() };
                 self.couple(coupling);
@@ -1012,7 +1047,7 @@ impl Integrator {
                     // SAFETY: this function's contract
                     unsafe { self.accelerate_and_advance_with::<AVX2>(h, Some(f)) };
                 } else {
-                    self.acc[..n].copy_from_slice(f);
+                    self.acc[..np].copy_from_slice(f);
                     self.accelerations();
                     if e < total {
                         if self.kin.is_some() {
@@ -1035,9 +1070,9 @@ impl Integrator {
                 if sampled {
                     tr.times.push(sample as f64 * sample_dt);
                     sample += 1;
-                    extend_short(&mut tr.positions, &self.y);
-                    extend_short(&mut tr.velocities, &self.dy);
-                    extend_short(&mut tr.accelerations, &self.ddy);
+                    extend_short(&mut tr.positions, &self.y[..n]);
+                    extend_short(&mut tr.velocities, &self.dy[..n]);
+                    extend_short(&mut tr.accelerations, &self.ddy[..n]);
                 }
             }
             self.window = window;
@@ -1055,12 +1090,13 @@ impl Integrator {
                 *a = a.clamp(-m, m);
             }
         }
+        let n = self.n;
         StepOutput {
             t: self.t,
             s: self.s,
-            y: &self.y,
-            dy: &self.dy,
-            ddy: &self.ddy,
+            y: &self.y[..n],
+            dy: &self.dy[..n],
+            ddy: &self.ddy[..n],
         }
     }
 
@@ -1098,9 +1134,9 @@ impl Integrator {
         StepOutput {
             t: self.t - if dt.is_finite() && dt > 0.0 { dt } else { 0.0 },
             s: self.s,
-            y: &self.y,
-            dy: &self.dy,
-            ddy: &self.ddy,
+            y: &self.y[..self.n],
+            dy: &self.dy[..self.n],
+            ddy: &self.ddy[..self.n],
         }
     }
 
@@ -1139,7 +1175,11 @@ impl Integrator {
 
     #[inline]
     fn advance(&mut self, dt: f64) {
-        let n = self.n;
+        let n = if self.limits.is_some() {
+            self.np
+        } else {
+            self.n
+        };
         let k = dt / self.tau;
         let (acc, z, x) = (&self.acc[..n], &mut self.z[..n], &mut self.x[..n]);
         if self.limits.is_some() {

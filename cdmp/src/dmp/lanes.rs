@@ -3,11 +3,13 @@
 //! Each function is the integrator's scalar loop, lane for lane: the same operations in the same
 //! order without fused multiply-adds, comparisons and blends in place of branches (the same
 //! results; a NaN for a NaN, whose payload may differ and which the integrator maps to 0), so a
-//! CDMP's references do not depend on the CPU. Vectors cover DoFs
-//! `0..4, 4..8, ...`; the last one overlaps the one before when `n` is not a multiple of four
-//! (`n - 4..n`: its lanes are computed twice, alike), and the values a function updates in place
-//! are read for it before anything is written. Used for `n >= 4` on CPUs with AVX2; the scalar
-//! forms (`scalar`, the reference the tests compare with) serve the rest.
+//! CDMP's references do not depend on the CPU. The slices are the integrator's padded per-DoF
+//! arrays (a multiple of four long; the padding lanes hold zeros and stay zeros, see
+//! `Integrator::np`): vectors cover DoFs `0..4, 4..8, ...`, every load of a value reads exactly
+//! what one store wrote, so it is forwarded from that store (a vector that overlaps two earlier
+//! ones is not, and waits for both to reach the cache). Used on CPUs with AVX2 for lengths that are a nonzero
+//! multiple of four; the scalar forms (`scalar`, the reference the tests compare with) serve the
+//! rest.
 //!
 //! Why: the scalar loops and the `tanh` batch in between them made a CDMP step cost 1.4-1.5x a DMP
 //! step; the `tanh` results now stay in registers (a masked store does not forward to the loads
@@ -54,12 +56,18 @@ pub(crate) struct AccelConsts {
     pub a_max: f64,
 }
 
-/// True when the AVX2 forms apply: `n >= 4` DoFs on a CPU with AVX2.
+/// True when a length fits the AVX2 forms: a nonzero multiple of four.
+#[inline(always)]
+fn whole_vectors(n: usize) -> bool {
+    n >= 4 && n % 4 == 0
+}
+
+/// True when the AVX2 forms apply: slices of [`whole_vectors`] on a CPU with AVX2.
 #[inline(always)]
 fn avx2_for(n: usize) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        n >= 4 && std::arch::is_x86_feature_detected!("avx2")
+        whole_vectors(n) && std::arch::is_x86_feature_detected!("avx2")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -79,7 +87,8 @@ pub(crate) fn joint_state(
 ) {
     #[cfg(target_arch = "x86_64")]
     if avx2_for(i.x.len()) {
-        // SAFETY: the CPU has AVX2 and n >= 4 (checked just above); lengths are asserted inside
+        // SAFETY: the CPU has AVX2 and whole vectors (checked just above); lengths are asserted
+        // inside
         unsafe { avx2::joint_state(i, inv_tau, th_current, o) };
         return;
     }
@@ -143,8 +152,8 @@ pub(crate) unsafe fn joint_state_avx2(
     th_current: bool,
     o: &mut JointStateOut<'_>,
 ) {
-    if i.x.len() >= 4 {
-        // SAFETY: the CPU has AVX2 (the caller's contract) and n >= 4; lengths asserted inside
+    if whole_vectors(i.x.len()) {
+        // SAFETY: the CPU has AVX2 (the caller's contract), whole vectors; lengths asserted inside
         unsafe { avx2::joint_state_body(i, inv_tau, th_current, o) };
     } else {
         scalar::joint_state(i, inv_tau, th_current, o);
@@ -169,7 +178,7 @@ pub(crate) unsafe fn accelerate_and_advance_avx2(
     z: &mut [f64],
     x: &mut [f64],
 ) {
-    if acc.len() >= 4 {
+    if whole_vectors(acc.len()) {
         // SAFETY: as in joint_state_avx2
         unsafe { avx2::accelerate_and_advance_body(i, &c, k, z_max, xi_max, acc, ddy, z, x) };
     } else {
@@ -219,7 +228,7 @@ pub(crate) unsafe fn scale_forcing_avx2(
     ka: &[f64],
     f: &mut [f64],
 ) {
-    if f.len() >= 4 {
+    if whole_vectors(f.len()) {
         // SAFETY: as in joint_state_avx2
         unsafe { avx2::scale_forcing_body(s, g, x0, kf, ka, f) };
     } else {
@@ -342,13 +351,12 @@ mod avx2 {
     use crate::fastmath::avx2::tanh4;
     use std::arch::x86_64::*;
 
-    /// Start of every vector of `n >= 4` lanes: `0, 4, ...` and `n - 4` when `n % 4 != 0`.
+    /// Start of every vector of `n` lanes (`n` a nonzero multiple of four, asserted):
+    /// `0, 4, ..., n - 4`.
     #[inline(always)]
-    fn starts(n: usize) -> impl Iterator<Item = usize> {
-        let full = n / 4;
-        (0..full)
-            .map(|b| 4 * b)
-            .chain((n % 4 != 0).then_some(n - 4))
+    fn starts(n: usize) -> std::iter::StepBy<std::ops::Range<usize>> {
+        assert!(n >= 4 && n % 4 == 0, "whole vectors: {n} lanes");
+        (0..n).step_by(4)
     }
 
     #[inline]
@@ -411,18 +419,12 @@ mod avx2 {
         f: &mut [f64],
     ) {
         let n = f.len();
-        assert!(n >= 4 && g.len() >= n && x0.len() >= n && kf.len() >= n && ka.len() >= n);
+        assert!(g.len() >= n && x0.len() >= n && kf.len() >= n && ka.len() >= n);
         let sv = _mm256_set1_pd(s);
-        // `f` is updated in place: the overlapping last vector's are read first
-        // SAFETY: n >= 4
-        let tail = (n % 4 != 0).then(|| unsafe { ld(f, n - 4) });
         for at in starts(n) {
             // SAFETY: every start leaves four lanes inside the slices (asserted lengths)
             unsafe {
-                let v = match tail {
-                    Some(t) if at == n - 4 => t,
-                    _ => ld(f, at),
-                };
+                let v = ld(f, at);
                 let k = _mm256_add_pd(
                     ld(kf, at),
                     _mm256_mul_pd(_mm256_sub_pd(ld(g, at), ld(x0, at)), ld(ka, at)),
@@ -457,7 +459,6 @@ mod avx2 {
         o: &mut JointStateOut<'_>,
     ) {
         let n = i.x.len();
-        assert!(n >= 4);
         for s in [i.z, i.centre, i.half, i.lower, i.upper] {
             assert_eq!(s.len(), n);
         }
@@ -611,25 +612,17 @@ mod avx2 {
         ddy: &mut [f64],
     ) {
         let n = acc.len();
-        assert!(n >= 4);
         for s in [x, z, i.g, i.cpl, i.half, i.th, i.jac] {
             assert_eq!(s.len(), n);
         }
         assert_eq!(ddy.len(), n);
         let c = AccelV::new(k);
-        // `acc` is updated in place: the overlapping last vector's forcing terms are read first
-        // SAFETY: n >= 4
-        let tail = (n % 4 != 0).then(|| unsafe { ld(acc, n - 4) });
         for at in starts(n) {
             // SAFETY: every start leaves four lanes inside the slices (asserted lengths)
             unsafe {
-                let f = match tail {
-                    Some(t) if at == n - 4 => t,
-                    _ => ld(acc, at),
-                };
                 let (a, dd) = accel4(
                     &c,
-                    f,
+                    ld(acc, at),
                     ld(i.cpl, at),
                     ld(i.half, at),
                     ld(i.jac, at),
@@ -654,18 +647,11 @@ mod avx2 {
         x: &mut [f64],
     ) {
         let n = acc.len();
-        assert!(n >= 4 && z.len() == n && x.len() == n);
-        // `z` and `x` are updated in place: the overlapping last vector's are read first
-        // SAFETY: n >= 4
-        let tail = (n % 4 != 0).then(|| unsafe { (ld(z, n - 4), ld(x, n - 4)) });
+        assert!(z.len() == n && x.len() == n);
         for at in starts(n) {
             // SAFETY: every start leaves four lanes inside the slices (asserted lengths)
             unsafe {
-                let (z0, x0) = match tail {
-                    Some(t) if at == n - 4 => t,
-                    _ => (ld(z, at), ld(x, at)),
-                };
-                let (zi, xi) = advance4(k, z_max, xi_max, z0, x0, ld(acc, at));
+                let (zi, xi) = advance4(k, z_max, xi_max, ld(z, at), ld(x, at), ld(acc, at));
                 st(z, at, zi);
                 st(x, at, xi);
             }
@@ -708,21 +694,15 @@ mod avx2 {
         x: &mut [f64],
     ) {
         let n = acc.len();
-        assert!(n >= 4 && ddy.len() == n && z.len() == n && x.len() == n);
+        assert!(ddy.len() == n && z.len() == n && x.len() == n);
         for s in [i.g, i.cpl, i.half, i.th, i.jac] {
             assert_eq!(s.len(), n);
         }
         let cv = AccelV::new(c);
-        // `acc`, `z` and `x` are updated in place: the overlapping last vector's are read first
-        // SAFETY: n >= 4
-        let tail = (n % 4 != 0).then(|| unsafe { (ld(acc, n - 4), ld(z, n - 4), ld(x, n - 4)) });
         for at in starts(n) {
             // SAFETY: every start leaves four lanes inside the slices (asserted lengths)
             unsafe {
-                let (f, z0, x0) = match tail {
-                    Some(t) if at == n - 4 => t,
-                    _ => (ld(acc, at), ld(z, at), ld(x, at)),
-                };
+                let (f, z0, x0) = (ld(acc, at), ld(z, at), ld(x, at));
                 let (a, dd) = accel4(
                     &cv,
                     f,
@@ -795,7 +775,8 @@ mod tests {
         }
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
         for round in 0..4000 {
-            let n = 4 + round % 16;
+            // whole vectors, as the integrator pads its arrays (each lane is independent of the others)
+            let n = 4 * (1 + round % 5);
             let mut v =
                 |scale: f64| -> Vec<f64> { (0..n).map(|_| value(&mut seed, scale)).collect() };
             let (x, z, cpl, acc0) = (v(40.0), v(40.0), v(1e3), v(1e4));
@@ -834,7 +815,7 @@ mod tests {
                     dy: &mut dy,
                 };
                 if vector {
-                    // SAFETY: avx2_for(n) holds (checked at the top, n >= 4)
+                    // SAFETY: avx2_for(n) holds (checked at the top, whole vectors)
                     unsafe { avx2::joint_state(&input, 0.7, th_current, &mut o) };
                 } else {
                     scalar::joint_state(&input, 0.7, th_current, &mut o);
@@ -914,17 +895,17 @@ mod tests {
         }
         // -0 velocities at a state past the cap (either side) become +0 in both; outward ones 0,
         // inward ones are kept
-        let x = [20.0, -20.0, 20.0, -20.0, 20.0];
-        let z = [-0.0, -0.0, 1.0, -1.0, -3.0];
-        let acc = [-0.0, -0.0, 0.0, 0.0, 0.0];
+        let x = [20.0, -20.0, 20.0, -20.0, 20.0, 0.0, 0.0, 0.0];
+        let z = [-0.0, -0.0, 1.0, -1.0, -3.0, 0.0, 0.0, 0.0];
+        let acc = [-0.0, -0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         let (mut zs, mut xs) = (z, x);
         scalar::advance(1e-3, 50.0, 15.0, &acc, &mut zs, &mut xs);
         let (mut zv, mut xv) = (z, x);
-        // SAFETY: AVX2 present (checked above), n = 5 >= 4
+        // SAFETY: AVX2 present (checked above), whole vectors (8)
         unsafe { avx2::advance(1e-3, 50.0, 15.0, &acc, &mut zv, &mut xv) };
-        same_bits(&zs, &zv, "z", 5);
-        same_bits(&xs, &xv, "x", 5);
-        assert_eq!(xs, [15.0, -15.0, 15.0, -15.0, 15.0]);
+        same_bits(&zs, &zv, "z", 8);
+        same_bits(&xs, &xv, "x", 8);
+        assert_eq!(xs[..5], [15.0, -15.0, 15.0, -15.0, 15.0]);
         for (q, v) in zs[..4].iter().enumerate() {
             assert_eq!(v.to_bits(), 0.0f64.to_bits(), "z[{q}] = {v:e}");
         }
