@@ -815,13 +815,15 @@ impl Integrator {
             self.weights_t_valid = false;
         } else {
             self.refresh_transposed_weights();
-            // the padding DoFs too (zero weights): whole blocks, written as vectors
+            // a CDMP's padding DoFs too (zero weights): whole vectors for the lanes, written as
+            // vectors
+            let m = if self.limits.is_some() { self.np } else { n };
             forcing_dots(
                 &self.phi[lo..hi],
                 &self.weights_t,
                 nb,
                 lo,
-                &mut self.acc[..self.np],
+                &mut self.acc[..m],
             );
         }
         if self.limits.is_some() {
