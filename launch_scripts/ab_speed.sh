@@ -2,9 +2,10 @@
 # A/B of the core crate: the work tree's `cdmp` against another commit's, linked side by side in
 # one process (the base under the name `cdmp_base`) and timed in interleaved rounds, so that this
 # VM's speed swings hit both alike (criterion times one benchmark after the other, minutes apart).
-# Usage: launch_scripts/ab_speed.sh [--base REV] [--dir DIR] [step|rollout|same ...]
+# Usage: launch_scripts/ab_speed.sh [--base REV] [--dir DIR] [step|rollout|fresh|same ...]
 #   step    [ROUNDS DOFS STEPS]  Integrator::step, DMP and CDMP (criterion's set-up)
 #   rollout [ROUNDS]             whole rollouts, DMP and CDMP
+#   fresh   [ROUNDS]             a fresh primitive's first rollout vs one on its phase table
 #   same    [CASES]              bit-for-bit comparison of rollouts and step runs; exits 1 on any
 # Default: --base HEAD, all three. The harness is built in DIR (default ${TMPDIR:-/tmp}/cdmp_ab;
 # outside the repository, whose workspace would claim it) and kept for the next call.
@@ -19,7 +20,7 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     --base) base="$2"; shift 2 ;;
     --dir) dir="$2"; shift 2 ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
     *) break ;;
   esac
 done
@@ -63,8 +64,8 @@ while [[ $# -gt 0 ]]; do
   args=()
   while [[ $# -gt 0 && "$1" =~ ^[0-9]+$ ]]; do args+=("$1"); shift; done
   case "$what" in
-    step|rollout|same) "$dir/harness/target/release/$what" "${args[@]}" || status=$? ;;
-    *) echo "ab_speed.sh: unknown benchmark '$what' (step, rollout, same)" >&2; exit 2 ;;
+    step|rollout|fresh|same) "$dir/harness/target/release/$what" "${args[@]}" || status=$? ;;
+    *) echo "ab_speed.sh: unknown benchmark '$what' (step, rollout, fresh, same)" >&2; exit 2 ;;
   esac
 done
 exit "$status"
