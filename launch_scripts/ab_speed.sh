@@ -7,7 +7,7 @@
 #   rollout [ROUNDS]             whole rollouts, DMP and CDMP
 #   fresh   [ROUNDS]             a fresh primitive's first rollout vs one on its phase table
 #   same    [CASES]              bit-for-bit comparison of rollouts and step runs; exits 1 on any
-# Default: --base HEAD, all three. The harness is built in DIR (default ${TMPDIR:-/tmp}/cdmp_ab;
+# Default: --base HEAD, step rollout same. The harness is built in DIR (default ${TMPDIR:-/tmp}/cdmp_ab;
 # outside the repository, whose workspace would claim it) and kept for the next call.
 # Also note: two crates' code lands at different addresses, which moves a loop's timing by a few
 # per cent; compare a change against the same base, and the CDMP/DMP ratio within one crate.

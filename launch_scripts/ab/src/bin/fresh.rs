@@ -8,52 +8,53 @@ mod common;
 use common::{arg, demo, median, min};
 use std::time::Instant;
 
-/// (us of the first rollout of a new primitive, us of a rollout of `$warm` on its table).
-macro_rules! time {
-    ($c:ident, $bounded:expr, $warm:expr) => {{
-        use $c::{Demonstration, DmpConfig, Limits, NoCoupling, Primitive, RolloutOptions};
-        let (times, positions) = demo(7);
-        let d = Demonstration::new(times, positions);
-        let lim = Limits::new(vec![-1.0; 7], vec![1.5; 7]).unwrap();
-        let (s, g) = (d.positions[0].clone(), d.positions[d.len() - 1].clone());
-        let opts = RolloutOptions {
-            dt: 1e-3,
-            duration: Some(2.0),
-            tau: Some(2.0),
-        };
-        let fresh =
-            Primitive::imitate(&DmpConfig::with_basis(50), &d, $bounded.then_some(lim)).unwrap();
-        let t0 = Instant::now();
-        let tr = fresh.rollout(&s, &g, &opts, &mut NoCoupling).unwrap();
-        let t_fresh = t0.elapsed().as_secs_f64() * 1e6;
-        drop(tr);
-        let t0 = Instant::now();
-        let tr = $warm.rollout(&s, &g, &opts, &mut NoCoupling).unwrap();
-        let t_table = t0.elapsed().as_secs_f64() * 1e6;
-        drop(tr);
-        (t_fresh, t_table)
-    }};
-}
-
-/// A primitive whose phase table for the grid of `time!` is built (two rollouts on it).
-macro_rules! warm {
+/// A new primitive of crate `$c` (bounded or not), its start and goal, and the grid's options.
+macro_rules! setup {
     ($c:ident, $bounded:expr) => {{
-        use $c::{Demonstration, DmpConfig, Limits, NoCoupling, Primitive, RolloutOptions};
+        use $c::{Demonstration, DmpConfig, Limits, Primitive, RolloutOptions};
         let (times, positions) = demo(7);
         let d = Demonstration::new(times, positions);
         let lim = Limits::new(vec![-1.0; 7], vec![1.5; 7]).unwrap();
         let p =
             Primitive::imitate(&DmpConfig::with_basis(50), &d, $bounded.then_some(lim)).unwrap();
-        let (s, g) = (d.positions[0].clone(), d.positions[d.len() - 1].clone());
         let opts = RolloutOptions {
             dt: 1e-3,
             duration: Some(2.0),
             tau: Some(2.0),
         };
+        (
+            p,
+            d.positions[0].clone(),
+            d.positions[d.len() - 1].clone(),
+            opts,
+        )
+    }};
+}
+
+/// A primitive whose phase table for the grid of [`setup`] is built (two rollouts on it).
+macro_rules! warm {
+    ($c:ident, $bounded:expr) => {{
+        let (p, s, g, opts) = setup!($c, $bounded);
         for _ in 0..2 {
-            p.rollout(&s, &g, &opts, &mut NoCoupling).unwrap();
+            p.rollout(&s, &g, &opts, &mut $c::NoCoupling).unwrap();
         }
         p
+    }};
+}
+
+/// (us of the first rollout of a new primitive, us of a rollout of `$warm` on its table).
+macro_rules! time {
+    ($c:ident, $bounded:expr, $warm:expr) => {{
+        let (fresh, s, g, opts) = setup!($c, $bounded);
+        let t0 = Instant::now();
+        let tr = fresh.rollout(&s, &g, &opts, &mut $c::NoCoupling).unwrap();
+        let t_fresh = t0.elapsed().as_secs_f64() * 1e6;
+        drop(tr);
+        let t0 = Instant::now();
+        let tr = $warm.rollout(&s, &g, &opts, &mut $c::NoCoupling).unwrap();
+        let t_table = t0.elapsed().as_secs_f64() * 1e6;
+        drop(tr);
+        (t_fresh, t_table)
     }};
 }
 
@@ -86,7 +87,7 @@ fn main() {
         ("work tree DMP", 2),
         ("work tree CDMP", 3),
     ] {
-        let (f, tb) = (&mut t[k][0].clone(), &mut t[k][1].clone());
+        let [f, tb] = &mut t[k];
         println!(
             "{name:>15}   {:6.1} / {:6.1}   {:6.1} / {:6.1}    {:.2}",
             min(f),
