@@ -10,7 +10,7 @@ import pytest
 
 from sim_bridge.testing import REPO, new_domain_id, ros_env_for, wait_for
 from node_helpers import (HOME, JOINTS, LOWER, UPPER, check_trajectory, connect, node_config,
-                          ready_client, start_node)
+                          ready_client, seconds, start_node)
 
 cdmp_client = pytest.importorskip("sim_bridge.client", reason="rclpy missing: source launch_scripts/env.sh")
 
@@ -37,12 +37,8 @@ def test_joint_goal_gives_bounded_trajectory(processes, cdmp_bin, tmp_path, clie
     assert final == pytest.approx(goal, abs=2e-3)  # the DMP's tail at t = tau
     traj = client.trajectories[-1][1]
     assert traj.points[0].positions == pytest.approx(HOME, abs=1e-9)
-    assert seconds_of(traj.points[-1]) == pytest.approx(2.0)
+    assert seconds(traj.points[-1].time_from_start) == pytest.approx(2.0)
     assert node.alive()
-
-
-def seconds_of(p):
-    return p.time_from_start.sec + p.time_from_start.nanosec * 1e-9
 
 
 def test_partial_goal_holds_other_joints(processes, cdmp_bin, tmp_path, client):

@@ -9,12 +9,11 @@ import time
 import pytest
 
 from sim_bridge.testing import wait_for
+from sim_bridge.values import seconds
 from node_helpers import JOINTS, check_trajectory, connect, jtc_rejects, node_config, ready_client
 
 cdmp_client = pytest.importorskip("sim_bridge.client", reason="rclpy missing: source launch_scripts/env.sh")
 
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 JTC_TOPIC = "/joint_trajectory_controller/joint_trajectory"
@@ -23,10 +22,6 @@ JTC_TOPIC = "/joint_trajectory_controller/joint_trajectory"
 def start(processes, cdmp_bin, tmp_path, ros_args: list[str], name: str = "cdmp_node", **overrides):
     cfg = node_config(tmp_path, **overrides)
     return processes.start(name, [cdmp_bin, "node", "--config", cfg, "--ros-args", *ros_args])
-
-
-def seconds(d) -> float:
-    return d.sec + d.nanosec * 1e-9
 
 
 def plan(client, node, names, positions):
@@ -69,50 +64,6 @@ def test_namespace_node_name_and_the_toml_remap(processes, cdmp_bin, tmp_path, d
         c.close()
 
 
-class Params:
-    """rclpy calls to the node's parameter services (what `ros2 param` does)."""
-
-    def __init__(self, client, node_fqn: str):
-        self.c = client
-        self.list_cli = client.node.create_client(ListParameters, f"{node_fqn}/list_parameters")
-        self.get_cli = client.node.create_client(GetParameters, f"{node_fqn}/get_parameters")
-        self.set_cli = client.node.create_client(SetParameters, f"{node_fqn}/set_parameters")
-        for cli in (self.list_cli, self.get_cli, self.set_cli):
-            assert cli.wait_for_service(timeout_sec=20.0), f"{cli.srv_name} not offered"
-
-    def call(self, cli, req):
-        fut = cli.call_async(req)
-        wait_for(fut.done, 10.0, f"a reply of {cli.srv_name}")
-        return fut.result()
-
-    def names(self) -> list[str]:
-        return list(self.call(self.list_cli, ListParameters.Request()).result.names)
-
-    def get(self, *names: str) -> list:
-        vals = self.call(self.get_cli, GetParameters.Request(names=list(names))).values
-        out = []
-        for v in vals:
-            out.append({ParameterType.PARAMETER_DOUBLE: v.double_value,
-                        ParameterType.PARAMETER_INTEGER: v.integer_value,
-                        ParameterType.PARAMETER_STRING: v.string_value,
-                        ParameterType.PARAMETER_BOOL: v.bool_value,
-                        ParameterType.PARAMETER_STRING_ARRAY: list(v.string_array_value),
-                        ParameterType.PARAMETER_DOUBLE_ARRAY: list(v.double_array_value)}.get(v.type))
-        return out
-
-    def set(self, name: str, value):
-        if isinstance(value, bool):
-            pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
-        elif isinstance(value, float):
-            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
-        elif isinstance(value, int):
-            pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
-        else:
-            pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
-        r = self.call(self.set_cli, SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
-        return r.results[0]
-
-
 def test_parameters_list_get_set_with_ros_args_and_params_file(processes, cdmp_bin, tmp_path, domain_id):
     pf = tmp_path / "params.yaml"
     pf.write_text("/**:\n  ros__parameters:\n    plan:\n      dt_s: 0.02\n"
@@ -122,7 +73,7 @@ def test_parameters_list_get_set_with_ros_args_and_params_file(processes, cdmp_b
     c = cdmp_client.CdmpClient(domain_id=domain_id, name="param_client")
     try:
         ready_client(c, node)
-        p = Params(c, "/cdmp/cdmp")
+        p = cdmp_client.Params(c, "/cdmp/cdmp")
         names = p.names()
         for n in ("plan.duration_s", "plan.dt_s", "plan.planner", "kinematics.link_field_factor",
                   "online.period_s", "inputs.frames", "joints.names", "joints.lower", "node.mode",

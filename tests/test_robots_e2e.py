@@ -11,21 +11,15 @@ import json
 import math
 import subprocess
 import sys
-import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
 
+from sim_bridge.robots import urdf_limits
 from sim_bridge.testing import REPO, bridge_argv, wait_for
-from node_helpers import jtc_rejects
+from sim_bridge.trajchecks import jtc_rejects
 
 cdmp_client = pytest.importorskip("sim_bridge.client", reason="rclpy missing: source launch_scripts/env.sh")
-
-
-def urdf_limits(urdf, joints):
-    lim = {j.get("name"): j.find("limit") for j in ET.parse(urdf).getroot().iter("joint")}
-    return (np.array([float(lim[j].get("lower")) for j in joints]),
-            np.array([float(lim[j].get("upper")) for j in joints]))
 
 
 def test_panda_joint_cartesian_obstacle_and_limits(tmp_path, ros_env, cdmp_bin):
@@ -46,7 +40,7 @@ def test_panda_joint_cartesian_obstacle_and_limits(tmp_path, ros_env, cdmp_bin):
     # every point of every motion inside the URDF limits, read here from the prepared URDF
     from sim_bridge.config import load_robot
     cfg = load_robot(REPO / "config" / "robots" / "panda.toml")
-    lo, hi = urdf_limits(cfg.urdf, list(cfg.active_joints))
+    lo, hi, _ = urdf_limits(cfg.urdf, list(cfg.active_joints))
     steps = json.loads((out / "trajectories.json").read_text())
     moved = [st for st in steps if "positions" in st]
     assert len(moved) == 7, [st["step"] for st in steps]

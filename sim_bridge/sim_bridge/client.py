@@ -44,9 +44,14 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+
+from .testing import WaitTimeout, wait_for  # noqa: E402
+from .values import floats, seconds  # noqa: E402
 
 ARM_JOINTS = [
     "torso_pitch", "torso_roll", "torso_yaw",
@@ -297,6 +302,52 @@ def marker(ns="obstacle", mid=0, kind="cube", position=(0.0, 0.0, 0.0), size=(0.
     return m
 
 
+class Params:
+    """rclpy calls to a node's parameter services (what `ros2 param` does), on a client's node."""
+
+    def __init__(self, client: CdmpClient, node_fqn: str) -> None:
+        self.c = client
+        self.list_cli = client.node.create_client(ListParameters, f"{node_fqn}/list_parameters")
+        self.get_cli = client.node.create_client(GetParameters, f"{node_fqn}/get_parameters")
+        self.set_cli = client.node.create_client(SetParameters, f"{node_fqn}/set_parameters")
+        for cli in (self.list_cli, self.get_cli, self.set_cli):
+            if not cli.wait_for_service(timeout_sec=20.0):
+                raise WaitTimeout(f"{cli.srv_name} not offered")
+
+    def call(self, cli: Any, req: Any) -> Any:
+        fut = cli.call_async(req)
+        wait_for(fut.done, 10.0, f"a reply of {cli.srv_name}")
+        return fut.result()
+
+    def names(self) -> list[str]:
+        return list(self.call(self.list_cli, ListParameters.Request()).result.names)
+
+    def get(self, *names: str) -> list[Any]:
+        vals = self.call(self.get_cli, GetParameters.Request(names=list(names))).values
+        out = []
+        for v in vals:
+            out.append({ParameterType.PARAMETER_DOUBLE: v.double_value,
+                        ParameterType.PARAMETER_INTEGER: v.integer_value,
+                        ParameterType.PARAMETER_STRING: v.string_value,
+                        ParameterType.PARAMETER_BOOL: v.bool_value,
+                        ParameterType.PARAMETER_STRING_ARRAY: list(v.string_array_value),
+                        ParameterType.PARAMETER_DOUBLE_ARRAY: list(v.double_array_value)}.get(v.type))
+        return out
+
+    def set(self, name: str, value: bool | float | int | str) -> Any:
+        """Sets one parameter; returns its SetParametersResult (``successful``, ``reason``)."""
+        if isinstance(value, bool):
+            pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+        elif isinstance(value, float):
+            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+        elif isinstance(value, int):
+            pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+        else:
+            pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+        r = self.call(self.set_cli, SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+        return r.results[0]
+
+
 VALUE_OPTIONS = ("--positions", "--lower", "--upper", "--position", "--size", "--orientation")
 
 
@@ -311,10 +362,6 @@ def negative_values(argv: list[str]) -> list[str]:
             out.append(argv[i])
             i += 1
     return out
-
-
-def floats(s: str) -> list[float]:
-    return [float(v) for v in s.split(",") if v.strip()]
 
 
 def names(s: str) -> list[str]:
@@ -333,7 +380,7 @@ def trajectory_summary(t: JointTrajectory) -> str:
     if not t.points:
         return "empty trajectory"
     last = t.points[-1]
-    dur = last.time_from_start.sec + last.time_from_start.nanosec * 1e-9
+    dur = seconds(last.time_from_start)
     return (f"{len(t.points)} points over {dur:.3f} s; joints {list(t.joint_names)}; "
             f"final {[round(p, 4) for p in last.positions]}")
 

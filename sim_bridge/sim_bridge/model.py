@@ -11,6 +11,9 @@ The cleaned copy:
 Joint origins, axes and limits and every kept link's inertial are copied unchanged, so the
 kinematics are identical to the raw URDF.
 
+The layering: config <- model <- robots (robots prepares every robot's URDF, the iCub's with this
+module; this module knows nothing of the other robots).
+
     python -m sim_bridge.model [--config config/robot.toml] [--force]
 """
 
@@ -23,14 +26,28 @@ import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from .config import load_robot, repo_root
+
 KEEP_PATTERNS = (r".*_dh_frame$", r".*_sole$")
 NEGLIGIBLE_MASS = 1e-6
 NEGLIGIBLE_INERTIA = 1e-10
 VERSION = "3"  # bump when the cleaning changes (invalidates caches)
 
 
+def is_icub_model(model: str) -> bool:
+    """``model`` is a model name of the icub-models wheel (the robot needs this module's cleaning)."""
+    try:
+        import icub_models
+    except ImportError:
+        return False
+    try:
+        return Path(icub_models.get_model_file(model)).is_file()
+    except (FileNotFoundError, ValueError, OSError):
+        return False
+
+
 def raw_urdf_path(model: str) -> Path:
-    import icub_models  # type: ignore[import-untyped]
+    import icub_models
 
     p = Path(icub_models.get_model_file(model))
     if not p.is_file():
@@ -127,19 +144,15 @@ def ensure_clean_urdf(model: str, out: Path, force: bool = False) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .config import load_robot, repo_root
-
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", default=str(repo_root() / "config" / "robot.toml"))
     ap.add_argument("--force", action="store_true")
     a = ap.parse_args(argv)
     cfg = load_robot(a.config)
-    from .robots import ensure_urdf, is_icub_model
-
     if not is_icub_model(cfg.model):
         ap.error(f"robot.model = {cfg.model!r} of {a.config} is not an icub-models model: its URDF is "
                  "prepared by `python -m sim_bridge.robots`")
-    p = ensure_urdf(cfg, a.force)
+    p = ensure_clean_urdf(cfg.model, cfg.urdf, a.force)  # what robots.ensure_urdf does for an iCub
     print(p)
     return 0
 

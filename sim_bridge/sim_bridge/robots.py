@@ -36,26 +36,15 @@ from typing import Mapping
 import numpy as np
 
 from .config import ConfigError, RobotConfig, load_robot, repo_root
-from .model import add_world_link
+from .model import add_world_link, ensure_clean_urdf
+from .model import is_icub_model as is_icub_model  # re-exported: the robot kinds are told apart here
 
 VERSION = "1"  # bump when the preparation changes (invalidates the copies)
 PREPARED_PREFIX = ("build", "robots", "pybullet_data")
 
 
-def is_icub_model(model: str) -> bool:
-    """``model`` is a model name of the icub-models wheel (the robot needs sim_bridge.model's cleaning)."""
-    try:
-        import icub_models  # type: ignore[import-untyped]
-    except ImportError:
-        return False
-    try:
-        return Path(icub_models.get_model_file(model)).is_file()
-    except (FileNotFoundError, ValueError, OSError):
-        return False
-
-
 def pybullet_data_dir() -> Path:
-    import pybullet_data  # type: ignore[import-untyped]
+    import pybullet_data
 
     return Path(pybullet_data.getDataPath())
 
@@ -136,8 +125,6 @@ def ensure_urdf(cfg: RobotConfig, force: bool = False) -> Path:
     """The URDF the plant loads for ``cfg``, generated first when it is a cleaned (iCub) or
     prepared (pybullet_data) copy; raise ConfigError when it cannot exist."""
     if is_icub_model(cfg.model):
-        from .model import ensure_clean_urdf
-
         return ensure_clean_urdf(cfg.model, cfg.urdf, force)
     src = prepared_source(cfg.urdf, cfg.root)
     if src is not None:
@@ -158,6 +145,22 @@ def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
     if v.shape != (n,):
         raise ValueError(f"expected {n} numbers, got {text!r}")
     return v
+
+
+def urdf_limits(urdf: Path | str, joints: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``<limit>`` of each joint of ``joints`` in ``urdf``: (lower, upper, velocity) arrays in
+    the order of ``joints`` (velocity inf when the URDF gives none); KeyError for a joint the URDF
+    does not have."""
+    lim = {j.get("name"): j.find("limit") for j in ET.parse(urdf).getroot().iter("joint")}
+    lo, hi, v = [], [], []
+    for j in joints:
+        el = lim[j]
+        if el is None:
+            raise KeyError(f"joint {j!r} of {urdf} has no <limit>")
+        lo.append(float(el.get("lower", "nan")))
+        hi.append(float(el.get("upper", "nan")))
+        v.append(float(el.get("velocity", "inf")))
+    return np.array(lo), np.array(hi), np.array(v)
 
 
 def rpy_matrix(rpy: np.ndarray) -> np.ndarray:

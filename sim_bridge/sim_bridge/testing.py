@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -19,6 +20,7 @@ from typing import Any, Callable
 from .config import repo_root
 
 REPO = repo_root()
+NODE_TOML = REPO / "config" / "node.toml"
 
 _counter = itertools.count()
 
@@ -138,6 +140,26 @@ class Processes:
                 except Exception:
                     pass
         self.procs = []
+
+
+def node_config(dest: Path, **overrides: object) -> Path:
+    """config/node.toml with its robot path made absolute and the `key = value` line of each
+    override replaced (`dt_s=0.001`, `mode='"online"'`: values written as given, TOML text), written
+    to `dest` (a `.toml` file, or a folder: `dest/node.toml`); returns the file. `joints=` adds a
+    `[joints]` table (node.toml has none: the joints come from robot.toml). ValueError names a key
+    that is not once in node.toml."""
+    text = NODE_TOML.read_text()
+    for key, value in overrides.items():
+        if key == "joints":  # node.toml has no [joints] (robot.toml by reference): add one
+            text = text.replace("[plan]", f"[joints]\n{value}\n\n[plan]", 1)
+            continue
+        text, n = re.subn(rf"(?m)^{re.escape(key)}\s*=.*$", f"{key} = {value}", text)
+        if n != 1:
+            raise ValueError(f"node_config: no unique key {key} in {NODE_TOML}")
+    text = text.replace('robot = "robot.toml"', f'robot = "{REPO / "config" / "robot.toml"}"')
+    path = dest if dest.suffix == ".toml" else dest / "node.toml"
+    path.write_text(text)
+    return path
 
 
 def bridge_argv(namespace: str = "", scene: str = "empty", extra_args: list[str] | None = None,
