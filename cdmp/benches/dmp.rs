@@ -2,32 +2,15 @@
 //! (7 DoF, 50 basis functions per DoF, 2000 steps of 1 ms), DMP, CDMP, CDMP with velocity and
 //! acceleration limits (inactive and active), and imitation.
 
-use cdmp::{Demonstration, DmpConfig, Limits, NoCoupling, Primitive, RolloutOptions};
+#[path = "../tests/common/demo.rs"]
+mod demo;
+
+use cdmp::{DmpConfig, Limits, NoCoupling, Primitive, RolloutOptions};
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 
-fn demo(n_dofs: usize) -> Demonstration {
-    let n = 1001;
-    let times: Vec<f64> = (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect();
-    let positions = times
-        .iter()
-        .map(|&t| {
-            (0..n_dofs)
-                .map(|i| {
-                    let u = t / 2.0;
-                    let mj = 10.0 * u.powi(3) - 15.0 * u.powi(4) + 6.0 * u.powi(5);
-                    0.1 * i as f64
-                        + (0.3 + 0.05 * i as f64) * mj
-                        + 0.1 * (std::f64::consts::PI * u).sin().powi(2)
-                })
-                .collect()
-        })
-        .collect();
-    Demonstration::new(times, positions)
-}
-
 fn benches(c: &mut Criterion) {
-    let d = demo(7);
+    let d = demo::hump(7);
     let cfg = DmpConfig::with_basis(50);
     let lim = Limits::new(vec![-1.0; 7], vec![1.5; 7]).unwrap();
     let dmp = Primitive::imitate(&cfg, &d, None).unwrap();

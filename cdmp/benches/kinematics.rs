@@ -18,9 +18,15 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{Isometry3, Matrix3xX, Point3, Vector3};
 use std::hint::black_box;
 
+/// The text of the file at `path` (the library reads no files).
+fn read(path: &std::path::Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
+}
+
 fn setup() -> (RobotConfig, PathBuf, Arc<Chain>) {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    let cfg = RobotConfig::from_file(root.join("config/robot.toml")).expect("config");
+    let robot_toml = root.join("config/robot.toml");
+    let cfg = RobotConfig::from_toml_str(&read(&robot_toml), "config/robot.toml").expect("config");
     let urdf = std::env::var_os("CDMP_ICUB_URDF")
         .map(PathBuf::from)
         .unwrap_or_else(|| {
@@ -28,7 +34,7 @@ fn setup() -> (RobotConfig, PathBuf, Arc<Chain>) {
                 .join(&cfg.robot.model)
                 .join("model.urdf")
         });
-    let model = RobotModel::from_urdf_file(&urdf).expect("URDF");
+    let model = RobotModel::from_urdf_str(&read(&urdf), "URDF").expect("URDF");
     let chain = Arc::new(Chain::new(&model, &cfg.chain_spec()).expect("chain"));
     (cfg, urdf, chain)
 }
@@ -45,7 +51,10 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("kinematics");
     g.sample_size(10);
     g.bench_function("load_icub_urdf", |b| {
-        b.iter(|| black_box(RobotModel::from_urdf_file(black_box(&urdf)).unwrap()))
+        b.iter(|| {
+            let text = std::fs::read_to_string(black_box(&urdf)).unwrap();
+            black_box(RobotModel::from_urdf_str(&text, "URDF").unwrap())
+        })
     });
     g.finish();
 

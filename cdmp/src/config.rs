@@ -17,7 +17,7 @@
 //! ```
 
 use std::collections::{BTreeMap, HashMap};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
@@ -197,43 +197,6 @@ impl RobotConfig {
         })
     }
 
-    /// Reads the file at `path`.
-    ///
-    /// # Errors
-    /// [`CdmpError::InvalidModel`] naming the file.
-    pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| CdmpError::InvalidModel {
-            source_name: path.display().to_string(),
-            reason: format!("cannot read file: {e}"),
-        })?;
-        Self::from_toml_str(&text, &path.display().to_string())
-    }
-
-    /// The URDF to load, relative paths resolved against `repo_root`. When that file does not
-    /// exist (the cleaned copy is made by the Python set-up), falls back to the raw model of
-    /// the icub-models wheel in `repo_root/.venv/share/iCub/robots/<model>/model.urdf`, which
-    /// has the same kinematics.
-    pub fn urdf_path(&self, repo_root: &Path) -> PathBuf {
-        let configured = if self.robot.urdf.is_absolute() {
-            self.robot.urdf.clone()
-        } else {
-            repo_root.join(&self.robot.urdf)
-        };
-        if configured.exists() {
-            return configured;
-        }
-        let wheel = repo_root
-            .join(".venv/share/iCub/robots")
-            .join(&self.robot.model)
-            .join("model.urdf");
-        if wheel.exists() {
-            wheel
-        } else {
-            configured
-        }
-    }
-
     /// The chain spec of the configured active joints, home and placement.
     pub fn chain_spec(&self) -> ChainSpec {
         let home: HashMap<String, f64> = self.home.iter().map(|(k, v)| (k.clone(), *v)).collect();
@@ -246,12 +209,18 @@ impl RobotConfig {
         .with_base_link(&self.robot.base_link)
     }
 
-    /// Loads the URDF and builds the chain.
+    /// The model of the URDF text `urdf` (`source_name` names it in errors) and the chain of
+    /// the configured active joints, home and placement on it. Reading the file (and finding
+    /// it) is the caller's.
     ///
     /// # Errors
-    /// As [`RobotModel::from_urdf_file`] and [`Chain::new`].
-    pub fn load_chain(&self, repo_root: &Path) -> Result<(RobotModel, Chain)> {
-        let model = RobotModel::from_urdf_file(self.urdf_path(repo_root))?;
+    /// As [`RobotModel::from_urdf_str`] and [`Chain::new`].
+    pub fn chain_from_urdf_str(
+        &self,
+        urdf: &str,
+        source_name: &str,
+    ) -> Result<(RobotModel, Chain)> {
+        let model = RobotModel::from_urdf_str(urdf, source_name)?;
         let chain = Chain::new(&model, &self.chain_spec())?;
         Ok((model, chain))
     }

@@ -1,20 +1,17 @@
 //! The ball-drop task construction (pure) and PI² on its kinematic stand-in.
 
-use std::path::PathBuf;
+mod common;
+
 use std::sync::Arc;
 
 use cdmp::pi2::{ball_drop_cost, Rollout, RolloutCost};
 use cdmp::tasks::ball_drop::{BallDropScene, BallDropSettings, BallDropTask};
-use cdmp::RobotConfig;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
 
 fn task(settings: &BallDropSettings) -> cdmp::Result<BallDropTask> {
-    let cfg = RobotConfig::from_file(root().join("config/robot.toml"))?;
-    let (_, chain) = cfg.load_chain(&root())?;
-    let scene = BallDropScene::from_file(root().join("config/scenes.toml"))?;
+    let cfg = common::robot_config();
+    let (_, chain) = common::load_chain(&cfg)?;
+    let scenes = common::repo_root().join("config/scenes.toml");
+    let scene = BallDropScene::from_toml_str(&common::read(&scenes), "config/scenes.toml")?;
     BallDropTask::build(&cfg, Arc::new(chain), &scene, settings)
 }
 

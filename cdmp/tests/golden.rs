@@ -3,29 +3,9 @@
 //! integrator, compared with a fixture written before the speed work (phase
 //! tables). `CDMP_WRITE_GOLDEN=1 cargo test --release -p cdmp --test golden` rewrites it.
 
-use cdmp::{
-    Demonstration, DmpConfig, KinematicLimits, Limits, NoCoupling, Primitive, RolloutOptions,
-};
+mod common;
 
-fn demo() -> Demonstration {
-    let n = 1001;
-    let times: Vec<f64> = (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect();
-    let positions = times
-        .iter()
-        .map(|&t| {
-            (0..7)
-                .map(|i| {
-                    let u = t / 2.0;
-                    let mj = 10.0 * u.powi(3) - 15.0 * u.powi(4) + 6.0 * u.powi(5);
-                    0.1 * i as f64
-                        + (0.3 + 0.05 * i as f64) * mj
-                        + 0.1 * (std::f64::consts::PI * u).sin().powi(2)
-                })
-                .collect()
-        })
-        .collect();
-    Demonstration::new(times, positions)
-}
+use cdmp::{DmpConfig, KinematicLimits, Limits, NoCoupling, Primitive, RolloutOptions};
 
 /// Every 41st value (all DoFs and phases are hit; the fixture stays small).
 fn decimate(v: Vec<f64>) -> Vec<f64> {
@@ -33,7 +13,7 @@ fn decimate(v: Vec<f64>) -> Vec<f64> {
 }
 
 fn outputs() -> Vec<(String, Vec<f64>)> {
-    let d = demo();
+    let d = common::demo::hump(7);
     let cfg = DmpConfig::with_basis(50);
     let lim = Limits::new(vec![-1.0; 7], vec![1.5; 7]).unwrap();
     let dmp = Primitive::imitate(&cfg, &d, None).unwrap();
@@ -101,7 +81,7 @@ fn outputs_match_the_fixture_within_1e_12() {
 /// another dt leaves the table without changing the result.
 #[test]
 fn the_phase_table_changes_nothing() {
-    let d = demo();
+    let d = common::demo::hump(7);
     let lim = Limits::new(vec![-1.0; 7], vec![1.5; 7]).unwrap();
     let p = Primitive::imitate(&DmpConfig::with_basis(50), &d, Some(lim)).unwrap();
     let start = d.positions[0].clone();
@@ -144,7 +124,7 @@ fn the_phase_table_changes_nothing() {
 fn a_table_of_other_kernels_is_refused() {
     use cdmp::dmp::{Basis, PhaseTable};
     use std::sync::Arc;
-    let d = demo();
+    let d = common::demo::hump(7);
     let p = Primitive::imitate(&DmpConfig::with_basis(50), &d, None).unwrap();
     let start = d.positions[0].clone();
     let goal = d.positions[d.len() - 1].clone();

@@ -7,9 +7,11 @@
 //! velocities over dt, since a step the kinematic limits project has `ddy = (v_new - v) / dt`). `CDMP_WRITE_GOLDEN=1 cargo test --release -p cdmp
 //! --test golden_bounded` rewrites the fixture.
 
+mod common;
+
 use cdmp::{
-    Coupling, CouplingInput, Demonstration, DmpConfig, KinematicLimits, Limits, NoCoupling,
-    Primitive, RolloutOptions,
+    Coupling, CouplingInput, DmpConfig, KinematicLimits, Limits, NoCoupling, Primitive,
+    RolloutOptions,
 };
 use serde::{Deserialize, Serialize};
 
@@ -26,26 +28,6 @@ struct Case {
     positions: Vec<f64>,
     velocities: Vec<f64>,
     accelerations: Vec<f64>,
-}
-
-fn demo(n_dofs: usize, amp: f64) -> Demonstration {
-    let n = 501;
-    let times: Vec<f64> = (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect();
-    let positions = times
-        .iter()
-        .map(|&t| {
-            (0..n_dofs)
-                .map(|i| {
-                    let u = t / 2.0;
-                    let mj = 10.0 * u.powi(3) - 15.0 * u.powi(4) + 6.0 * u.powi(5);
-                    0.1 * i as f64
-                        + amp * (0.3 + 0.05 * i as f64) * mj
-                        + 0.2 * (std::f64::consts::PI * u * (1.0 + i as f64)).sin()
-                })
-                .collect()
-        })
-        .collect();
-    Demonstration::new(times, positions)
 }
 
 /// A constant joint acceleration (a coupling that pushes every DoF towards its upper limit).
@@ -68,7 +50,7 @@ fn cases() -> Vec<Case> {
     let mut out = Vec::new();
     let mut add =
         |name: &str, n: usize, amp: f64, lim: (f64, f64), k: Option<KinematicLimits>, push: f64| {
-            let d = demo(n, amp);
+            let d = common::demo::waves(n, amp);
             let limits = Limits::new(vec![lim.0; n], vec![lim.1; n]).unwrap();
             let p = Primitive::imitate(&cfg, &d, Some(limits))
                 .unwrap()

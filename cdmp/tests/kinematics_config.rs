@@ -1,17 +1,16 @@
 //! `config/robot.toml` as the Rust core reads it.
 #![allow(clippy::approx_constant)] // iCub home values (-0.5236 rad) are the config's, not pi/6
 
-mod kinematics_support;
+mod common;
 
 use cdmp::{CdmpError, RobotConfig};
 
 #[test]
 fn the_repository_config_loads_into_a_chain() {
-    let cfg = kinematics_support::robot_config();
+    let cfg = common::robot_config();
     assert_eq!(cfg.robot.active_joints.len(), 7);
     assert_eq!(cfg.robot.end_effector, "l_hand_dh_frame");
-    let root = kinematics_support::repo_root();
-    let (_model, chain) = cfg.load_chain(&root).expect("chain from config");
+    let (_model, chain) = common::load_chain(&cfg).expect("chain from config");
     assert_eq!(chain.n_dofs(), 7);
     let limits = cfg.active_limits(&chain).unwrap();
     // no [limits] entries: exactly the URDF's
@@ -34,8 +33,7 @@ fn the_repository_config_loads_into_a_chain() {
 
 #[test]
 fn bad_configs_name_the_problem() {
-    let base =
-        std::fs::read_to_string(kinematics_support::repo_root().join("config/robot.toml")).unwrap();
+    let base = std::fs::read_to_string(common::repo_root().join("config/robot.toml")).unwrap();
     // a missing key
     let no_ee = base.replace("end_effector = \"l_hand_dh_frame\"", "");
     let e = RobotConfig::from_toml_str(&no_ee, "robot.toml").unwrap_err();
@@ -47,10 +45,7 @@ fn bad_configs_name_the_problem() {
     // an unknown active joint
     let unknown = base.replace("\"l_elbow\"]", "\"l_elbw\"]");
     let cfg = RobotConfig::from_toml_str(&unknown, "robot.toml").unwrap();
-    let e = cfg
-        .load_chain(&kinematics_support::repo_root())
-        .map(|_| ())
-        .unwrap_err();
+    let e = common::load_chain(&cfg).map(|_| ()).unwrap_err();
     assert_eq!(
         e,
         CdmpError::UnknownName {
@@ -61,7 +56,7 @@ fn bad_configs_name_the_problem() {
     // inverted limits
     let inverted = base.replace("[limits]", "[limits]\nl_elbow = [1.85, 0.2618]");
     let cfg = RobotConfig::from_toml_str(&inverted, "robot.toml").unwrap();
-    let (_m, chain) = cfg.load_chain(&kinematics_support::repo_root()).unwrap();
+    let (_m, chain) = common::load_chain(&cfg).unwrap();
     match cfg.active_limits(&chain) {
         Err(CdmpError::InvalidLimits { name, .. }) => assert_eq!(name, "l_elbow"),
         other => panic!("{other:?}"),
@@ -72,7 +67,7 @@ fn bad_configs_name_the_problem() {
         "[limits]\nl_elbow = [0.2, 1.9]\ntorso_yaw = [-0.5, 0.5]",
     );
     let cfg = RobotConfig::from_toml_str(&wider, "robot.toml").unwrap();
-    let (_m, chain) = cfg.load_chain(&kinematics_support::repo_root()).unwrap();
+    let (_m, chain) = common::load_chain(&cfg).unwrap();
     let l = cfg.active_limits(&chain).unwrap();
     let urdf = chain.urdf_limits().unwrap();
     assert_eq!(
@@ -80,5 +75,4 @@ fn bad_configs_name_the_problem() {
         (urdf.lower()[6], urdf.upper()[6])
     );
     assert_eq!((l.lower()[2], l.upper()[2]), (-0.5, 0.5));
-    assert!(RobotConfig::from_file("/nonexistent/robot.toml").is_err());
 }

@@ -1,7 +1,7 @@
 //! Obstacle coupling terms (Eq. 7, 12, 30-31) on the iCub chain, and bad input.
 #![allow(clippy::approx_constant)] // 0.318 m is the paper's cup, not 1/pi
 
-mod kinematics_support;
+mod common;
 
 use std::sync::Arc;
 
@@ -41,8 +41,8 @@ fn poses(chain: &Chain) -> Vec<Vec<f64>> {
 /// Eq. 12 to first order: the link point accelerates along the normal, the end effector not.
 #[test]
 fn link_term_moves_the_point_along_the_normal_and_not_the_end_effector() {
-    let cfg = kinematics_support::robot_config();
-    let (_m, chain) = kinematics_support::icub_chain();
+    let cfg = common::robot_config();
+    let (_m, chain) = common::icub_chain();
     let chain = Arc::new(chain);
     let ee = chain.link(&cfg.robot.end_effector).unwrap();
     let upper = chain.link("l_upper_arm").unwrap();
@@ -128,8 +128,8 @@ fn link_term_moves_the_point_along_the_normal_and_not_the_end_effector() {
 /// Eq. 7: away from singularities, `J ddq = ddx_e` exactly.
 #[test]
 fn end_effector_term_realises_the_cartesian_acceleration() {
-    let cfg = kinematics_support::robot_config();
-    let (_m, chain) = kinematics_support::icub_chain();
+    let cfg = common::robot_config();
+    let (_m, chain) = common::icub_chain();
     let chain = Arc::new(chain);
     let acc = [0.3, -0.2, 0.5];
     let mut term = EndEffectorCoupling::new(
@@ -258,8 +258,8 @@ fn terms_stay_finite_at_singular_poses_and_bad_input() {
     ee.joint_acceleration(&input(&[f64::NAN, 0.0], &[0.0; 2]), &mut ddq);
     assert_eq!(ddq, vec![0.0, 0.0]);
 
-    let cfg = kinematics_support::robot_config();
-    let (_m, icub) = kinematics_support::icub_chain();
+    let cfg = common::robot_config();
+    let (_m, icub) = common::icub_chain();
     let icub = Arc::new(icub);
     let n = icub.n_dofs();
     let bad = vec![
@@ -322,7 +322,7 @@ fn terms_stay_finite_at_singular_poses_and_bad_input() {
 
 #[test]
 fn unknown_names_and_broken_urdf_are_clear_errors() {
-    let (model, chain) = kinematics_support::icub_chain();
+    let (model, chain) = common::icub_chain();
     assert_eq!(
         chain.link("l_hnd").unwrap_err(),
         CdmpError::UnknownName {
@@ -386,10 +386,6 @@ fn unknown_names_and_broken_urdf_are_clear_errors() {
         );
         eprintln!("{why}: {e}");
     }
-    assert!(matches!(
-        RobotModel::from_urdf_file("/nonexistent/robot.urdf"),
-        Err(CdmpError::InvalidModel { .. })
-    ));
 }
 
 /// The capsule-box distance against brute-force sampling of the segment.
@@ -444,7 +440,7 @@ fn capsule_box_distance_matches_brute_force() {
 /// The model source fills LinkDistance like the bridge would.
 #[test]
 fn model_source_reports_the_upper_arm_against_a_box() {
-    let (_m, chain) = kinematics_support::icub_chain();
+    let (_m, chain) = common::icub_chain();
     let q = chain.home().to_vec();
     let capsule =
         LinkCapsule::between_frames(&chain, &q, "l_upper_arm", "l_shoulder_3", "l_elbow_1", 0.03)
@@ -476,8 +472,8 @@ fn model_source_reports_the_upper_arm_against_a_box() {
 /// limits and finite.
 #[test]
 fn absurd_field_strengths_keep_the_cdmp_inside_the_limits() {
-    let cfg = kinematics_support::robot_config();
-    let (_m, chain) = kinematics_support::icub_chain();
+    let cfg = common::robot_config();
+    let (_m, chain) = common::icub_chain();
     let chain = Arc::new(chain);
     let limits = cfg.active_limits(&chain).unwrap();
     let home = cfg.active_home();
@@ -560,7 +556,7 @@ fn absurd_field_strengths_keep_the_cdmp_inside_the_limits() {
 #[test]
 fn predicted_distances_carry_a_measurement_to_first_order() {
     use cdmp::coupling::{LinkDistanceSource, PredictedLinkDistances};
-    let (_m, chain) = kinematics_support::icub_chain();
+    let (_m, chain) = common::icub_chain();
     let q_m = chain.home().to_vec();
     let capsule = LinkCapsule::between_frames(
         &chain,
@@ -643,8 +639,8 @@ fn predicted_distances_carry_a_measurement_to_first_order() {
 /// (and with c = 0) nothing changes.
 #[test]
 fn normal_damping_opposes_the_normal_velocity_inside_the_zone_only() {
-    let cfg = kinematics_support::robot_config();
-    let (_m, chain) = kinematics_support::icub_chain();
+    let cfg = common::robot_config();
+    let (_m, chain) = common::icub_chain();
     let chain = Arc::new(chain);
     let upper = chain.link("l_upper_arm").unwrap();
     let local = Point3::new(0.0, 0.02, 0.06);

@@ -1,15 +1,15 @@
 //! Cartesian goals solved inside the limits (issue 3): the paper's three points.
 #![allow(clippy::approx_constant)] // 0.318 m is the paper's cup, not 1/pi
 
-mod kinematics_support;
+mod common;
 
 use cdmp::kinematics::{solve_position, IkOptions};
 use nalgebra::Point3;
 
 #[test]
 fn paper_points_are_reached_inside_the_limits() {
-    let cfg = kinematics_support::robot_config();
-    let (_model, chain) = kinematics_support::icub_chain();
+    let cfg = common::robot_config();
+    let (_model, chain) = common::icub_chain();
     let limits = cfg.active_limits(&chain).expect("limits");
     let home = cfg.active_home();
     let ee = chain.link(&cfg.robot.end_effector).expect("end effector");
@@ -55,8 +55,8 @@ fn paper_points_are_reached_inside_the_limits() {
 
 #[test]
 fn unreachable_and_bad_targets_give_clear_errors() {
-    let cfg = kinematics_support::robot_config();
-    let (_model, chain) = kinematics_support::icub_chain();
+    let cfg = common::robot_config();
+    let (_model, chain) = common::icub_chain();
     let limits = cfg.active_limits(&chain).expect("limits");
     let home = cfg.active_home();
     let ee = chain.link(&cfg.robot.end_effector).expect("end effector");

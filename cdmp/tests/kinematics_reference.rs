@@ -2,7 +2,7 @@
 //! `tests/fixtures/gen_kinematics_reference.py`): 310 random configurations inside the limits,
 //! two chains (torso + left arm, 7 joints; torso + right arm + wrist, 10 joints).
 
-mod kinematics_support;
+mod common;
 
 use std::collections::HashMap;
 
@@ -49,8 +49,7 @@ struct PointRef {
 const TOL: f64 = 1e-9;
 
 fn fixture() -> Fixture {
-    let path =
-        kinematics_support::repo_root().join("cdmp/tests/fixtures/kinematics_reference.json");
+    let path = common::repo_root().join("cdmp/tests/fixtures/kinematics_reference.json");
     let text = std::fs::read_to_string(&path).expect("fixture");
     serde_json::from_str(&text).expect("fixture parses")
 }
@@ -130,7 +129,7 @@ fn check_against(model: &RobotModel, fx: &Fixture) -> (usize, f64, f64) {
 #[test]
 fn fk_and_jacobians_match_idyntree_on_the_raw_urdf() {
     let fx = fixture();
-    let model = RobotModel::from_urdf_file(kinematics_support::raw_urdf()).expect("URDF");
+    let model = common::model_at(&common::raw_urdf());
     let (n, wp, wj) = check_against(&model, &fx);
     assert!(n >= 200, "only {n} configurations in the fixture");
     eprintln!("{n} configurations: worst position error {wp:e} m, worst Jacobian error {wj:e}");
@@ -140,8 +139,8 @@ fn fk_and_jacobians_match_idyntree_on_the_raw_urdf() {
 /// it exists).
 #[test]
 fn cleaned_urdf_has_the_same_kinematics() {
-    let cfg = kinematics_support::robot_config();
-    let root = kinematics_support::repo_root();
+    let cfg = common::robot_config();
+    let root = common::repo_root();
     let clean = if cfg.robot.urdf.is_absolute() {
         cfg.robot.urdf.clone()
     } else {
@@ -155,7 +154,7 @@ fn cleaned_urdf_has_the_same_kinematics() {
         return;
     }
     let fx = fixture();
-    let model = RobotModel::from_urdf_file(&clean).expect("cleaned URDF");
+    let model = common::model_at(&clean);
     let (n, wp, wj) = check_against(&model, &fx);
     eprintln!("cleaned URDF, {n} configurations: {wp:e} m, {wj:e}");
 }

@@ -1,7 +1,7 @@
 //! Active sets that are trees (both arms), subsets, other joint kinds, base placement:
 //! Jacobians against central finite differences of FK.
 
-mod kinematics_support;
+mod common;
 
 use std::collections::HashMap;
 
@@ -37,8 +37,8 @@ fn fd_check(chain: &Chain, q: &[f64], link: &str, local: Point3<f64>) -> f64 {
 
 #[test]
 fn both_arms_and_the_head_as_one_tree() {
-    let (model, _) = kinematics_support::icub_chain();
-    let cfg = kinematics_support::robot_config();
+    let (model, _) = common::icub_chain();
+    let cfg = common::robot_config();
     let joints: Vec<String> = [
         "r_elbow",
         "l_elbow",

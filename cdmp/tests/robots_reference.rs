@@ -4,11 +4,10 @@
 //! `python -m sim_bridge.reference --config config/robots/<robot>.toml`). pybullet reports link
 //! frames in single precision: the tolerance is 2e-6 m.
 
-mod kinematics_support;
+mod common;
 
 use std::collections::HashMap;
 
-use cdmp::RobotConfig;
 use nalgebra::{Matrix3xX, Point3};
 use serde::Deserialize;
 
@@ -33,10 +32,9 @@ struct LinkPose {
 }
 
 fn check(robot: &str) {
-    let root = kinematics_support::repo_root();
-    let cfg = RobotConfig::from_file(root.join(format!("config/robots/{robot}.toml")))
-        .expect("robot config");
-    let (_, chain) = cfg.load_chain(&root).unwrap_or_else(|e| {
+    let root = common::repo_root();
+    let cfg = common::robot_config_at(format!("config/robots/{robot}.toml"));
+    let (_, chain) = common::load_chain(&cfg).unwrap_or_else(|e| {
         panic!("{robot}: {e} (the prepared URDF is made by `python -m sim_bridge.robots`, launch_scripts/setup.sh)")
     });
     let text = std::fs::read_to_string(root.join(format!(

@@ -1,14 +1,14 @@
 //! `cdmp reach-model` (issue 3): the reaching task with link avoidance on the model alone.
 
-#[path = "../../cdmp/tests/kinematics_support/mod.rs"]
-mod kinematics_support;
+#[path = "../../cdmp/tests/common/mod.rs"]
+mod common;
 
 use std::process::Command;
 
 #[test]
 fn reach_model_avoids_the_board_and_stays_inside_the_limits() {
     let out = tempfile::tempdir().expect("tempdir");
-    let root = kinematics_support::repo_root();
+    let root = common::repo_root();
     let status = Command::new(env!("CARGO_BIN_EXE_cdmp"))
         .arg("reach-model")
         .arg("--out")
@@ -16,7 +16,7 @@ fn reach_model_avoids_the_board_and_stays_inside_the_limits() {
         .arg("--config")
         .arg(root.join("config/robot.toml"))
         .arg("--urdf")
-        .arg(kinematics_support::raw_urdf())
+        .arg(common::raw_urdf())
         .output()
         .expect("run cdmp reach-model");
     assert!(

@@ -181,7 +181,7 @@ class Plant:
         s = pb.getJointStates(self.robot, self.movable, physicsClientId=self.cid)
         return np.array([x[0] for x in s]), np.array([x[1] for x in s])
 
-    def full_from_active(self, q_active: Sequence[float], base: np.ndarray | None = None) -> np.ndarray:
+    def full_from_active(self, q_active: Sequence[float] | np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
         q = (self.home if base is None else base).copy()
         q[self.active_dofs] = np.asarray(q_active, dtype=float)
         return q

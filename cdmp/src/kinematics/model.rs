@@ -1,7 +1,6 @@
 //! URDF -> kinematic tree.
 
 use std::collections::HashMap;
-use std::path::Path;
 
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
@@ -112,19 +111,6 @@ fn pose_to_isometry(source: &str, what: &str, pose: &urdf_rs::Pose) -> Result<Is
 }
 
 impl RobotModel {
-    /// Reads and validates the URDF file at `path`.
-    ///
-    /// # Errors
-    /// [`CdmpError::InvalidModel`] naming the file when it cannot be read, does not parse, or is
-    /// not a valid tree.
-    pub fn from_urdf_file(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref();
-        let source = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| invalid(&source, format!("cannot read file: {e}")))?;
-        Self::from_urdf_str(&text, &source)
-    }
-
     /// Parses and validates URDF text; `source_name` names it in errors.
     ///
     /// # Examples

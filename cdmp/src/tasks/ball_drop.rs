@@ -23,7 +23,6 @@
 //! simulator (the hand over the cup at the end), used by tests and for tuning without pybullet.
 
 use std::collections::BTreeMap;
-use std::path::Path;
 use std::sync::Arc;
 
 use nalgebra::{Point3, Vector3};
@@ -104,19 +103,6 @@ impl BallDropScene {
             reason: format!("[ball_drop]: {e}"),
         })?;
         Ok(f.ball_drop)
-    }
-
-    /// Reads the `[ball_drop]` table of the scenes file at `path`.
-    ///
-    /// # Errors
-    /// [`CdmpError::InvalidModel`] naming the file.
-    pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| CdmpError::InvalidModel {
-            source_name: path.display().to_string(),
-            reason: format!("cannot read file: {e}"),
-        })?;
-        Self::from_toml_str(&text, &path.display().to_string())
     }
 
     /// The board: the first box obstacle.

@@ -13,7 +13,6 @@
 //!    `strong_factor` times stronger for a CDMP and for a plain DMP (only the DMP leaves the
 //!    limits).
 
-use std::path::Path;
 use std::sync::Arc;
 
 use nalgebra::{
@@ -53,19 +52,6 @@ impl ReachScene {
         })?;
         crate::check_finite("reaching.goal_ee", &f.reaching.goal_ee)?;
         Ok(f.reaching)
-    }
-
-    /// Reads and parses a scenes file (`config/scenes.toml`).
-    ///
-    /// # Errors
-    /// As [`Self::parse`], and [`CdmpError::InvalidModel`] when the file cannot be read.
-    pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| CdmpError::InvalidModel {
-            source_name: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
-        Self::parse(&text, &path.display().to_string())
     }
 }
 

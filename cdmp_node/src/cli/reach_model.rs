@@ -112,7 +112,7 @@ fn goal(args: &ReachArgs, config_path: &std::path::Path) -> Result<[f64; 3]> {
             .map(|d| d.join("scenes.toml"))
             .unwrap_or_else(|| crate::paths::default_config("scenes.toml"))
     });
-    Ok(ReachScene::from_file(&scenes)?.goal_ee)
+    Ok(crate::paths::load(&scenes, ReachScene::parse)?.goal_ee)
 }
 
 /// `reach_model_distance.png` and `reach_model_strong_field.png`.
@@ -276,10 +276,13 @@ pub fn run(args: &ReachArgs) -> Result<()> {
         .config
         .clone()
         .unwrap_or_else(|| crate::paths::default_config("robot.toml"));
-    let cfg = RobotConfig::from_file(&config_path)?;
+    let cfg = crate::paths::load(&config_path, RobotConfig::from_toml_str)?;
     let root = crate::paths::repo_root_of(&config_path);
-    let urdf = args.urdf.clone().unwrap_or_else(|| cfg.urdf_path(&root));
-    let model = cdmp::RobotModel::from_urdf_file(&urdf)?;
+    let urdf = args
+        .urdf
+        .clone()
+        .unwrap_or_else(|| crate::paths::urdf_of(&cfg, &root));
+    let model = crate::paths::load(&urdf, cdmp::RobotModel::from_urdf_str)?;
     let chain = Arc::new(Chain::new(&model, &cfg.chain_spec())?);
     let settings = settings(args, goal(args, &config_path)?)?;
     std::fs::create_dir_all(&args.out)?;

@@ -22,6 +22,8 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use cdmp::learning::{run_session, Checkpoint, LearnRequest, Observer, Progress, Skill, TaskKind};
 use cdmp::tasks::ball_drop::{BallDropScene, BallDropSettings, BallDropTask};
 use cdmp::{CdmpError, RobotConfig};
+
+use crate::paths;
 use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions};
 use serde::{Deserialize, Serialize};
 
@@ -170,10 +172,10 @@ pub fn parse_task(name: &str) -> Result<TaskKind> {
 pub fn build_task(cfg: &LearnConfig, root: &Path, task: TaskKind) -> Result<BallDropTask> {
     let TaskKind::BallDrop = task;
     let robot_path = root.join(&cfg.learn.robot);
-    let robot = RobotConfig::from_file(&robot_path)?;
+    let robot = paths::load(&robot_path, RobotConfig::from_toml_str)?;
     // the URDF path of robot.toml is relative to the repository holding robot.toml
-    let (_, chain) = robot.load_chain(&crate::paths::repo_root_of(&robot_path))?;
-    let scene = BallDropScene::from_file(root.join(&cfg.learn.scenes))?;
+    let (_, chain) = paths::load_chain(&robot, &paths::repo_root_of(&robot_path))?;
+    let scene = paths::load(&root.join(&cfg.learn.scenes), BallDropScene::from_toml_str)?;
     Ok(BallDropTask::build(
         &robot,
         Arc::new(chain),

@@ -309,10 +309,9 @@ impl NodeConfig {
         let Some(k) = &self.kinematics else {
             bail!("joints.names, joints.lower and joints.upper are required without [kinematics]");
         };
-        let robot = cdmp::RobotConfig::from_file(&k.robot)
+        let robot = crate::paths::load(&k.robot, cdmp::RobotConfig::from_toml_str)
             .with_context(|| format!("kinematics.robot = {}", k.robot.display()))?;
-        let (_, chain) = robot
-            .load_chain(&crate::paths::repo_root_of(&k.robot))
+        let (_, chain) = crate::paths::load_chain(&robot, &crate::paths::repo_root_of(&k.robot))
             .with_context(|| format!("loading the URDF of {}", k.robot.display()))?;
         let limits = robot.active_limits(&chain)?;
         let j = &mut self.joints;

@@ -109,11 +109,10 @@ pub fn load_arm(
     capsules: &[cdmp::planning::CapsuleSpec],
     field_factor: f64,
 ) -> Result<ArmModel> {
-    let cfg = cdmp::RobotConfig::from_file(robot_toml)
+    let cfg = crate::paths::load(robot_toml, cdmp::RobotConfig::from_toml_str)
         .with_context(|| format!("kinematics.robot = {}", robot_toml.display()))?;
     let root = crate::paths::repo_root_of(robot_toml);
-    let (_, chain) = cfg
-        .load_chain(&root)
+    let (_, chain) = crate::paths::load_chain(&cfg, &root)
         .with_context(|| format!("loading the URDF of {}", robot_toml.display()))?;
     ArmModel::new(&cfg, chain, joints, capsules, field_factor)
         .with_context(|| format!("the arm of {}", robot_toml.display()))
