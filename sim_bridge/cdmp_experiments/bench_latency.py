@@ -24,10 +24,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from rclpy.serialization import deserialize_message
-from trajectory_msgs.msg import JointTrajectory
-
-from sim_bridge import client as cdmp_client
 from sim_bridge.config import repo_root
 
 ROOT = repo_root()
@@ -42,7 +38,47 @@ def percentile(xs: list[float], q: float) -> float:
     return xs[lo] + (xs[hi] - xs[lo]) * (k - lo)
 
 
+def match_latencies(sent: list[tuple[float, float]],
+                    received: list[tuple[float, float]]) -> tuple[list[float], int]:
+    """Goals ``sent`` as (publish time, goal) against trajectories ``received`` as (arrival time,
+    final position of the goal's joint): (latency [ms] of each matched goal, goals without a reply).
+    A goal's reply is the first trajectory arriving after it whose end is within 2e-3 of the goal."""
+    lat: list[float] = []
+    unmatched = 0
+    for t0, q in sent:
+        hit = next((t for t, end in received if t >= t0 and abs(end - q) < 2e-3), None)
+        if hit is None:
+            unmatched += 1
+        else:
+            lat.append((hit - t0) * 1e3)
+    return lat, unmatched
+
+
+def rate_result(planner: str, dt: float, duration: float, points: int | None, n_goals: int, lat: list[float],
+                unmatched: int, size: int, plan_us: list[float]) -> dict[str, Any]:
+    """The JSON record of one node's run: its settings and the latency statistics [ms]."""
+    return {
+        "planner": planner, "dt_s": dt, "duration_s": duration, "points": points, "goals": n_goals, "matched": len(lat),
+        "unmatched": unmatched, "message_bytes": size,
+        "p50_ms": percentile(lat, 0.5), "p99_ms": percentile(lat, 0.99),
+        "mean_ms": statistics.fmean(lat), "max_ms": max(lat), "min_ms": min(lat),
+        "node_plan_p50_us": percentile(plan_us, 0.5) if plan_us else None,
+    }
+
+
+def table(results: list[dict[str, Any]]) -> list[str]:
+    """The printed table: a header and one line per record of ``rate_result``."""
+    lines = [f"{'planner':>12} {'points':>7} {'rate':>6} {'bytes':>8} {'p50 ms':>8} {'p99 ms':>8} {'mean ms':>8} "
+             f"{'max ms':>8} {'plan us':>8} {'matched':>8}"]
+    for r in results:
+        lines.append(f"{r['planner']:>12} {r['points']:>7} {round(1 / r['dt_s']):>5}Hz {r['message_bytes']:>8} "
+                     f"{r['p50_ms']:>8.3f} {r['p99_ms']:>8.3f} {r['mean_ms']:>8.3f} {r['max_ms']:>8.3f} "
+                     f"{r['node_plan_p50_us']:>8.0f} {r['matched']:>4}/{r['goals']}")
+    return lines
+
+
 def config_text(dt: float, duration: float, planner: str) -> str:
+    """config/node.toml with the planner, the point period and the plan duration replaced."""
     text = (ROOT / "config" / "node.toml").read_text()
     text = re.sub(r'(?m)^planner\s*=\s*"[a-z_]+"', f'planner = "{planner}"', text)
     text = re.sub(r"(?m)^dt_s\s*=.*$", f"dt_s = {dt}", text)
@@ -54,6 +90,12 @@ def config_text(dt: float, duration: float, planner: str) -> str:
 def run_rate(binary: Path, planner: str, dt: float, duration: float, n_goals: int, gap: float, domain: int,
              log_dir: Path) -> dict[str, Any]:
     """One node (planner, point period ``dt``) on ``domain``: ``n_goals`` goals, their latencies."""
+    # rclpy here, not at the top: the pure parts above import without a ROS environment
+    from rclpy.serialization import deserialize_message
+    from trajectory_msgs.msg import JointTrajectory
+
+    from sim_bridge import client as cdmp_client
+
     cfg = log_dir / f"node_dt{dt}.toml"
     cfg.write_text(config_text(dt, duration, planner))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
@@ -76,7 +118,7 @@ def run_rate(binary: Path, planner: str, dt: float, duration: float, n_goals: in
             client.wait_until(lambda: len(client.trajectories) > n, 5.0)
             time.sleep(0.05)
         goals = [0.4 + 1.2 * ((k * 37) % n_goals) / n_goals for k in range(n_goals)]
-        sent = []
+        sent: list[tuple[float, float]] = []
         for q in goals:
             n = len(client.trajectories)
             t0 = time.monotonic()
@@ -86,25 +128,11 @@ def run_rate(binary: Path, planner: str, dt: float, duration: float, n_goals: in
                 print(f"  no trajectory for goal {q}", file=sys.stderr)
             time.sleep(gap)
         received = [(t, deserialize_message(raw, JointTrajectory)) for t, raw in client.trajectories[3:]]
-        lat: list[float] = []
-        unmatched = 0
-        points = None
-        for t0, q in sent:
-            hit = next((t for t, tr in received if t >= t0 and abs(tr.points[-1].positions[6] - q) < 2e-3), None)
-            if hit is None:
-                unmatched += 1
-            else:
-                lat.append((hit - t0) * 1e3)
-            points = len(received[0][1].points) if received else None
+        lat, unmatched = match_latencies(sent, [(t, float(tr.points[-1].positions[6])) for t, tr in received])
+        points = len(received[0][1].points) if received and sent else None
         plan_us = [float(s.values["plan_us"]) for s in client.statuses if "plan_us" in s.values][3:]
         size = len(client.trajectories[-1][1]) if client.trajectories else 0
-        return {
-            "planner": planner, "dt_s": dt, "duration_s": duration, "points": points, "goals": n_goals, "matched": len(lat),
-            "unmatched": unmatched, "message_bytes": size,
-            "p50_ms": percentile(lat, 0.5), "p99_ms": percentile(lat, 0.99),
-            "mean_ms": statistics.fmean(lat), "max_ms": max(lat), "min_ms": min(lat),
-            "node_plan_p50_us": percentile(plan_us, 0.5) if plan_us else None,
-        }
+        return rate_result(planner, dt, duration, points, n_goals, lat, unmatched, size, plan_us)
     finally:
         if client is not None:
             client.close()
@@ -136,12 +164,8 @@ def main(argv: list[str] | None = None) -> int:
                 results.append(run_rate(args.bin, planner, 1.0 / hz, args.duration, args.goals, args.gap,
                                         (domain - 100 + i) % 120 + 100, Path(tmp)))
                 i += 1
-    print(f"{'planner':>12} {'points':>7} {'rate':>6} {'bytes':>8} {'p50 ms':>8} {'p99 ms':>8} {'mean ms':>8} "
-          f"{'max ms':>8} {'plan us':>8} {'matched':>8}")
-    for r in results:
-        print(f"{r['planner']:>12} {r['points']:>7} {round(1 / r['dt_s']):>5}Hz {r['message_bytes']:>8} {r['p50_ms']:>8.3f} "
-              f"{r['p99_ms']:>8.3f} {r['mean_ms']:>8.3f} {r['max_ms']:>8.3f} {r['node_plan_p50_us']:>8.0f} "
-              f"{r['matched']:>4}/{r['goals']}")
+    for line in table(results):
+        print(line)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"results": results, "cores": os.cpu_count()}, indent=2))

@@ -59,7 +59,7 @@ def in_process_rtf(repeat: int = 5) -> tuple[float, float]:
     tr = minimum_jerk_points(q0, q1, float(learn["duration"]), int(round(learn["duration"] / learn["dt"])) + 1)
     tr.joint_names = active
     sim = Simulation(cfg, load_scenes(str(ROOT / "config" / "scenes.toml")))
-    rtf = []
+    rtf: list[float] = []
     sim_s = 0.0
     for _ in range(repeat):
         r = execute_rollout(sim, "ball_drop", tr, settle_time=float(learn["settle_time"]),
@@ -96,8 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         procs = Processes(Path(tmp), env)
         try:
             for ns in names:
-                argv = [sys.executable, "-m", "sim_bridge.node", "--scene", "ball_drop", "--namespace", ns]
-                procs.start(f"bridge_{ns}", argv + ([] if a.live_bridges else ["--rollouts-only"]))
+                bridge = [sys.executable, "-m", "sim_bridge.node", "--scene", "ball_drop", "--namespace", ns]
+                procs.start(f"bridge_{ns}", bridge + ([] if a.live_bridges else ["--rollouts-only"]))
             skill, wall_total, err = run_learning(a, names, env, tmp)
         finally:
             procs.stop_all()
@@ -124,8 +124,11 @@ def run_learning(a: argparse.Namespace, names: list[str], env: dict[str, str],
     return json.loads(Path(tmp, f"skill_ball_drop_seed{a.seed}.json").read_text()), wall_total, ""
 
 
-def report(a: argparse.Namespace, skill: dict[str, Any], wall_total: float, rtfs: tuple[float, float],
-           rollout_sim_s: float) -> int:
+def learning_summary(a: argparse.Namespace, skill: dict[str, Any], wall_total: float, rtfs: tuple[float, float],
+                     rollout_sim_s: float, load_average: tuple[float, float, float]) -> dict[str, Any]:
+    """The figures of one learning run (``--json``'s content): its skill file ``skill``, the wall
+    seconds of the command, the standalone real-time factors before and after, the simulated
+    seconds of one rollout and the machine's load average."""
     standalone = 0.5 * (rtfs[0] + rtfs[1])
     records = skill["records"] + ([skill["initial_eval"]] if skill.get("initial_eval") else [])
     n = len(records)
@@ -136,7 +139,7 @@ def report(a: argparse.Namespace, skill: dict[str, Any], wall_total: float, rtfs
     bridge_rtf = rollout_sim_s / (wall_rollouts / n)  # the bridges' own in-process pace, during the run
     ratio = throughput / (bridge_rtf * a.bridges)
     ratio_standalone = throughput / (standalone * a.bridges)
-    out = {
+    return {
         "bridges": a.bridges, "live_bridges": a.live_bridges, "updates": a.updates, "rollouts_per_update": a.rollouts,
         "rollouts_executed": n, "simulated_s": sim_s, "learning_wall_s": run_wall, "command_wall_s": wall_total,
         "mean_rollout_wall_s_in_bridge": wall_rollouts / n,
@@ -146,19 +149,25 @@ def report(a: argparse.Namespace, skill: dict[str, Any], wall_total: float, rtfs
         "learning_throughput_sim_s_per_s": throughput,
         "learning_throughput_ratio": ratio,
         "learning_throughput_ratio_vs_standalone": ratio_standalone,
-        "load_average": os.getloadavg(),
+        "load_average": load_average,
     }
+
+
+def report(a: argparse.Namespace, skill: dict[str, Any], wall_total: float, rtfs: tuple[float, float],
+           rollout_sim_s: float) -> int:
+    """Prints the run's figures (``learning_throughput_ratio`` last) and writes ``--json``."""
+    out = learning_summary(a, skill, wall_total, rtfs, rollout_sim_s, os.getloadavg())
+    n, sim_s, run_wall = out["rollouts_executed"], out["simulated_s"], out["learning_wall_s"]
+    bridge_rtf, standalone = out["bridge_rtf_during_learning"], out["standalone_rtf"]
     print(f"learning: {n} rollouts ({sim_s:.1f} s simulated) in {run_wall:.1f} s over {a.bridges} bridges: "
-          f"{throughput:.2f} simulated s per s")
-    print(f"the bridges' own in-process pace during the run: a rollout took {wall_rollouts / n:.2f} s "
-          f"({bridge_rtf:.2f}x real time); capacity {a.bridges} x {bridge_rtf:.2f} = {a.bridges * bridge_rtf:.2f} "
-          f"simulated s per s")
+          f"{out['learning_throughput_sim_s_per_s']:.2f} simulated s per s")
+    print("the bridges' own in-process pace during the run: a rollout took "
+          f"{out['mean_rollout_wall_s_in_bridge']:.2f} s ({bridge_rtf:.2f}x real time); "
+          f"capacity {a.bridges} x {bridge_rtf:.2f} = {a.bridges * bridge_rtf:.2f} simulated s per s")
     print(f"standalone in this process (before, after): {rtfs[0]:.2f}x, {rtfs[1]:.2f}x; the bridges ran at "
           f"{bridge_rtf / standalone:.2f} of their mean")
-    print(f"learning_throughput_ratio_vs_standalone: {ratio_standalone:.3f}")
+    print(f"learning_throughput_ratio_vs_standalone: {out['learning_throughput_ratio_vs_standalone']:.3f}")
     if a.json:
         a.json.write_text(json.dumps(out, indent=2))
-    print(f"learning_throughput_ratio: {ratio:.3f}")
+    print(f"learning_throughput_ratio: {out['learning_throughput_ratio']:.3f}")
     return 0
-
-

@@ -20,10 +20,12 @@ import subprocess
 import tempfile
 import time
 from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 
 N_DOFS, N_BASIS, DT, STEPS = 7, 50, 1e-3, 2000
+T = TypeVar("T")
 
 
 def demonstration() -> tuple[np.ndarray, np.ndarray]:
@@ -36,8 +38,9 @@ def demonstration() -> tuple[np.ndarray, np.ndarray]:
     return t, y
 
 
-def median_time(fn: Callable[[], object], reps: int) -> tuple[float, object]:
-    times, out = [], None
+def median_time(fn: Callable[[], T], reps: int) -> tuple[float, T]:
+    """(median wall seconds of ``reps`` calls of ``fn``, the last call's result); ``reps`` >= 1."""
+    times: list[float] = []
     for _ in range(reps):
         t0 = time.perf_counter()
         out = fn()
@@ -46,6 +49,7 @@ def median_time(fn: Callable[[], object], reps: int) -> tuple[float, object]:
 
 
 def bench_movement_primitives(t: np.ndarray, y: np.ndarray, reps: int) -> dict[str, float]:
+    """movement_primitives' DMP: imitation and first rollout times [s], the rollout's errors."""
     from movement_primitives.dmp import DMP
 
     def imitate() -> DMP:
@@ -55,16 +59,17 @@ def bench_movement_primitives(t: np.ndarray, y: np.ndarray, reps: int) -> dict[s
         return dmp
 
     t_im, dmp = median_time(imitate, reps)
-    t_ro, (_, yr) = median_time(lambda: dmp.open_loop(), reps)  # type: ignore[union-attr]
+    t_ro, (_, yr) = median_time(lambda: dmp.open_loop(), reps)
     return {"imitate_s": t_im, "rollout_s": t_ro, "final_error": float(np.abs(yr[-1] - y[-1]).max()),
             "rmse": float(np.sqrt(np.mean((yr[: len(y)] - y[: len(yr)]) ** 2)))}
 
 
 def bench_pydmps(t: np.ndarray, y: np.ndarray, reps: int) -> dict[str, float]:
+    """pydmps' discrete DMPs: imitation and rollout times [s], the final error."""
     import pydmps.dmp_discrete
 
     # pydmps runs on a normalised run time of 1.0: dt = 1/2000 gives the same 2000 steps
-    def imitate() -> object:
+    def imitate() -> Any:  # a pydmps.dmp_discrete.DMPs_discrete (untyped)
         d = pydmps.dmp_discrete.DMPs_discrete(n_dmps=N_DOFS, n_bfs=N_BASIS, dt=1.0 / STEPS)
         d.imitate_path(y_des=y.T.copy())
         return d
@@ -72,8 +77,8 @@ def bench_pydmps(t: np.ndarray, y: np.ndarray, reps: int) -> dict[str, float]:
     t_im, d = median_time(imitate, reps)
 
     def rollout() -> np.ndarray:
-        d.reset_state()  # type: ignore[attr-defined]
-        yr, _, _ = d.rollout()  # type: ignore[attr-defined]
+        d.reset_state()
+        yr, _, _ = d.rollout()
         return yr
 
     t_ro, yr = median_time(rollout, reps)
@@ -81,6 +86,7 @@ def bench_pydmps(t: np.ndarray, y: np.ndarray, reps: int) -> dict[str, float]:
 
 
 def bench_cdmp(binary: str, t: np.ndarray, y: np.ndarray, reps: int) -> dict[str, float]:
+    """`cdmp bench-rollout` on the demonstration: its timings [s] and the rollout's errors."""
     with tempfile.TemporaryDirectory() as tmp:
         demo = os.path.join(tmp, "demo.json")
         dump = os.path.join(tmp, "rollout.json")
@@ -97,6 +103,32 @@ def bench_cdmp(binary: str, t: np.ndarray, y: np.ndarray, reps: int) -> dict[str
     r["final_error"] = float(np.abs(yr[-1] - y[-1]).max())
     r["rmse"] = float(np.sqrt(np.mean((yr[: len(y)] - y[: len(yr)]) ** 2)))
     return r
+
+
+def combine_rounds(runs: dict[str, list[dict[str, float]]], reps: int) -> dict[str, dict[str, float]]:
+    """Each library's figures over the rounds ``runs`` (library -> one dict per round): the median
+    of every float, the last round's value of anything else, and ``reps`` (repetitions in all)."""
+    res = {name: {k: (statistics.median(x[k] for x in rs) if isinstance(rs[0][k], float) else rs[-1][k])
+                  for k in rs[0]} for name, rs in runs.items()}
+    for name in res:
+        res[name]["reps"] = reps
+    return res
+
+
+def speed_ratios(res: dict[str, dict[str, float]]) -> dict[str, float]:
+    """The peers' times over cdmp's (``combine_rounds``' result): > 1 where cdmp is faster."""
+    ours, mp, pd = res["cdmp"], res["movement_primitives"], res["pydmps"]
+    return {
+        "rollout_vs_movement_primitives": mp["rollout_s"] / ours["rollout_s"],
+        "rollout_repeated_vs_movement_primitives": mp["rollout_s"] / ours["rollout_repeated_s"],
+        "rollout_cdmp_vs_movement_primitives": mp["rollout_s"] / ours["rollout_cdmp_s"],
+        "rollout_cdmp_first_vs_movement_primitives": mp["rollout_s"] / ours["rollout_cdmp_first_s"],
+        "steps_cdmp_vs_movement_primitives": mp["rollout_s"] / ours["steps_cdmp_s"],
+        "rollout_vs_pydmps": pd["rollout_s"] / ours["rollout_s"],
+        "imitate_vs_movement_primitives": mp["imitate_s"] / ours["imitate_s"],
+        "imitate_vs_pydmps": pd["imitate_s"] / ours["imitate_s"],
+        "total_vs_movement_primitives": (mp["imitate_s"] + mp["rollout_s"]) / (ours["imitate_s"] + ours["rollout_s"]),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -124,31 +156,16 @@ def main(argv: list[str] | None = None) -> int:
         runs["pydmps"].append(bench_pydmps(t, y, per_round))
         print(f"round {r + 1}/{rounds}: cdmp {runs['cdmp'][-1]['rollout_s'] * 1e3:.3f} ms, movement_primitives "
               f"{runs['movement_primitives'][-1]['rollout_s'] * 1e3:.1f} ms", flush=True)
-    res = {name: {k: (statistics.median(x[k] for x in rs) if isinstance(rs[0][k], float) else rs[-1][k])
-                  for k in rs[0]} for name, rs in runs.items()}
-    for name in res:
-        res[name]["reps"] = rounds * per_round
+    res = combine_rounds(runs, rounds * per_round)
     print(f"{'library':<22}{'imitate [ms]':>14}{'rollout [ms]':>14}{'final error [rad]':>20}")
-    for name, r in res.items():
-        print(f"{name:<22}{r['imitate_s'] * 1e3:>14.3f}{r['rollout_s'] * 1e3:>14.3f}{r['final_error']:>20.2e}")
+    for name, fig in res.items():
+        print(f"{name:<22}{fig['imitate_s'] * 1e3:>14.3f}{fig['rollout_s'] * 1e3:>14.3f}{fig['final_error']:>20.2e}")
     ours = res["cdmp"]
     print(f"{'cdmp, DMP repeated':<22}{'':>14}{ours['rollout_repeated_s'] * 1e3:>14.3f}")
     print(f"{'cdmp (bounded CDMP)':<22}{'':>14}{ours['rollout_cdmp_s'] * 1e3:>14.3f}")
     print(f"{'cdmp, CDMP first':<22}{'':>14}{ours['rollout_cdmp_first_s'] * 1e3:>14.3f}")
     print(f"{'cdmp (CDMP, step())':<22}{'':>14}{ours['steps_cdmp_s'] * 1e3:>14.3f}")
-    ratios = {
-        "rollout_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / ours["rollout_s"],
-        "rollout_repeated_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / ours["rollout_repeated_s"],
-        "rollout_cdmp_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / ours["rollout_cdmp_s"],
-        "rollout_cdmp_first_vs_movement_primitives":
-            res["movement_primitives"]["rollout_s"] / ours["rollout_cdmp_first_s"],
-        "steps_cdmp_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / ours["steps_cdmp_s"],
-        "rollout_vs_pydmps": res["pydmps"]["rollout_s"] / ours["rollout_s"],
-        "imitate_vs_movement_primitives": res["movement_primitives"]["imitate_s"] / ours["imitate_s"],
-        "imitate_vs_pydmps": res["pydmps"]["imitate_s"] / ours["imitate_s"],
-        "total_vs_movement_primitives": (res["movement_primitives"]["imitate_s"] + res["movement_primitives"]["rollout_s"])
-        / (ours["imitate_s"] + ours["rollout_s"]),
-    }
+    ratios = speed_ratios(res)
     for k, v in ratios.items():
         print(f"{k}: {v:.1f}")
     if a.json:

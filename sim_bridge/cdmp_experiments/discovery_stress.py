@@ -39,7 +39,8 @@ def view(c: Any) -> dict[str, Any]:
 DESCRIPTION = (__doc__ or "").splitlines()[0]
 
 
-COMPLETE: dict[str, Any] = {"goal_matched": 1, "goal_readers": [1, 1], "status_writers": [1, 1], "joint_states_readers": 2}
+COMPLETE: dict[str, Any] = {"goal_matched": 1, "goal_readers": [1, 1], "status_writers": [1, 1],
+                            "joint_states_readers": 2}
 
 
 def one_round(cdmp_bin: Path, deadline: float, discovery_range: str) -> tuple[bool, float, dict[str, Any]]:
