@@ -1,13 +1,22 @@
 #!/usr/bin/env bash
 # THE test command: sets everything up (idempotent), then runs every test suite.
 #   Rust: unit, property and integration tests of the core (cargo test --release).
-#   Python: the sim bridge's tests and the end-to-end tests in tests/ (pytest).
+#   Python: ruff and mypy over sim_bridge/, launch_scripts/*.py and tests/; the sim bridge's and
+#   the experiments' tests and the end-to-end tests in tests/ (pytest).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 "$here/setup.sh"
 # shellcheck source=/dev/null
 source "$here/env.sh"
 cd "$CDMP_ROOT"
+# Python lint and types first (seconds): a failure stops here, before the long suites
+# (ruff.toml, mypy.ini; sim_bridge/README.md, "Checks")
+echo "[tests] ruff check"
+"$CDMP_VENV/bin/ruff" check
+echo "[tests] mypy"
+"$CDMP_VENV/bin/mypy" sim_bridge/sim_bridge sim_bridge/cdmp_experiments launch_scripts/*.py
+"$CDMP_VENV/bin/mypy" sim_bridge/tests
+"$CDMP_VENV/bin/mypy" tests
 echo "[tests] cargo test --release --workspace"
 cargo test --release --workspace
 py_dirs=()

@@ -45,8 +45,8 @@ def test_two_bridges_in_namespaces() -> None:
             c.node.create_subscription(JointState, f"/{ns}/joint_states", js[ns].append, 20)
         try:
             c.wait_for(lambda: all(len(v) > 5 for v in js.values()), 60.0, "both bridges publishing")
-        except TimeoutError:
-            raise RuntimeError("\n".join(b.output() for b in bridges.values()))
+        except TimeoutError as e:
+            raise RuntimeError("\n".join(b.output() for b in bridges.values())) from e
         # a trajectory to ns_a only moves ns_a
         pub = c.node.create_publisher(JointTrajectory, "/ns_a/cdmp/trajectory", 10)
         c.wait_for(lambda: pub.get_subscription_count() > 0, 20.0, "ns_a trajectory subscription")

@@ -49,13 +49,15 @@ class Probe:
         self.status: list[str] = []
         n.create_subscription(JointState, f"{NS}/joint_states", self.js.append, 50)
         n.create_subscription(LinkDistanceArray, f"{NS}/cdmp/link_distances", self.ld.append, 10)
-        n.create_subscription(DiagnosticArray, f"{NS}/sim/status",
-                              lambda m: self.status.extend(f"{_level(s.level)}:{s.message}" for s in m.status), 50)
+        n.create_subscription(DiagnosticArray, f"{NS}/sim/status", self._on_status, 50)
         self.pub_traj = n.create_publisher(JointTrajectory, f"{NS}/cdmp/trajectory", 10)
         self.pub_obs = n.create_publisher(MarkerArray, f"{NS}/cdmp/obstacles", 10)
         self.rollout = n.create_client(ExecuteRollout, f"{NS}/sim/execute_rollout")
         self.reset = n.create_client(Trigger, f"{NS}/sim/reset")
         self.snapshot = n.create_client(Trigger, f"{NS}/sim/snapshot")
+
+    def _on_status(self, m: DiagnosticArray) -> None:
+        self.status.extend(f"{_level(s.level)}:{s.message}" for s in m.status)
 
     def q(self, joint: str) -> float:
         m = self.js[-1]
@@ -81,8 +83,8 @@ def bridge():
         p = Probe(c)
         try:
             c.wait_for(lambda: len(p.js) >= 5, 60.0, "first joint_states")
-        except TimeoutError:
-            raise RuntimeError(f"bridge did not come up; its output:\n{b.output()}")
+        except TimeoutError as e:
+            raise RuntimeError(f"bridge did not come up; its output:\n{b.output()}") from e
         p.wait_matched()
         yield b, c, p
     finally:
@@ -280,8 +282,10 @@ def test_obstacles_mirrored_and_bad_markers_rejected(bridge) -> None:
                       (_marker(4, scale=(0.1, -0.2, 0.1)), "markers[0].scale.y = -0.2"),
                       (_marker(5, scale=(0.1, 0.1, math.nan)), "markers[0].scale.z = nan is not finite"),
                       (_marker(6, mtype=Marker.ARROW), "markers[0].type = 0 is not an obstacle shape"),
-                      (_marker(7, scale=(20.0, 0.1, 0.1)), "markers[0].scale.x = 20.0 is larger than the largest accepted size 10.0 m"),
-                      (_marker(8, pos=(0.3, 1e6, 0.9)), "markers[0].pose.position.y = 1000000.0 is beyond the largest accepted |coordinate| 100.0 m"),
+                      (_marker(7, scale=(20.0, 0.1, 0.1)),
+                       "markers[0].scale.x = 20.0 is larger than the largest accepted size 10.0 m"),
+                      (_marker(8, pos=(0.3, 1e6, 0.9)),
+                       "markers[0].pose.position.y = 1000000.0 is beyond the largest accepted |coordinate| 100.0 m"),
                       (_marker(9, action=Marker.DELETE), "markers[0]: DELETE of unknown obstacle 'test/9'")]:
         p.pub_obs.publish(MarkerArray(markers=[bad]))
         p.expect_status(text, 2)

@@ -7,10 +7,12 @@ arrives at the goal, inside the limits all the way.
 from __future__ import annotations
 
 import threading
+from typing import Any
 
 import pytest
 
-from sim_bridge.testing import Processes, new_domain_id, ros_env_for, wait_for
+from sim_bridge.testing import Processes, WaitTimeout, new_domain_id, ros_env_for, wait_for
+
 from node_helpers import JOINTS, LOWER, UPPER, check_trajectory, connect, start_node
 
 cdmp_client = pytest.importorskip("sim_bridge.client", reason="rclpy missing: source launch_scripts/env.sh")
@@ -28,7 +30,7 @@ def sim(tmp_path_factory, cdmp_bin):
     try:
         node = start_node(procs, cdmp_bin, tmp)
         client = cdmp_client.CdmpClient(domain_id=domain, name="node_bridge_client")
-        measured = {"q": None, "n": 0, "violations": 0}
+        measured: dict[str, Any] = {"q": None, "n": 0, "violations": 0}
         lock = threading.Lock()
 
         def on_js(msg: JointState):
@@ -42,7 +44,7 @@ def sim(tmp_path_factory, cdmp_bin):
         client.node.create_subscription(JointState, "/joint_states", on_js, 10)
         try:
             wait_for(lambda: measured["n"] >= 5, 60.0, "the bridge's /joint_states")
-        except BaseException:
+        except WaitTimeout:
             pytest.fail(f"bridge did not come up:\n{bridge.output()}")
         connect(client, node)
         yield node, bridge, client, measured
@@ -97,7 +99,8 @@ def test_online_mode_with_the_bridge_link_distances(tmp_path, cdmp_bin):
         on = next(s for s in client.statuses if s.values.get("coupling") == "on")
         assert on.message == "accepted: link distances fresh: link coupling on"
         stamp = client.publish_goal(["l_shoulder_pitch", "l_elbow"], [-0.8, 1.2])
-        wait_for(lambda: any(s.values.get("online") == "finished" and s.values.get("stamp") == cdmp_client.stamp_text(stamp)
+        wait_for(lambda: any(s.values.get("online") == "finished"
+                             and s.values.get("stamp") == cdmp_client.stamp_text(stamp)
                              for s in client.statuses), 15.0, "the online motion to finish")
         for _, t in client.trajectories:
             for p in t.points:

@@ -9,8 +9,19 @@ import time
 import pytest
 
 from sim_bridge.testing import REPO, new_domain_id, ros_env_for, wait_for
-from node_helpers import (HOME, JOINTS, LOWER, UPPER, check_trajectory, connect, node_config,
-                          ready_client, seconds, start_node)
+
+from node_helpers import (
+    HOME,
+    JOINTS,
+    LOWER,
+    UPPER,
+    check_trajectory,
+    connect,
+    node_config,
+    ready_client,
+    seconds,
+    start_node,
+)
 
 cdmp_client = pytest.importorskip("sim_bridge.client", reason="rclpy missing: source launch_scripts/env.sh")
 

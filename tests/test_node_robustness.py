@@ -12,6 +12,7 @@ import time
 import pytest
 
 from sim_bridge.testing import Processes, new_domain_id, ros_env_for, wait_for
+
 from node_helpers import HOME, JOINTS, LOWER, UPPER, check_trajectory, ready_client, start_node
 
 cdmp_client = pytest.importorskip("sim_bridge.client", reason="rclpy missing: source launch_scripts/env.sh")

@@ -10,7 +10,8 @@ import pytest
 
 from sim_bridge.testing import wait_for
 from sim_bridge.values import seconds
-from node_helpers import JOINTS, check_trajectory, connect, jtc_rejects, node_config, ready_client
+
+from node_helpers import JOINTS, check_trajectory, jtc_rejects, node_config, ready_client
 
 cdmp_client = pytest.importorskip("sim_bridge.client", reason="rclpy missing: source launch_scripts/env.sh")
 

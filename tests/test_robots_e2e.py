@@ -56,7 +56,8 @@ def test_two_nodes_in_two_namespaces_drive_both_icub_arms(processes, cdmp_bin, d
 
     processes.start("bridge", bridge_argv(config="config/robots/icub_two_arms.toml"))
     for side in ("left", "right"):
-        processes.start(f"node_{side}", [cdmp_bin, "node", "--config", REPO / "config" / "nodes" / f"icub_{side}_arm.toml",
+        processes.start(f"node_{side}", [cdmp_bin, "node", "--config",
+                                         REPO / "config" / "nodes" / f"icub_{side}_arm.toml",
                                          "--ros-args", "-r", f"__ns:=/{side}"])
     js: list[JointState] = []
     clients = {side: cdmp_client.CdmpClient(
@@ -99,7 +100,8 @@ def test_two_nodes_in_two_namespaces_drive_both_icub_arms(processes, cdmp_bin, d
             assert np.allclose(final, goals[side], atol=2e-3)
         # both arms reach their goals: the right arm's trajectory (its 4 joints only) does not
         # freeze the left arm, which was mid-motion when it arrived
-        wait_for(lambda: all(np.max(np.abs(q_of(arms[s]) - goals[s])) < 3e-3 for s in arms), 10.0, "both arms at their goals")
+        wait_for(lambda: all(np.max(np.abs(q_of(arms[s]) - goals[s])) < 3e-3 for s in arms), 10.0,
+                 "both arms at their goals")
         torso = q_of(["torso_pitch", "torso_roll", "torso_yaw"])
         assert np.max(np.abs(torso)) < 1e-3  # locked at home
         for side in arms:

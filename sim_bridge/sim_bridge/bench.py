@@ -107,8 +107,9 @@ def bench_ros(seconds: float) -> dict[str, float]:
         tr, settle = scenes["ball_drop"]
         msg = JointTrajectory(joint_names=tr.joint_names)
         for t, p, v, a in zip(tr.times, tr.positions, tr.velocities, tr.accelerations):  # type: ignore[arg-type]
-            msg.points.append(JointTrajectoryPoint(positions=p.tolist(), velocities=v.tolist(), accelerations=a.tolist(),
-                                                   time_from_start=Duration(sec=int(t), nanosec=int(round((t % 1) * 1e9)))))
+            msg.points.append(JointTrajectoryPoint(
+                positions=p.tolist(), velocities=v.tolist(), accelerations=a.tolist(),
+                time_from_start=Duration(sec=int(t), nanosec=int(round((t % 1) * 1e9)))))
         walls, inside = [], []
         for _ in range(3):
             t0 = time.monotonic()
@@ -132,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=5.0)
     a = ap.parse_args(argv)
     print(f"load average before: {os.getloadavg()[0]:.2f} (cores: {os.cpu_count()})")
-    print("| scene | simulated [s] | real-time factor (median of %d) | task success |" % a.repeat)
+    print(f"| scene | simulated [s] | real-time factor (median of {a.repeat}) | task success |")
     print("|---|---|---|---|")
     for name, sim_t, rtf, ok in bench_core(a.repeat):
         print(f"| {name} | {sim_t:.2f} | {rtf:.1f}x | {ok} |")

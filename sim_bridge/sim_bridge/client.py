@@ -28,9 +28,10 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-
 from pathlib import Path
+from typing import Any
 
 # Larger UDP socket buffers for Fast DDS (1 kHz trajectories are ~400 KB; see fastdds_profile.xml).
 # Read when the first participant is created, so it must be set before rclpy.init.
@@ -38,14 +39,13 @@ os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE",
                       str(Path(__file__).resolve().parents[2] / "launch_scripts" / "fastdds_profile.xml"))
 
 import rclpy  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-
 from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
@@ -88,7 +88,7 @@ class CdmpClient:
 
     def __init__(self, domain_id: int | None = None, name: str = "cdmp_client", raw_trajectories: bool = False,
                  ns: str = "/cdmp", trajectory_topic: str | None = None, joint_states_topic: str = "/joint_states",
-                 link_distances_topic: str | None = None, setup=None):
+                 link_distances_topic: str | None = None, setup: Callable[[Any], object] | None = None) -> None:
         """`ns`: the node's namespace (its topics are `<ns>/goal`, ...); `trajectory_topic` and
         `link_distances_topic`: the node's names for them if remapped (default `<ns>/trajectory`, ...);
         `setup(node)`: creates further subscriptions on the client's rclpy node before it spins (an
@@ -101,15 +101,15 @@ class CdmpClient:
         self.node = rclpy.create_node(name, context=self.context)
         self._lock = threading.Condition()
         self.statuses: list[Status] = []
-        self.trajectories: list = []  # (receive time, JointTrajectory or raw bytes)
+        self.trajectories: list[tuple[float, Any]] = []  # (receive time, JointTrajectory or raw bytes)
         self._stamp_counter = 0
         rel = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
         self.pub_goal = self.node.create_publisher(JointState, f"{self.ns}/goal", 10)
         self.pub_point = self.node.create_publisher(PointStamped, f"{self.ns}/goal_point", 10)
         self.pub_obstacles = self.node.create_publisher(MarkerArray, f"{self.ns}/obstacles", 10)
         self.pub_js = self.node.create_publisher(JointState, joint_states_topic, 10)
-        self._pub_limits = None
-        self._pub_ld = None
+        self._pub_limits: Any = None  # rclpy Publishers, made on first use
+        self._pub_ld: Any = None
         self.node.create_subscription(DiagnosticArray, f"{self.ns}/status", self._on_status, rel)
         self.node.create_subscription(
             JointTrajectory, self.trajectory_topic, self._on_trajectory, rel, raw=raw_trajectories
@@ -124,14 +124,14 @@ class CdmpClient:
         self._thread.start()
 
     # -- plumbing -------------------------------------------------------------------------------
-    def _spin(self):
+    def _spin(self) -> None:
         try:
             while self.context.ok():
                 self.executor.spin_once(timeout_sec=0.05)
-        except Exception:  # context shut down while spinning
+        except Exception:  # noqa: BLE001  (the context shut down while spinning: rclpy raises several kinds)
             pass
 
-    def close(self):
+    def close(self) -> None:
         try:
             self.executor.shutdown(timeout_sec=1.0)
             self.node.destroy_node()
@@ -140,13 +140,13 @@ class CdmpClient:
                 rclpy.shutdown(context=self.context)
         self._thread.join(timeout=2.0)
 
-    def __enter__(self):
+    def __enter__(self) -> CdmpClient:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _on_status(self, msg: DiagnosticArray):
+    def _on_status(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
         with self._lock:
             for s in msg.status:
@@ -155,7 +155,7 @@ class CdmpClient:
                 self.statuses.append(Status(values.get("input", s.name), level, s.message, values, now))
             self._lock.notify_all()
 
-    def _on_trajectory(self, msg):
+    def _on_trajectory(self, msg: Any) -> None:
         now = time.monotonic()
         with self._lock:
             self.trajectories.append((now, msg))
@@ -167,7 +167,7 @@ class CdmpClient:
         ns = time.time_ns() + self._stamp_counter
         return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
-    def wait_until(self, pred, timeout: float) -> bool:
+    def wait_until(self, pred: Callable[[], object], timeout: float) -> bool:
         """Waits until `pred()` (evaluated under the lock) is true, or `timeout` seconds."""
         deadline = time.monotonic() + timeout
         with self._lock:
@@ -182,7 +182,7 @@ class CdmpClient:
         """The node's status for the message with `stamp` (skipping 'superseded' if `final`)."""
         key = stamp_text(stamp)
 
-        def find():
+        def find() -> Status | None:
             for s in self.statuses:
                 if s.values.get("stamp") == key and not (final and s.values.get("superseded")):
                     return s
@@ -217,26 +217,26 @@ class CdmpClient:
             time.sleep(0.2)
         return False
 
-    def limits_publisher(self):
+    def limits_publisher(self) -> Any:
         if self._pub_limits is None:
             from cdmp_msgs.msg import JointLimits
             self._pub_limits = self.node.create_publisher(JointLimits, f"{self.ns}/limits", 10)
         return self._pub_limits
 
-    def link_distances_publisher(self):
+    def link_distances_publisher(self) -> Any:
         if self._pub_ld is None:
             from cdmp_msgs.msg import LinkDistanceArray
             self._pub_ld = self.node.create_publisher(LinkDistanceArray, self.link_distances_topic, 10)
         return self._pub_ld
 
     # -- publishing ----------------------------------------------------------------------------
-    def start_joint_states(self, names, positions, rate: float = 50.0):
+    def start_joint_states(self, names: Sequence[str], positions: Sequence[float], rate: float = 50.0) -> None:
         """Publishes /joint_states at `rate` Hz from now on (a stand-in for the bridge);
         `self.js_positions` may be changed while it runs."""
         self.js_names, self.js_positions = list(names), list(positions)
         self.node.create_timer(1.0 / rate, lambda: self.publish_joint_state(self.js_names, self.js_positions))
 
-    def publish_joint_state(self, names, positions) -> Time:
+    def publish_joint_state(self, names: Sequence[str], positions: Sequence[float]) -> Time:
         m = JointState()
         m.header.stamp = self.stamp()
         m.name = list(names)
@@ -244,7 +244,7 @@ class CdmpClient:
         self.pub_js.publish(m)
         return m.header.stamp
 
-    def publish_goal(self, names, positions, stamp: Time | None = None) -> Time:
+    def publish_goal(self, names: Sequence[str], positions: Sequence[float], stamp: Time | None = None) -> Time:
         m = JointState()
         m.header.stamp = stamp or self.stamp()
         m.name = list(names)
@@ -252,7 +252,7 @@ class CdmpClient:
         self.pub_goal.publish(m)
         return m.header.stamp
 
-    def publish_goal_point(self, x, y, z, frame="world") -> Time:
+    def publish_goal_point(self, x: float, y: float, z: float, frame: str = "world") -> Time:
         m = PointStamped()
         m.header.stamp = self.stamp()
         m.header.frame_id = frame
@@ -260,7 +260,7 @@ class CdmpClient:
         self.pub_point.publish(m)
         return m.header.stamp
 
-    def publish_limits(self, names, lower, upper) -> Time:
+    def publish_limits(self, names: Sequence[str], lower: Sequence[float], upper: Sequence[float]) -> Time:
         from cdmp_msgs.msg import JointLimits
         m = JointLimits()
         m.header.stamp = self.stamp()
@@ -277,7 +277,7 @@ class CdmpClient:
         self.pub_obstacles.publish(MarkerArray(markers=markers))
         return stamp
 
-    def publish_link_distances(self, distances) -> Time:
+    def publish_link_distances(self, distances: Sequence[Any]) -> Time:
         from cdmp_msgs.msg import LinkDistanceArray
         m = LinkDistanceArray()
         m.header.stamp = self.stamp()
@@ -287,8 +287,9 @@ class CdmpClient:
         return m.header.stamp
 
 
-def marker(ns="obstacle", mid=0, kind="cube", position=(0.0, 0.0, 0.0), size=(0.1, 0.1, 0.1),
-           action=Marker.ADD, frame="world") -> Marker:
+def marker(ns: str = "obstacle", mid: int = 0, kind: str | int = "cube",
+           position: Sequence[float] = (0.0, 0.0, 0.0), size: Sequence[float] = (0.1, 0.1, 0.1),
+           action: int = Marker.ADD, frame: str = "world") -> Marker:
     """A visualization_msgs/Marker for /cdmp/obstacles."""
     m = Marker()
     m.header.frame_id = frame
@@ -385,7 +386,7 @@ def trajectory_summary(t: JointTrajectory) -> str:
             f"final {[round(p, 4) for p in last.positions]}")
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the node's answer")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -492,7 +493,7 @@ def watch(client: CdmpClient, duration: float) -> int:
     return 0
 
 
-def learn(client: CdmpClient, args) -> int:
+def learn(client: CdmpClient, args: argparse.Namespace) -> int:
     from cdmp_msgs.srv import LearnPI2
     cli = client.node.create_client(LearnPI2, "/cdmp/learn")
     if not cli.wait_for_service(timeout_sec=args.timeout + 5.0):

@@ -80,9 +80,9 @@ def urdf_joint_limits(urdf: Path, names: tuple[str, ...] | list[str]) -> dict[st
 
     out: dict[str, tuple[float, float]] = {}
     for j in ET.parse(urdf).getroot().iter("joint"):
-        lim = j.find("limit")
-        if j.get("name") in names and lim is not None and "lower" in lim.attrib and "upper" in lim.attrib:
-            out[j.get("name")] = (float(lim.get("lower")), float(lim.get("upper")))
+        lim, name = j.find("limit"), j.get("name")
+        if name is not None and name in names and lim is not None and "lower" in lim.attrib and "upper" in lim.attrib:
+            out[name] = (float(lim.attrib["lower"]), float(lim.attrib["upper"]))
     return out
 
 
@@ -135,7 +135,7 @@ def load_robot(path: str | Path) -> RobotConfig:
         raise ConfigError(f"robot.monitored_links must be a list of link names, got {monitored!r}")
     home = {str(k): float(v) for k, v in d.get("home", {}).items()}
     limits: dict[str, tuple[float, float]] = {}
-    for j, v in d.get("limits", {}).items():
+    for j in d.get("limits", {}):
         lo, hi = _vec(d["limits"], j, 2, "limits")
         if not lo < hi:
             raise ConfigError(f"limits.{j}: lower {lo} must be < upper {hi}")

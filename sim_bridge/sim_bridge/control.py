@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -154,7 +154,8 @@ class Reference:
         return out[0], out[1], out[2]
 
 
-def minimum_jerk(q0: np.ndarray, q1: np.ndarray, duration: float, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def minimum_jerk(q0: np.ndarray, q1: np.ndarray, duration: float,
+                 t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Minimum-jerk move from q0 to q1 (rest to rest): (q, dq, ddq) at time t."""
     s = min(max(t / duration, 0.0), 1.0)
     d = q1 - q0

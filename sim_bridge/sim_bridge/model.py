@@ -96,7 +96,7 @@ def clean_urdf_text(raw_text: str, share_dir: Path) -> str:
             root.remove(j)
         parents = {j.find("parent").get("link") for j in root.findall("joint")}  # type: ignore[union-attr]
 
-    for n, l in links.items():
+    for l in links.values():
         if l.find("inertial") is None:
             inertial = ET.SubElement(l, "inertial")
             ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")

@@ -30,8 +30,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .config import MarkerRules, ObstacleSpec, load_marker_rules, load_robot, load_scenes, repo_root
 from .control import JointTrajectoryData, TrajectoryError, validate_trajectory
 from .live import LiveLoop, LiveSample, SampleQueue
@@ -39,10 +37,11 @@ from .rollout import RolloutResult, Simulation
 from .scene import ObstacleError, validate_obstacle
 from .worker import RolloutJob, RolloutWorker
 
+# isort: split
 import rclpy  # noqa: E402  (after the core: the core must import without ROS)
 from builtin_interfaces.msg import Time as TimeMsg  # noqa: E402
-from cdmp_msgs.msg import LinkDistance as LinkDistanceMsg  # noqa: E402
 from cdmp_msgs.msg import JointLimits, LinkDistanceArray  # noqa: E402
+from cdmp_msgs.msg import LinkDistance as LinkDistanceMsg  # noqa: E402
 from cdmp_msgs.srv import ExecuteRollout  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from geometry_msgs.msg import Point, Vector3  # noqa: E402
@@ -59,12 +58,16 @@ SHAPES = {Marker.CUBE: "box", Marker.SPHERE: "sphere", Marker.CYLINDER: "cylinde
 WORLD_FRAMES = ("", "world")
 
 
-def marker_to_obstacle(m: Marker, rules: MarkerRules = MarkerRules(), i: int = 0) -> ObstacleSpec:
+DEFAULT_MARKER_RULES = MarkerRules()
+
+
+def marker_to_obstacle(m: Marker, rules: MarkerRules = DEFAULT_MARKER_RULES, i: int = 0) -> ObstacleSpec:
     """Convert the ADD marker `markers[i]` under `rules`; raise ObstacleError naming the field and
     value (the node's rules and wording)."""
     oid = f"{m.ns}/{m.id}"
     if m.type not in SHAPES:
-        raise ObstacleError(f"markers[{i}].type = {m.type} is not an obstacle shape (CUBE = 1, SPHERE = 2, CYLINDER = 3)")
+        raise ObstacleError(f"markers[{i}].type = {m.type} is not an obstacle shape "
+                            "(CUBE = 1, SPHERE = 2, CYLINDER = 3)")
     if m.header.frame_id and m.header.frame_id not in rules.frames:
         raise ObstacleError(f"markers[{i}].header.frame_id = '{m.header.frame_id}' is not an accepted frame "
                             f"(accepted: {', '.join(rules.frames)}; no tf lookup)")
@@ -245,7 +248,8 @@ class SimBridge(Node):
         for d in ds:
             m = LinkDistanceMsg()
             m.link_name, m.obstacle_id, m.distance = d.link_name, d.obstacle_id, float(d.distance)
-            m.point_on_link = Point(x=float(d.point_on_link[0]), y=float(d.point_on_link[1]), z=float(d.point_on_link[2]))
+            m.point_on_link = Point(x=float(d.point_on_link[0]), y=float(d.point_on_link[1]),
+                                    z=float(d.point_on_link[2]))
             m.point_on_link_local = Point(x=float(d.point_on_link_local[0]), y=float(d.point_on_link_local[1]),
                                           z=float(d.point_on_link_local[2]))
             m.point_on_obstacle = Point(x=float(d.point_on_obstacle[0]), y=float(d.point_on_obstacle[1]),

@@ -17,10 +17,10 @@ from __future__ import annotations
 import math
 import os
 import sys
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Sequence
 
 import numpy as np
 
@@ -76,7 +76,7 @@ def root_pose(cfg: RobotConfig, urdf: Path) -> tuple[tuple[float, float, float],
     off_o = yaw_quaternion(math.atan2(R[1, 0], R[0, 0]))
     inv_p, inv_o = pb.invertTransform(p.tolist(), off_o)
     pos, orn = pb.multiplyTransforms(target_p, target_o, inv_p, inv_o)
-    return tuple(pos), tuple(orn)  # type: ignore[return-value]
+    return tuple(pos), tuple(orn)
 
 
 @dataclass(frozen=True)
@@ -263,7 +263,7 @@ class Plant:
                 pass
             self.cid = -1
 
-    def __enter__(self) -> "Plant":
+    def __enter__(self) -> Plant:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from .config import load_robot, repo_root
 from .plant import Plant
 
 
-def reference(n: int, seed: int, config: str | Path | None = None) -> dict[str, object]:
+def reference(n: int, seed: int, config: str | Path | None = None) -> dict[str, Any]:
     cfg = load_robot(repo_root() / "config" / "robot.toml" if config is None else config)
     rng = np.random.default_rng(seed)
     samples = []

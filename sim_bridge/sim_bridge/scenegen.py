@@ -89,7 +89,7 @@ def reaching_board(plant: Plant, scene: Scene, q_goal: np.ndarray, link: str = "
         d = scene.link_distances([link], 2.0)[0]
         centre = centre + n * (d.distance + penetration)
     scene.delete_obstacle(spec.id)
-    return ObstacleSpec(spec.id, spec.shape, spec.size, tuple(centre.tolist()), quat, spec.color)  # type: ignore[arg-type]
+    return ObstacleSpec(spec.id, spec.shape, spec.size, tuple(centre.tolist()), quat, spec.color)
 
 
 def main(argv: list[str] | None = None) -> int:

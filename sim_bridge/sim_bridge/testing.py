@@ -14,8 +14,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from .config import repo_root
 
@@ -101,7 +102,8 @@ class Processes:
     """Child processes with log files in `log_dir`, all stopped by `stop_all` (latest first)."""
 
     def __init__(self, log_dir: Path, env: dict):
-        self.tmp_path, self.env, self.procs = Path(log_dir), env, []
+        self.tmp_path, self.env = Path(log_dir), env
+        self.procs: list[Proc] = []
 
     def start(self, name: str, argv: list, env: dict | None = None, cwd: Path = REPO) -> Proc:
         log = self.tmp_path / f"{name}.log"
@@ -134,10 +136,10 @@ class Processes:
         for p in reversed(self.procs):
             try:
                 p.stop()
-            except Exception:  # never let a stuck process hide the caller's own failure
+            except Exception:  # noqa: BLE001  (never let a stuck process hide the caller's own failure)
                 try:
                     p.popen.kill()
-                except Exception:
+                except Exception:  # noqa: BLE001
                     pass
         self.procs = []
 

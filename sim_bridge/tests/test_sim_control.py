@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
 
-from sim_bridge.control import (Reference, TrajectoryError, minimum_jerk, minimum_jerk_points,
-                                validate_trajectory)
+from sim_bridge.control import Reference, TrajectoryError, minimum_jerk, minimum_jerk_points, validate_trajectory
 
 J = ["a", "b"]
 
@@ -64,7 +64,7 @@ def test_linear_and_cubic() -> None:
     (dict(accelerations=[[0.0, 0.0], [0.0, 0.0]], velocities=None), "accelerations given without velocities"),
 ])
 def test_validation_names_the_culprit(kwargs, msg) -> None:
-    args = dict(names=J, times=[0.0, 1.0], positions=[[0.0, 0.0], [1.0, 1.0]], velocities=None,
+    args: dict[str, Any] = dict(names=J, times=[0.0, 1.0], positions=[[0.0, 0.0], [1.0, 1.0]], velocities=None,
                 accelerations=None, known_joints=J + ["c"])
     args.update(kwargs)
     with pytest.raises(TrajectoryError) as e:

@@ -39,7 +39,7 @@ def make_loop(sim, clock: FakeClock, samples: list[LiveSample], **kw) -> LiveLoo
 
 
 def test_steps_follow_the_clock_and_samples_share_stamps(sim) -> None:
-    clock, samples = FakeClock(), []
+    clock, samples = FakeClock(), list[LiveSample]()
     loop = make_loop(sim, clock, samples)
     for _ in range(10):
         clock.advance(0.0035)
@@ -60,7 +60,7 @@ def test_steps_follow_the_clock_and_samples_share_stamps(sim) -> None:
 
 
 def test_far_behind_the_clock_drops_time_once_and_counts_it(sim) -> None:
-    clock, samples = FakeClock(), []
+    clock, samples = FakeClock(), list[LiveSample]()
     loop = make_loop(sim, clock, samples, catch_up=20)
     clock.advance(0.5)                           # a 0.5 s stall
     dropped, got = loop.run_due()
@@ -74,7 +74,7 @@ def test_far_behind_the_clock_drops_time_once_and_counts_it(sim) -> None:
 
 
 def test_pause_is_not_lag(sim) -> None:
-    clock, samples = FakeClock(), []
+    clock, samples = FakeClock(), list[LiveSample]()
     loop = make_loop(sim, clock, samples, catch_up=20)
     with loop.paused():
         clock.advance(2.0)                       # a snapshot
@@ -94,7 +94,8 @@ def test_queue_drops_oldest_when_full() -> None:
     for k in range(5):
         q.put(LiveSample(t=k, stamp_ns=k))
     assert q.dropped == 2
-    assert [q.get(0.0).t for _ in range(3)] == [2, 3, 4]
+    got = [q.get(0.0) for _ in range(3)]
+    assert [None if s is None else s.t for s in got] == [2, 3, 4]
     assert q.get(0.0) is None
     q.close()
     assert q.get(1.0) is None                    # closed: no wait

@@ -9,9 +9,11 @@ import numpy as np
 
 from sim_bridge.model import ensure_clean_urdf, raw_urdf_path
 
+from urdf_xml import attr, child
+
 
 def _joints(path: Path) -> dict[str, ET.Element]:
-    return {j.get("name"): j for j in ET.parse(path).getroot().findall("joint")}
+    return {attr(j, "name"): j for j in ET.parse(path).getroot().findall("joint")}
 
 
 def test_clean_urdf_structure(cfg) -> None:
@@ -23,10 +25,10 @@ def test_clean_urdf_structure(cfg) -> None:
     names = {l.get("name") for l in links}
     assert {"world", "root_link", "l_hand_dh_frame", "l_forearm_dh_frame", "r_hand_dh_frame", "l_sole"} <= names
     for m in root.iter("mesh"):
-        assert Path(m.get("filename")).is_file(), m.get("filename")
-    w = root.find("joint[@name='world_fixed_joint']")
-    assert w.find("parent").get("link") == "world" and w.find("child").get("link") == "root_link"
-    assert w.find("origin").get("xyz") == "0 0 0" and w.find("origin").get("rpy") == "0 0 0"
+        assert Path(attr(m, "filename")).is_file(), m.get("filename")
+    w = child(root, "joint[@name='world_fixed_joint']")
+    assert child(w, "parent").get("link") == "world" and child(w, "child").get("link") == "root_link"
+    assert child(w, "origin").get("xyz") == "0 0 0" and child(w, "origin").get("rpy") == "0 0 0"
 
 
 def test_kinematics_identical_to_raw(cfg) -> None:
@@ -40,7 +42,7 @@ def test_kinematics_identical_to_raw(cfg) -> None:
         for tag in ("origin", "axis", "limit", "parent", "child"):
             ea, eb = a.find(tag), b.find(tag)
             assert (ea is None) == (eb is None), (name, tag)
-            if ea is not None:
+            if ea is not None and eb is not None:
                 assert ea.attrib == eb.attrib, (name, tag)
 
 

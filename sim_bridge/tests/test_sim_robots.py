@@ -17,6 +17,8 @@ from sim_bridge.config import ConfigError, load_robot, repo_root_of
 from sim_bridge.control import JointTrajectoryData, minimum_jerk, minimum_jerk_points
 from sim_bridge.robots import ensure_urdf, is_icub_model, prepared_source, pybullet_data_dir
 
+from urdf_xml import attr, child
+
 ROOT = Path(__file__).resolve().parents[2]
 ROBOTS = {"panda": ROOT / "config" / "robots" / "panda.toml", "iiwa": ROOT / "config" / "robots" / "iiwa.toml"}
 SOURCES = {"panda": "franka_panda/panda.urdf", "iiwa": "kuka_iiwa/model.urdf"}
@@ -56,12 +58,12 @@ def urdf_fk(urdf: Path, q: dict[str, float], world_T_base: np.ndarray, base_link
     """4x4 world transform of every link, with `base_link` at `world_T_base` and joints at q (else 0)."""
     root = ET.parse(urdf).getroot()
     joints = root.findall("joint")
-    parent_of = {j.find("child").get("link"): j for j in joints}
+    parent_of = {attr(child(j, "child"), "link"): j for j in joints}
     local: dict[str, np.ndarray] = {}   # parent link frame -> child link frame
-    for child, j in parent_of.items():
+    for link_name, j in parent_of.items():
         o = j.find("origin")
         T = _hom(_rot(_f(None if o is None else o.get("rpy"))), _f(None if o is None else o.get("xyz")))
-        v = q.get(j.get("name"), 0.0)
+        v = q.get(attr(j, "name"), 0.0)
         ax = j.find("axis")
         a = _f(ax.get("xyz")) if ax is not None else np.array([1.0, 0.0, 0.0])
         a = a / np.linalg.norm(a) if np.linalg.norm(a) > 0 else a
@@ -70,14 +72,14 @@ def urdf_fk(urdf: Path, q: dict[str, float], world_T_base: np.ndarray, base_link
             T = T @ _hom(np.eye(3) + math.sin(v) * K + (1 - math.cos(v)) * K @ K, np.zeros(3))
         elif j.get("type") == "prismatic":
             T = T @ _hom(np.eye(3), a * v)
-        local[child] = T
-    names = [l.get("name") for l in root.findall("link")]
+        local[link_name] = T
+    names = [attr(l, "name") for l in root.findall("link")]
 
     def in_root(link: str) -> np.ndarray:
         T = np.eye(4)
         while link in parent_of:
             T = local[link] @ T
-            link = parent_of[link].find("parent").get("link")
+            link = attr(child(parent_of[link], "parent"), "link")
         return T
 
     world_T_root = world_T_base @ np.linalg.inv(in_root(base_link))
@@ -135,16 +137,16 @@ def test_prepared_copy_keeps_the_kinematics(name: str) -> None:
         assert j.get("type") == jb[n].get("type"), n
         for tag in ("origin", "axis", "limit", "parent", "child"):
             ea, eb = j.find(tag), jb[n].find(tag)
-            assert (ea is None) == (eb is None) and (ea is None or ea.attrib == eb.attrib), (n, tag)
+            assert (ea is None) == (eb is None) and (ea is None or eb is None or ea.attrib == eb.attrib), (n, tag)
     la = {l.get("name"): l for l in a.findall("link")}
     for l in b.findall("link"):
         if l.get("name") != "world":
-            ia, ib = la[l.get("name")].find("inertial"), l.find("inertial")
+            ia, ib = child(la[attr(l, "name")], "inertial"), child(l, "inertial")
             assert [(e.tag, e.attrib) for e in ia.iter()] == [(e.tag, e.attrib) for e in ib.iter()], l.get("name")
-    w = b.find("joint[@name='world_fixed_joint']")
-    assert w.find("parent").get("link") == "world" and w.find("child").get("link") == cfg.base_link
-    assert w.find("origin").get("xyz") == "0 0 0" and w.find("origin").get("rpy") == "0 0 0"
-    meshes = [m.get("filename") for m in b.iter("mesh")]
+    w = child(b, "joint[@name='world_fixed_joint']")
+    assert child(w, "parent").get("link") == "world" and child(w, "child").get("link") == cfg.base_link
+    assert child(w, "origin").get("xyz") == "0 0 0" and child(w, "origin").get("rpy") == "0 0 0"
+    meshes = [attr(m, "filename") for m in b.iter("mesh")]
     assert meshes and all(Path(m).is_absolute() and Path(m).is_file() for m in meshes)
 
 
@@ -289,8 +291,9 @@ def _kinematic_limits(path: Path, cfg) -> tuple[np.ndarray, np.ndarray, float]:
     """Velocity and acceleration limits of the active joints by the Rust core's rule
     (`cdmp::KinematicSection`), and the position margin."""
     k = tomllib.loads(path.read_text())["kinematic_limits"]
-    urdf_v = {j.get("name"): float(j.find("limit").get("velocity")) for j in ET.parse(cfg.urdf).getroot().findall("joint")
-              if j.find("limit") is not None and "velocity" in j.find("limit").attrib}
+    urdf_v = {attr(j, "name"): float(attr(lim, "velocity"))
+              for j in ET.parse(cfg.urdf).getroot().findall("joint")
+              for lim in [j.find("limit")] if lim is not None and "velocity" in lim.attrib}
     ph = k.get("urdf_velocity_placeholder", 1000.0)
     v = [k.get("velocity", {}).get(j, urdf_v[j] if urdf_v.get(j, math.inf) < ph else k["default_velocity"])
          for j in cfg.active_joints]
@@ -354,7 +357,8 @@ def test_scenes_of_another_robot_are_refused(arm, scenes) -> None:
         sim.reset("ball_drop")
     from sim_bridge.rollout import execute_rollout
 
-    tr = JointTrajectoryData(list(cfg.active_joints), np.array([0.0, 0.5]), np.tile(sim.plant.home[sim.plant.active_dofs], (2, 1)))
+    tr = JointTrajectoryData(list(cfg.active_joints), np.array([0.0, 0.5]),
+                             np.tile(sim.plant.home[sim.plant.active_dofs], (2, 1)))
     r = execute_rollout(sim, "ball_drop", tr)
     assert not r.success and "not a scene of this robot" in r.message
     sim.scenes = {"empty": scenes["empty"]}

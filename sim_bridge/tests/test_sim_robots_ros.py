@@ -58,8 +58,8 @@ class Rig:
         self.reset = n.create_client(Trigger, f"{self.ns}/sim/reset")
         try:
             self.c.wait_for(lambda: len(self.js) >= 5, 60.0, "first joint_states")
-        except TimeoutError:
-            raise RuntimeError(f"bridge did not come up; its output:\n{self.bridge.output()}")
+        except TimeoutError as e:
+            raise RuntimeError(f"bridge did not come up; its output:\n{self.bridge.output()}") from e
         self.c.wait_for(lambda: self.pub_traj.get_subscription_count() > 0
                         and self.pub_obs.get_subscription_count() > 0, 20.0, "bridge subscriptions")
         self.c.spin_for(0.5)   # first samples after matching can come late (recipes/ros2.md)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pybullet as pb
@@ -17,12 +19,13 @@ def _link_vertices_world(sim, link: str) -> np.ndarray:
     """Vertices of the link's collision STL (read from the URDF file, not from pybullet) in world."""
     root = ET.parse(sim.cfg.urdf).getroot()
     el = root.find(f"link[@name='{link}']/collision")
-    org = el.find("origin")
-    xyz = np.array([float(v) for v in org.get("xyz").split()])
-    rpy = [float(v) for v in org.get("rpy").split()]
-    mesh = el.find("geometry/mesh")
-    scale = np.array([float(v) for v in mesh.get("scale").split()])
-    raw = open(mesh.get("filename"), "rb").read()
+    org = None if el is None else el.find("origin")
+    mesh = None if el is None else el.find("geometry/mesh")
+    assert org is not None and mesh is not None, f"{link}: no collision mesh with an origin"
+    xyz = np.array([float(v) for v in org.get("xyz", "").split()])
+    rpy = [float(v) for v in org.get("rpy", "").split()]
+    scale = np.array([float(v) for v in mesh.get("scale", "").split()])
+    raw = Path(mesh.get("filename", "")).read_bytes()
     n = int(np.frombuffer(raw, dtype="<u4", count=1, offset=80)[0])
     tri = np.frombuffer(raw, dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]), count=n, offset=84)
     v = np.unique(tri["v"].reshape(-1, 3), axis=0).astype(float) * scale
@@ -93,7 +96,7 @@ def test_sphere_distance_brute_force(sim) -> None:
     (dict(shape="mesh"), "type 'mesh' not supported"),
 ])
 def test_bad_obstacles_rejected(sim, bad, msg) -> None:
-    args = dict(id="bad/1", shape="box", size=(0.1, 0.1, 0.1), position=(1.0, 0.0, 0.5))
+    args: dict[str, Any] = dict(id="bad/1", shape="box", size=(0.1, 0.1, 0.1), position=(1.0, 0.0, 0.5))
     args.update(bad)
     with pytest.raises(ObstacleError) as e:
         sim.scene.add_obstacle(ObstacleSpec(**args))
