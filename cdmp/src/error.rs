@@ -158,3 +158,26 @@ pub fn check_len(field: &str, actual: usize, expected: usize) -> Result<()> {
         })
     }
 }
+
+/// The value named `name` in `table` (`(name, value)` pairs): the one parser of the name enums
+/// (`FromStr` of [`crate::planning::PlannerKind`], [`crate::learning::TaskKind`],
+/// [`crate::tasks::ball_drop::PolicyKind`], and [`crate::learning::parse_noise_mode`]).
+///
+/// # Errors
+/// [`CdmpError::UnknownName`] with the `kind` built from the table's names and `name` as given.
+pub(crate) fn parse_name<T: Copy>(
+    name: &str,
+    table: &[(&str, T)],
+    kind: impl FnOnce(&[&str]) -> String,
+) -> Result<T> {
+    match table.iter().find(|(n, _)| *n == name) {
+        Some(&(_, value)) => Ok(value),
+        None => {
+            let names: Vec<&str> = table.iter().map(|&(n, _)| n).collect();
+            Err(CdmpError::UnknownName {
+                kind: kind(&names),
+                name: name.to_string(),
+            })
+        }
+    }
+}

@@ -13,6 +13,7 @@ pub use skill::{RolloutRecord, Skill, FORMAT};
 
 use serde::Serialize;
 
+use crate::error::parse_name;
 use crate::pi2::{NoiseMode, Pi2Config, Rollout, RolloutEvaluator};
 use crate::tasks::ball_drop::BallDropTask;
 use crate::{CdmpError, Result};
@@ -46,16 +47,9 @@ impl std::str::FromStr for TaskKind {
     type Err = CdmpError;
 
     fn from_str(s: &str) -> Result<Self> {
-        Self::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| CdmpError::UnknownName {
-                kind: format!(
-                    "task (known tasks: {})",
-                    Self::ALL.map(TaskKind::name).join(", ")
-                ),
-                name: s.to_string(),
-            })
+        parse_name(s, &Self::ALL.map(|k| (k.name(), k)), |names| {
+            format!("task (known tasks: {})", names.join(", "))
+        })
     }
 }
 
@@ -64,15 +58,18 @@ impl std::str::FromStr for TaskKind {
 /// # Errors
 /// [`CdmpError::UnknownName`] for another string.
 pub fn parse_noise_mode(s: &str) -> Result<Option<NoiseMode>> {
-    match s.trim() {
-        "" => Ok(None),
-        "per_rollout" => Ok(Some(NoiseMode::PerRollout)),
-        "per_step" => Ok(Some(NoiseMode::PerStep)),
-        other => Err(CdmpError::UnknownName {
-            kind: "noise_mode (use 'per_rollout' or 'per_step')".into(),
-            name: other.to_string(),
-        }),
+    let s = s.trim();
+    if s.is_empty() {
+        return Ok(None);
     }
+    let table = [
+        ("per_rollout", NoiseMode::PerRollout),
+        ("per_step", NoiseMode::PerStep),
+    ];
+    parse_name(s, &table, |_| {
+        "noise_mode (use 'per_rollout' or 'per_step')".into()
+    })
+    .map(Some)
 }
 
 /// What a learning run is asked to do (the LearnPI2 request or the CLI's arguments).
@@ -347,27 +344,14 @@ pub fn run_session<E: SessionEvaluator>(
     // rollout joins the first batch the same way.
     let mut pending = skill.eval_costs.len() < skill.updates_done;
     let mut pending_noise = skill.next_noise_std[1] / decay;
-    while skill.updates_done < req.updates {
+    // one way out, after the last update or at a stop request between two updates: the
+    // pending evaluation then runs alone
+    let stopped = loop {
+        if skill.updates_done >= req.updates {
+            break false;
+        }
         if observer.stop_requested() {
-            if pending {
-                let ev = learner.evaluate_current(eval, &mut coupling)?;
-                record_evaluation(
-                    &mut skill,
-                    eval,
-                    &ev,
-                    pending_noise,
-                    req,
-                    observer,
-                    checkpoint,
-                )?;
-            }
-            return Err(CdmpError::Unsupported {
-                what: format!(
-                    "continuing after {} of {} updates",
-                    skill.updates_done, req.updates
-                ),
-                reason: "learning was stopped (the skill is saved)".into(),
-            });
+            break true;
         }
         let batch = learner.explore(&mut coupling, pending)?;
         let costs = match initial_rollout.take() {
@@ -419,7 +403,7 @@ pub fn run_session<E: SessionEvaluator>(
         checkpoint.save(&mut skill)?;
         pending = true;
         pending_noise = rep.goal_noise_std;
-    }
+    };
     if pending {
         let ev = learner.evaluate_current(eval, &mut coupling)?;
         record_evaluation(
@@ -431,6 +415,15 @@ pub fn run_session<E: SessionEvaluator>(
             observer,
             checkpoint,
         )?;
+    }
+    if stopped {
+        return Err(CdmpError::Unsupported {
+            what: format!(
+                "continuing after {} of {} updates",
+                skill.updates_done, req.updates
+            ),
+            reason: "learning was stopped (the skill is saved)".into(),
+        });
     }
     Ok(skill)
 }

@@ -25,6 +25,7 @@ pub use obstacles::{obstacle_boxes, Obstacle, Obstacles, Shape};
 use serde::{Deserialize, Serialize};
 
 use crate::bounded::{atanh_capped, to_joint};
+use crate::error::parse_name;
 use crate::{
     CdmpError, Coupling, Demonstration, DmpConfig, Integrator, KinematicLimits, Limits, Primitive,
     Result, RolloutOptions, Trajectory,
@@ -132,16 +133,9 @@ impl std::str::FromStr for PlannerKind {
     type Err = CdmpError;
 
     fn from_str(s: &str) -> Result<Self> {
-        Self::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| CdmpError::UnknownName {
-                kind: format!(
-                    "planner (one of {})",
-                    Self::ALL.map(PlannerKind::name).join(", ")
-                ),
-                name: s.to_string(),
-            })
+        parse_name(s, &Self::ALL.map(|k| (k.name(), k)), |names| {
+            format!("planner (one of {})", names.join(", "))
+        })
     }
 }
 
