@@ -1,7 +1,9 @@
 //! Shared helpers of the integration tests: the repository's files (the library reads none, so
-//! the tests read them here), the iCub URDF, and the demonstration generator ([`demo`]).
+//! the tests read them here), the iCub URDF, the demonstration generator ([`demo`]) and the
+//! coupling input of the coupling tests ([`coupling`]).
 #![allow(dead_code)]
 
+pub mod coupling;
 pub mod demo;
 
 use std::path::{Path, PathBuf};
