@@ -170,12 +170,12 @@ impl Limits {
 /// `tanh(xi)` with `xi` capped to `[-XI_MAX, XI_MAX]`, as `e / (e + 2)` with `e = expm1(2 xi)`
 /// (within 3 ulp of `f64::tanh`, relative accuracy near 0 included).
 ///
-/// `expm1` is the crate's own polynomial (module `fastmath`: Cody-Waite reduction, a degree-12
+/// `expm1` is the crate's own polynomial (module `simd::math`: Cody-Waite reduction, a degree-12
 /// Taylor polynomial by Estrin's scheme, no fused multiply-add), whose AVX2 twin
 /// [`tanh_capped_batch`] uses: the same bits on every x86-64 CPU and elsewhere.
 #[inline]
 pub fn tanh_capped(xi: f64) -> f64 {
-    crate::fastmath::tanh_capped(xi, XI_MAX)
+    crate::simd::math::tanh_capped(xi, XI_MAX)
 }
 
 /// [`tanh_capped`] of every element of `xs` into `out` (equal lengths): four at a time with AVX2
@@ -186,7 +186,7 @@ pub fn tanh_capped(xi: f64) -> f64 {
 #[inline]
 pub fn tanh_capped_batch(xs: &[f64], out: &mut [f64]) {
     assert_eq!(xs.len(), out.len(), "tanh_capped_batch: lengths differ");
-    crate::fastmath::tanh_capped_batch(xs, out, XI_MAX);
+    crate::simd::math::tanh_capped_batch(xs, out, XI_MAX);
 }
 
 /// `atanh` with the result capped to `[-XI_MAX, XI_MAX]`.

@@ -34,12 +34,12 @@ pub mod config;
 pub mod coupling;
 pub mod dmp;
 mod error;
-mod fastmath;
 pub mod feasible;
 pub mod kinematics;
 pub mod learning;
 pub mod pi2;
 pub mod planning;
+pub mod simd;
 pub mod tasks;
 
 pub use bounded::{BoundaryPolicy, Limits};

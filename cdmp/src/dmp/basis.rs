@@ -102,9 +102,9 @@ impl Basis {
         let (lo, hi, e_min) = self.find_window(s, prev);
         let win = &mut out[lo..hi];
         self.window_exponents(s, lo, hi, e_min, win);
-        // the window's exponentials at once (crate::fastmath: AVX2 when the CPU has it, the same
-        // bits either way)
-        crate::fastmath::exp_batch(win);
+        // the window's exponentials at once (crate::simd: vector code with AVX2, the same bits
+        // either way)
+        crate::simd::math::exp_batch(win);
         Self::normalize_window(win);
         (lo, hi)
     }

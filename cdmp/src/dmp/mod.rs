@@ -20,7 +20,6 @@
 mod basis;
 mod imitation;
 mod integrator;
-mod lanes;
 mod phase;
 mod primitive;
 mod trajectory;
