@@ -153,7 +153,6 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -266,5 +265,4 @@ mod tests {
             }
         }
     }
-
 }

@@ -61,12 +61,22 @@ pub(crate) struct Caps {
 /// chunk's straight-line code).
 #[inline(always)]
 fn clamp(v: f64, lo: f64, hi: f64) -> f64 {
-    let v = if v < lo { lo } else { v };
-    if v > hi {
-        hi
-    } else {
-        v
-    }
+    let v = pick(v < lo, lo, v);
+    pick(v > hi, hi, v)
+}
+
+/// `if m { a } else { b }` as bit operations: both sides are computed, no branch splits the
+/// chunk's straight-line code (which the vectoriser then takes four lanes at a time).
+#[inline(always)]
+fn pick(m: bool, a: f64, b: f64) -> f64 {
+    let m = (m as u64).wrapping_neg();
+    f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
+}
+
+/// `v.is_finite()` on the bits (no branch).
+#[inline(always)]
+fn finite(v: f64) -> bool {
+    (v.to_bits() & 0x7fff_ffff_ffff_ffff) < 0x7ff0_0000_0000_0000
 }
 
 /// `j = d (1 - t^2)`, `y = clamp(d t + o)`, `dy = j (z / tau)` of one DoF.
@@ -82,17 +92,9 @@ fn joint1(t: f64, d: f64, o: f64, lo: f64, hi: f64, z: f64, inv_tau: f64) -> (f6
 fn exogenous1(j: f64, d: f64, c: f64) -> f64 {
     let floor = d * JACOBIAN_FLOOR;
     // f64::max(j, floor), floor for a NaN j
-    let v = c / if j > floor { j } else { floor };
-    let v = if v.is_finite() && c.is_finite() {
-        v
-    } else {
-        0.0
-    };
-    if c == 0.0 {
-        c
-    } else {
-        v
-    }
+    let v = c / pick(j > floor, j, floor);
+    let v = pick(finite(v) & finite(c), v, 0.0);
+    pick(c == 0.0, c, v)
 }
 
 /// One DoF's DMP-space acceleration `a = a_z (b_z (g - x) - z) + f + tau^2 c` (0 when not
@@ -100,9 +102,19 @@ fn exogenous1(j: f64, d: f64, c: f64) -> f64 {
 /// coupling already in exogenous space `c`, `d`, the Jacobian `j`, the state and `t = tanh(x)`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn accel1(k: &AccelConsts, f: f64, c: f64, d: f64, j: f64, x: f64, z: f64, g: f64, t: f64) -> (f64, f64) {
+fn accel1(
+    k: &AccelConsts,
+    f: f64,
+    c: f64,
+    d: f64,
+    j: f64,
+    x: f64,
+    z: f64,
+    g: f64,
+    t: f64,
+) -> (f64, f64) {
     let a = k.alpha_z * (k.beta_z * (g - x) - z) + f + k.tau2 * c;
-    let a = if a.is_finite() { a } else { 0.0 };
+    let a = pick(finite(a), a, 0.0);
     let a = clamp(a, -k.a_max, k.a_max);
     // Eq. 29
     let dxi = z * k.inv_tau;
@@ -119,28 +131,12 @@ fn advance1(c: Caps, z: f64, x: f64, a: f64) -> (f64, f64) {
     let xi = x + c.k * zu;
     let zi = clamp(zu, -c.z_max, c.z_max);
     let (over, under) = (xi > c.xi_max, xi < -c.xi_max);
-    let zi = if over {
-        if zi < 0.0 {
-            zi
-        } else {
-            0.0
-        }
-    } else if under {
-        if zi > 0.0 {
-            zi
-        } else {
-            0.0
-        }
-    } else {
-        zi
-    };
-    let xi = if over {
-        c.xi_max
-    } else if under {
-        -c.xi_max
-    } else {
-        xi
-    };
+    let zi = pick(
+        over,
+        pick(zi < 0.0, zi, 0.0),
+        pick(under, pick(zi > 0.0, zi, 0.0), zi),
+    );
+    let xi = pick(over, c.xi_max, pick(under, -c.xi_max, xi));
     (zi, xi)
 }
 
@@ -166,7 +162,11 @@ pub(crate) fn scale_forcing(s: f64, g: &[f64], x0: &[f64], kf: &[f64], ka: &[f64
     let whole = n - n % 4;
     for at in (0..whole).step_by(4) {
         let v = ld(f, at);
-        st(f, at, std::array::from_fn(|q| one(at + q, v[q])));
+        let mut r = [0.0; 4];
+        for q in 0..4 {
+            r[q] = one(at + q, v[q]);
+        }
+        st(f, at, r);
     }
     for q in whole..n {
         f[q] = one(q, f[q]);
@@ -197,13 +197,15 @@ pub(crate) fn joint_state(
             st(th, at, t);
             t
         };
-        let r: [(f64, f64, f64); 4] = std::array::from_fn(|q| {
-            let k = at + q;
-            joint1(t[q], d[k], c[k], lower[k], upper[k], z[k], inv_tau)
-        });
-        st(jac, at, r.map(|v| v.0));
-        st(y, at, r.map(|v| v.1));
-        st(dy, at, r.map(|v| v.2));
+        let (d4, c4, z4) = (ld(d, at), ld(c, at), ld(z, at));
+        let (lo4, hi4) = (ld(lower, at), ld(upper, at));
+        let (mut j4, mut y4, mut v4) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+        for q in 0..4 {
+            (j4[q], y4[q], v4[q]) = joint1(t[q], d4[q], c4[q], lo4[q], hi4[q], z4[q], inv_tau);
+        }
+        st(jac, at, j4);
+        st(y, at, y4);
+        st(dy, at, v4);
     }
     if !th_current {
         super::math::tanh_slice(&x[whole..], &mut th[whole..], cap);
@@ -217,10 +219,15 @@ pub(crate) fn joint_state(
 /// zero (the uncoupled step).
 #[inline(always)]
 fn exogenous4(j: [f64; 4], d: [f64; 4], c: [f64; 4]) -> [f64; 4] {
-    if c == [0.0; 4] {
+    // `&`, not `&&` or `==` on the arrays: one test, not four branches
+    if (c[0] == 0.0) & (c[1] == 0.0) & (c[2] == 0.0) & (c[3] == 0.0) {
         c
     } else {
-        std::array::from_fn(|q| exogenous1(j[q], d[q], c[q]))
+        let mut r = [0.0; 4];
+        for q in 0..4 {
+            r[q] = exogenous1(j[q], d[q], c[q]);
+        }
+        r
     }
 }
 
@@ -243,12 +250,13 @@ pub(crate) fn accelerations(
         let (j4, d4) = (ld(jac, at), ld(d, at));
         let c4 = exogenous4(j4, d4, ld(cpl, at));
         let f4 = ld(acc, at);
-        let r: [(f64, f64); 4] = std::array::from_fn(|q| {
-            let m = at + q;
-            accel1(&k, f4[q], c4[q], d4[q], j4[q], x[m], z[m], g[m], th[m])
-        });
-        st(acc, at, r.map(|v| v.0));
-        st(ddy, at, r.map(|v| v.1));
+        let (x4, z4, g4, t4) = (ld(x, at), ld(z, at), ld(g, at), ld(th, at));
+        let (mut a4, mut dd4) = ([0.0; 4], [0.0; 4]);
+        for q in 0..4 {
+            (a4[q], dd4[q]) = accel1(&k, f4[q], c4[q], d4[q], j4[q], x4[q], z4[q], g4[q], t4[q]);
+        }
+        st(acc, at, a4);
+        st(ddy, at, dd4);
     }
     for m in whole..n {
         let c = exogenous1(jac[m], d[m], cpl[m]);
@@ -264,9 +272,12 @@ pub(crate) fn advance(c: Caps, acc: &[f64], z: &mut [f64], x: &mut [f64]) {
     let whole = n - n % 4;
     for at in (0..whole).step_by(4) {
         let (z4, x4, a4) = (ld(z, at), ld(x, at), ld(acc, at));
-        let r: [(f64, f64); 4] = std::array::from_fn(|q| advance1(c, z4[q], x4[q], a4[q]));
-        st(z, at, r.map(|v| v.0));
-        st(x, at, r.map(|v| v.1));
+        let (mut zn, mut xn) = ([0.0; 4], [0.0; 4]);
+        for q in 0..4 {
+            (zn[q], xn[q]) = advance1(c, z4[q], x4[q], a4[q]);
+        }
+        st(z, at, zn);
+        st(x, at, xn);
     }
     for q in whole..n {
         (z[q], x[q]) = advance1(c, z[q], x[q], acc[q]);
@@ -295,15 +306,15 @@ pub(crate) fn accelerate_and_advance(
         let (j4, d4) = (ld(jac, at), ld(d, at));
         let c4 = exogenous4(j4, d4, ld(cpl, at));
         let (f4, z4, x4, g4, t4) = (ld(acc, at), ld(z, at), ld(x, at), ld(g, at), ld(th, at));
-        let r: [(f64, f64, f64, f64); 4] = std::array::from_fn(|q| {
-            let (a, dd) = accel1(&k, f4[q], c4[q], d4[q], j4[q], x4[q], z4[q], g4[q], t4[q]);
-            let (zi, xi) = advance1(caps, z4[q], x4[q], a);
-            (a, dd, zi, xi)
-        });
-        st(acc, at, r.map(|v| v.0));
-        st(ddy, at, r.map(|v| v.1));
-        st(z, at, r.map(|v| v.2));
-        st(x, at, r.map(|v| v.3));
+        let (mut a4, mut dd4, mut zn, mut xn) = ([0.0; 4], [0.0; 4], [0.0; 4], [0.0; 4]);
+        for q in 0..4 {
+            (a4[q], dd4[q]) = accel1(&k, f4[q], c4[q], d4[q], j4[q], x4[q], z4[q], g4[q], t4[q]);
+            (zn[q], xn[q]) = advance1(caps, z4[q], x4[q], a4[q]);
+        }
+        st(acc, at, a4);
+        st(ddy, at, dd4);
+        st(z, at, zn);
+        st(x, at, xn);
     }
     for m in whole..n {
         let c = exogenous1(jac[m], d[m], cpl[m]);
@@ -351,7 +362,11 @@ mod tests {
             if p.is_nan() && q.is_nan() {
                 continue;
             }
-            assert_eq!(p.to_bits(), q.to_bits(), "{what}[{k}] of {n}: {p:e} vs {q:e}");
+            assert_eq!(
+                p.to_bits(),
+                q.to_bits(),
+                "{what}[{k}] of {n}: {p:e} vs {q:e}"
+            );
         }
     }
 
@@ -396,7 +411,10 @@ mod tests {
                     xi = -caps.xi_max;
                     zi = if zi > 0.0 { zi } else { 0.0 };
                 }
-                for (v, o) in [t, j, y, dy, a, ddy, zi, xi].into_iter().zip(out.iter_mut()) {
+                for (v, o) in [t, j, y, dy, a, ddy, zi, xi]
+                    .into_iter()
+                    .zip(out.iter_mut())
+                {
                     o.push(v);
                 }
             }
@@ -468,8 +486,12 @@ mod tests {
                 accelerations(&ai, self.x, self.z, self.k, &mut acc, &mut ddy);
                 let (mut z, mut x) = (self.z.to_vec(), self.x.to_vec());
                 advance(self.caps, &acc, &mut z, &mut x);
-                let (mut af, mut ddf, mut zf, mut xf) =
-                    (self.f.to_vec(), vec![0.0; n], self.z.to_vec(), self.x.to_vec());
+                let (mut af, mut ddf, mut zf, mut xf) = (
+                    self.f.to_vec(),
+                    vec![0.0; n],
+                    self.z.to_vec(),
+                    self.x.to_vec(),
+                );
                 accelerate_and_advance(&ai, self.k, self.caps, &mut af, &mut ddf, &mut zf, &mut xf);
                 same_bits(&acc, &af, "fused acc", n);
                 same_bits(&ddy, &ddf, "fused ddy", n);
@@ -488,8 +510,16 @@ mod tests {
             // limits: finite, lower < upper, as Limits guarantees
             let lower: Vec<f64> = (0..n).map(|q| -1.0 - 0.1 * q as f64).collect();
             let upper: Vec<f64> = (0..n).map(|q| 0.5 + 0.2 * q as f64).collect();
-            let c: Vec<f64> = lower.iter().zip(&upper).map(|(l, u)| 0.5 * (l + u)).collect();
-            let d: Vec<f64> = lower.iter().zip(&upper).map(|(l, u)| 0.5 * (u - l)).collect();
+            let c: Vec<f64> = lower
+                .iter()
+                .zip(&upper)
+                .map(|(l, u)| 0.5 * (l + u))
+                .collect();
+            let d: Vec<f64> = lower
+                .iter()
+                .zip(&upper)
+                .map(|(l, u)| 0.5 * (u - l))
+                .collect();
             let lanes = Lanes {
                 x: &x,
                 z: &z,

@@ -102,13 +102,21 @@ pub fn exp(x: f64) -> f64 {
 /// [`exp`] of four values.
 #[inline(always)]
 pub(crate) fn exp4(x: [f64; 4]) -> [f64; 4] {
-    std::array::from_fn(|q| exp(x[q]))
+    let mut r = [0.0; 4];
+    for q in 0..4 {
+        r[q] = exp(x[q]);
+    }
+    r
 }
 
 /// [`tanh_capped`] of four values.
 #[inline(always)]
 pub(crate) fn tanh4(x: [f64; 4], cap: f64) -> [f64; 4] {
-    std::array::from_fn(|q| tanh_capped(x[q], cap))
+    let mut r = [0.0; 4];
+    for q in 0..4 {
+        r[q] = tanh_capped(x[q], cap);
+    }
+    r
 }
 
 /// `f` of the last `r < 4` values of a slice, through a zero-padded chunk (the padding lanes'

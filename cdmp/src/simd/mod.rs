@@ -23,6 +23,7 @@ pub(crate) mod lanes;
 pub(crate) mod math;
 
 use std::cell::Cell;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
 
 /// The instruction set a [`dispatch`] compiles its kernel for.
@@ -70,9 +71,14 @@ thread_local! {
     static SCALAR_HERE: Cell<bool> = const { Cell::new(false) };
 }
 
+/// Set by the first [`with_scalar`]: until then no thread can have the scalar path forced, and
+/// [`level`] skips the thread-local lookup (a step is a few tens of nanoseconds).
+static EVER_FORCED: AtomicBool = AtomicBool::new(false);
+
 /// The level the next [`dispatch`] on this thread runs at.
+#[inline]
 pub fn level() -> Level {
-    if SCALAR_HERE.with(Cell::get) {
+    if EVER_FORCED.load(Ordering::Relaxed) && SCALAR_HERE.with(Cell::get) {
         Level::Scalar
     } else {
         detected()
@@ -89,6 +95,7 @@ pub fn with_scalar<R>(f: impl FnOnce() -> R) -> R {
             SCALAR_HERE.with(|c| c.set(self.0));
         }
     }
+    EVER_FORCED.store(true, Ordering::Relaxed);
     let _restore = Restore(SCALAR_HERE.with(|c| c.replace(true)));
     f()
 }

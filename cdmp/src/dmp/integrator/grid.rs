@@ -180,7 +180,6 @@ impl Integrator {
         }
         tr.bound_activity = self.activity;
     }
-
 }
 
 /// [`Integrator::run_grid`] as a kernel of [`simd::dispatch`].

@@ -403,7 +403,6 @@ impl Integrator {
     }
 }
 
-
 /// [`Integrator::step`]'s evaluation and advance, as a kernel of [`simd::dispatch`].
 struct Step<'a, C: ?Sized> {
     it: &'a mut Integrator,

@@ -13,7 +13,16 @@ use crate::simd::{forcing, lanes};
 /// non-finite coupling `c` taken as 0 and a non-finite result as 0.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(super) fn dmp_acceleration(az: f64, bz: f64, tau2: f64, g: f64, x: f64, z: f64, f: f64, c: f64) -> f64 {
+pub(super) fn dmp_acceleration(
+    az: f64,
+    bz: f64,
+    tau2: f64,
+    g: f64,
+    x: f64,
+    z: f64,
+    f: f64,
+    c: f64,
+) -> f64 {
     let c = if c.is_finite() { c } else { 0.0 };
     let a = az * (bz * (g - x) - z) + f + tau2 * c;
     if a.is_finite() {
@@ -29,7 +38,6 @@ pub(super) fn euler_step(k: f64, a: f64, z: f64, x: f64) -> (f64, f64) {
     let zi = z + k * a;
     (zi, x + k * zi)
 }
-
 
 impl Integrator {
     /// The normalised activations at the current phase into `phi`; returns the window.
@@ -432,5 +440,4 @@ impl Integrator {
         self.kin = Some(k);
         self.limits = Some(l);
     }
-
 }

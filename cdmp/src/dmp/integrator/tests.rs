@@ -3,7 +3,6 @@
 use super::*;
 use crate::dmp::Trajectory;
 
-
 #[test]
 fn weights_written_between_steps_are_used_by_the_next_step() {
     let cfg = DmpConfig::with_basis(8);
@@ -52,8 +51,8 @@ fn padding_dofs_stay_zero_and_never_show() {
             let w: Vec<f64> = (0..9 * n)
                 .map(|k| ((k * 37) % 23) as f64 * 400.0 - 4e3)
                 .collect();
-            let limits = bounded
-                .then(|| Limits::new(vec![-1.0 - 0.1 * n as f64; n], vec![1.3; n]).unwrap());
+            let limits =
+                bounded.then(|| Limits::new(vec![-1.0 - 0.1 * n as f64; n], vec![1.3; n]).unwrap());
             let scaling = (0..n)
                 .map(|i| match i % 2 {
                     0 => DofScaling::Fixed,
