@@ -168,8 +168,8 @@ pub(crate) fn scale_forcing(s: f64, g: &[f64], x0: &[f64], kf: &[f64], ka: &[f64
         }
         st(f, at, r);
     }
-    for q in whole..n {
-        f[q] = one(q, f[q]);
+    for (q, v) in f.iter_mut().enumerate().skip(whole) {
+        *v = one(q, *v);
     }
 }
 

@@ -141,10 +141,12 @@ pub(crate) fn exp_slice(v: &mut [f64]) {
             .try_into()
             .expect("the last four values of a slice of four or more")
     });
-    let (chunks, rest) = v.as_chunks_mut::<4>();
-    for c in chunks.iter_mut() {
-        *c = exp4(*c);
+    let mut chunks = v.chunks_exact_mut(4);
+    for c in chunks.by_ref() {
+        let r = exp4([c[0], c[1], c[2], c[3]]);
+        c.copy_from_slice(&r);
     }
+    let rest = chunks.into_remainder();
     match last {
         Some(x) => {
             let r = exp4(x);
@@ -170,13 +172,12 @@ pub(crate) fn exp_slice(v: &mut [f64]) {
 pub(crate) fn tanh_slice(xs: &[f64], out: &mut [f64], cap: f64) {
     let n = xs.len().min(out.len());
     let (xs, out) = (&xs[..n], &mut out[..n]);
-    let (xc, xr) = xs.as_chunks::<4>();
-    let (oc, or) = out.as_chunks_mut::<4>();
-    for (o, x) in oc.iter_mut().zip(xc) {
-        *o = tanh4(*x, cap);
+    let whole = n - n % 4;
+    for (o, x) in out[..whole].chunks_exact_mut(4).zip(xs.chunks_exact(4)) {
+        o.copy_from_slice(&tanh4([x[0], x[1], x[2], x[3]], cap));
     }
-    if !xr.is_empty() {
-        tail4(xr, or, |v| tanh4(v, cap));
+    if whole < n {
+        tail4(&xs[whole..], &mut out[whole..], |v| tanh4(v, cap));
     }
 }
 

@@ -52,19 +52,27 @@ fn forced_by_env(value: Option<&str>) -> bool {
 }
 
 /// The best level of this CPU, unless the environment forces the scalar path (read once).
+#[inline(always)]
 fn detected() -> Level {
     static DETECTED: OnceLock<Level> = OnceLock::new();
-    *DETECTED.get_or_init(|| {
-        let env = std::env::var("CDMP_FORCE_SCALAR").ok();
-        if forced_by_env(env.as_deref()) {
-            return Level::Scalar;
-        }
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return Level::Avx2;
-        }
-        Level::Scalar
-    })
+    match DETECTED.get() {
+        Some(l) => *l,
+        None => *DETECTED.get_or_init(detect),
+    }
+}
+
+/// What [`detected`] keeps: `CDMP_FORCE_SCALAR`, then the CPU.
+#[cold]
+fn detect() -> Level {
+    let env = std::env::var("CDMP_FORCE_SCALAR").ok();
+    if forced_by_env(env.as_deref()) {
+        return Level::Scalar;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        return Level::Avx2;
+    }
+    Level::Scalar
 }
 
 thread_local! {
@@ -76,7 +84,7 @@ thread_local! {
 static EVER_FORCED: AtomicBool = AtomicBool::new(false);
 
 /// The level the next [`dispatch`] on this thread runs at.
-#[inline]
+#[inline(always)]
 pub fn level() -> Level {
     if EVER_FORCED.load(Ordering::Relaxed) && SCALAR_HERE.with(Cell::get) {
         Level::Scalar
@@ -112,7 +120,7 @@ pub(crate) trait Kernel {
 
 /// Runs `k` at [`level`]: the AVX2-compiled copy when the CPU has AVX2 (and the scalar path is
 /// not forced), else the baseline one. The same results either way.
-#[inline]
+#[inline(always)]
 pub(crate) fn dispatch<K: Kernel>(k: K) -> K::Output {
     #[cfg(target_arch = "x86_64")]
     if level() == Level::Avx2 {
