@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use cdmp::planning::{MeasuredDistances, PlanRequest};
+use cdmp::planning::MeasuredDistances;
 use cdmp::{Coupling, NoCoupling};
 
 use super::{Level, NodeState, OnlineMotion, Output, PendingGoal, Status};
@@ -71,16 +71,7 @@ impl NodeState {
             out.extend(self.step_online(now));
             return out;
         }
-        let req = PlanRequest {
-            start,
-            goal: &goal.positions,
-            limits: &self.limits,
-            duration_s: self.cfg.plan.duration_s,
-            dt_s: self.cfg.plan.dt_s,
-            obstacles: &self.obstacles,
-            kinematic: self.kinematic.as_ref(),
-        };
-        let it = match self.planner.integrator(&req) {
+        let it = match self.plan_with(start, &goal.positions, |p, req| p.integrator(req)) {
             Ok(it) => it,
             Err(e) => {
                 return reject(Rejected {

@@ -1,8 +1,13 @@
 //! Unit tests of the node's logic.
 
+use std::time::{Duration, Instant};
+
 use super::*;
+use crate::node::checks;
 use crate::node::config::tests::SMALL;
+use crate::ros::msgs::{JointLimits, JointState, LinkDistanceArray, PointStamped};
 use cdmp::planning::{CdmpPlanner, MeasuredDistances, MinJerkExogenous};
+use cdmp::{Coupling, NoCoupling};
 
 fn node(extra: &str) -> NodeState {
     let cfg = NodeConfig::parse(&format!("{SMALL}{extra}")).expect("valid");

@@ -1,0 +1,225 @@
+//! The plan loop: the pending goal planned at most `plan.max_plan_rate_hz` times a second (on
+//! arrival or at the tick), the plan checked before it is published, and its status; in online
+//! mode the tick also keeps the running motion's segments coming.
+
+use std::time::{Duration, Instant};
+
+use cdmp::planning::{PlanRequest, Planner};
+use cdmp::{Coupling, NoCoupling};
+
+use super::status::report_values;
+use super::{Level, NodeState, Output, PendingGoal, Status};
+use crate::node::checks;
+use crate::node::config::Mode;
+use crate::node::validate::{self, Rejected, F};
+use crate::ros::convert;
+
+impl NodeState {
+    /// When the pending goal (if any) may be planned; `now` if at once.
+    pub fn due(&self, now: Instant) -> Option<Instant> {
+        self.pending.as_ref()?;
+        Some(match self.last_plan {
+            Some(t) => t + self.min_interval(),
+            None => now,
+        })
+    }
+
+    fn min_interval(&self) -> Duration {
+        let r = self.cfg.plan.max_plan_rate_hz;
+        if r > 0.0 {
+            Duration::from_secs_f64(1.0 / r)
+        } else {
+            Duration::ZERO
+        }
+    }
+
+    /// Timer: plans the pending goal when its slot has come; in online mode also advances the
+    /// running motion and streams its next segment.
+    pub fn on_tick(&mut self, now: Instant) -> Vec<Output> {
+        let mut out = if self.due(now).is_some_and(|d| d <= now) {
+            self.plan_pending(now)
+        } else {
+            Vec::new()
+        };
+        if self.cfg.node.mode == Mode::Online {
+            // distance samples stream segments as they come; the tick keeps the stream going
+            // without them (at most `period_s` between two segments)
+            let period = self.cfg.online.period_s;
+            let due = self.online.as_ref().is_some_and(|m| {
+                m.last_segment
+                    .is_none_or(|t| now.duration_since(t).as_secs_f64() >= 0.75 * period)
+            });
+            if due {
+                out.extend(self.step_online(now));
+            }
+        }
+        out
+    }
+
+    pub(super) fn plan_pending(&mut self, now: Instant) -> Vec<Output> {
+        let Some(goal) = self.pending.take() else {
+            return Vec::new();
+        };
+        self.last_plan = Some(now);
+        let reject = |r: Rejected| {
+            vec![Output::Status(Status::rejected(
+                goal.input,
+                &r,
+                Some(&goal.stamp),
+            ))]
+        };
+        let measured = match self.fresh_state(now) {
+            Ok(q) => q,
+            Err(r) => return reject(r),
+        };
+        let (start, adj) = match validate::start_state(
+            &measured,
+            self.names(),
+            &self.limits,
+            self.cfg.plan.start_policy,
+        ) {
+            Ok(s) => s,
+            Err(r) => return reject(r),
+        };
+        // the limits may have changed since the goal was validated
+        if let Err(r) = validate::goal_still_inside(&goal.positions, self.names(), &self.limits) {
+            return reject(r);
+        }
+        let mut note = goal.note.clone();
+        for (dof, got, used) in &adj {
+            note.push_str(&format!(
+                "; measured start of {} = {} pulled inside the limits to {}",
+                self.names()[*dof],
+                F(*got),
+                F(*used)
+            ));
+        }
+        if self.cfg.node.mode == Mode::Online {
+            let adjusted = goal.adjusted || !adj.is_empty();
+            return self.start_online(&goal, &start, &note, adjusted, now);
+        }
+        let t_plan = Instant::now();
+        let link = self.links.plan_coupling(&self.obstacles);
+        let coupled = link.is_some();
+        let mut coupling: Box<dyn Coupling + Send> = link.unwrap_or_else(|| Box::new(NoCoupling));
+        let planned = self.plan_with(&start, &goal.positions, |p, req| {
+            p.plan(req, coupling.as_mut())
+        });
+        let plan = match planned {
+            Ok(p) => p,
+            Err(e) => {
+                return reject(Rejected {
+                    field: "plan".into(),
+                    value: self.planner.name().into(),
+                    reason: format!("planning failed: {e}"),
+                })
+            }
+        };
+        let traj = convert::joint_trajectory(
+            self.names(),
+            &plan.times,
+            &plan.positions,
+            &plan.velocities,
+            &plan.accelerations,
+        );
+        // last guard: nothing outside the active limits or non-finite is ever published
+        let tol: Vec<f64> = (0..self.names().len())
+            .map(|i| 2.0 * validate::start_margin(&self.limits, i, self.cfg.plan.start_policy))
+            .collect();
+        let checked = checks::check_trajectory(&traj, self.names(), &self.limits)
+            .and_then(|()| checks::check_start_and_hard(&traj, &measured, &tol, &self.hard))
+            .and_then(|()| checks::check_kinematic(&traj, self.kinematic.as_ref()))
+            .and_then(|()| checks::jtc_accepts(&traj, self.names(), checks::JTC_PLAN, None));
+        if let Err(e) = checked {
+            return reject(Rejected {
+                field: "trajectory".into(),
+                value: self.planner.name().into(),
+                reason: format!("internal error, trajectory not published: {e}"),
+            });
+        }
+        let plan_us = t_plan.elapsed().as_secs_f64() * 1e6;
+        self.trajectories += 1;
+        let adjusted = goal.adjusted || !adj.is_empty();
+        let status = self.planned_status(&goal, &plan, &traj, &note, adjusted, plan_us, coupled);
+        vec![
+            Output::Trajectory(self.outgoing(traj)),
+            Output::Status(status),
+        ]
+    }
+
+    /// Hands `f` the planner and the planning problem from `start` to `goal`: the active limits,
+    /// obstacles and kinematic limits with `[plan]`'s duration and step (the one place a
+    /// [`PlanRequest`] is built, for plans and online motions alike).
+    pub(super) fn plan_with<R>(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        f: impl FnOnce(&mut dyn Planner, &PlanRequest<'_>) -> R,
+    ) -> R {
+        let req = PlanRequest {
+            start,
+            goal,
+            limits: &self.limits,
+            duration_s: self.cfg.plan.duration_s,
+            dt_s: self.cfg.plan.dt_s,
+            obstacles: &self.obstacles,
+            kinematic: self.kinematic.as_ref(),
+        };
+        f(self.planner.as_mut(), &req)
+    }
+
+    /// The status of a published plan: points, duration and its time scaling by the kinematic
+    /// limits, final error, plan time, coupling, and the arm model's facts.
+    #[allow(clippy::too_many_arguments)]
+    fn planned_status(
+        &mut self,
+        goal: &PendingGoal,
+        plan: &cdmp::Trajectory,
+        traj: &crate::ros::msgs::JointTrajectory,
+        note: &str,
+        adjusted: bool,
+        plan_us: f64,
+        coupled: bool,
+    ) -> Status {
+        let end = &traj.points[traj.points.len() - 1].positions;
+        let final_error = end
+            .iter()
+            .zip(&goal.positions)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let level = if adjusted { Level::Warn } else { Level::Ok };
+        let scaling = cdmp::planning::time_scaling(plan, self.cfg.plan.duration_s);
+        let limited = plan.bound_activity.limited_steps;
+        let mut what = format!(
+            "planned {} points over {} s with {}{note}",
+            traj.points.len(),
+            F(plan.times.last().copied().unwrap_or(0.0)),
+            self.planner.name()
+        );
+        if limited > 0 || scaling > 1.0 {
+            what.push_str(&format!(
+                "; the velocity/acceleration limits slowed {limited} steps, time scaling x{scaling:.2}"
+            ));
+        }
+        let mut status = Status::accepted(goal.input, level, what, Some(&goal.stamp))
+            .with("points", traj.points.len())
+            .with("final_error", format!("{final_error:.3e}"))
+            .with("plan_us", format!("{plan_us:.0}"))
+            .with("link_coupling", if coupled { "on" } else { "off" })
+            .with("goal", format!("{:?}", goal.positions))
+            .with(
+                "kinematic_limits",
+                if self.kinematic.is_some() {
+                    "on"
+                } else {
+                    "off"
+                },
+            )
+            .with("kinematic_limited_steps", limited)
+            .with("time_scaling", format!("{scaling:.3}"));
+        status
+            .values
+            .extend(report_values(&self.links.report(plan, &self.obstacles)));
+        status
+    }
+}
