@@ -40,7 +40,7 @@ enum Command {
     /// Run the ROS 2 node (`ROS_DOMAIN_ID` honoured; SIGINT/SIGTERM stop it).
     Node(node::NodeArgs),
     /// PI² learning of a task's shape and goal over sim bridges (`ROS_DOMAIN_ID` honoured).
-    Learn(learn::LearnArgs),
+    Learn(cli::learn::LearnArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -96,7 +96,7 @@ fn main() -> Result<()> {
         Command::ReachModel(args) => cli::reach_model::run(&args),
         Command::Learn(args) => {
             ros::init_logging(None);
-            learn::run(&args)
+            cli::learn::run(&args)
         }
         Command::Node(args) => {
             let ros = ros::args::RosArgs::parse(&ros_args)?;

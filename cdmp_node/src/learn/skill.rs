@@ -6,7 +6,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use cdmp::learning::Skill;
+use cdmp::learning::{Skill, TaskKind};
 
 /// Reads and checks a skill file.
 ///
@@ -27,6 +27,11 @@ pub fn load(path: &Path) -> Result<Skill> {
 /// I/O errors naming the file.
 pub fn save(skill: &Skill, path: &Path) -> Result<()> {
     write_atomic(path, skill.to_json()?.as_bytes())
+}
+
+/// The skill file of `task` and `seed` in `dir`.
+pub fn skill_path(dir: &Path, task: TaskKind, seed: u64) -> PathBuf {
+    dir.join(format!("skill_{task}_seed{seed}.json"))
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same directory, fsync, rename
