@@ -35,15 +35,22 @@ if [[ "$(cat "$dir/base/REV" 2>/dev/null)" != "$rev" ]]; then
     -e '/^license.workspace = true$/d' -e '/^rust-version.workspace = true$/d' "$dir/base/cdmp/Cargo.toml"
   echo "$rev" > "$dir/base/REV"
 fi
-mkdir -p "$dir/harness/src/bin"
-cp "$here/ab/src/common.rs" "$dir/harness/src/"
-cp "$here"/ab/src/bin/*.rs "$dir/harness/src/bin/"
-cat > "$dir/harness/Cargo.toml" <<TOML
+# the work tree's launch_scripts/ab (a workspace member, where it compares cdmp with itself) built
+# with a manifest of its own: the same sources, the base crate as `cdmp_base`, the `base` feature on
+mkdir -p "$dir/harness"
+{
+  cat <<TOML
 [package]
 name = "cdmp_ab"
 version = "0.1.0"
 edition = "2021"
 publish = false
+
+[lib]
+path = "$here/ab/src/lib.rs"
+
+[features]
+base = []
 
 [dependencies]
 cdmp = { path = "$repo/cdmp" }
@@ -54,9 +61,13 @@ codegen-units = 4
 
 [workspace]
 TOML
+  for src in "$here"/ab/src/bin/*.rs; do
+    printf '\n[[bin]]\nname = "%s"\npath = "%s"\n' "$(basename "$src" .rs)" "$src"
+  done
+} > "$dir/harness/Cargo.toml"
 cp "$repo/Cargo.lock" "$dir/harness/Cargo.lock" 2>/dev/null || true
 echo "ab_speed.sh: work tree of $repo against $base ($rev)" >&2
-cargo build --release --quiet --manifest-path "$dir/harness/Cargo.toml" --bins
+CARGO_TARGET_DIR="$dir/harness/target" cargo build --release --quiet --manifest-path "$dir/harness/Cargo.toml" --features base --bins
 [[ $# -gt 0 ]] || set -- step rollout same
 status=0
 while [[ $# -gt 0 ]]; do

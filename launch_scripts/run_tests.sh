@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # THE test command: sets everything up (idempotent), then runs every test suite.
-#   Rust: unit, property and integration tests of the core (cargo test --release).
+#   Rust: unit, property and integration tests of the workspace (cargo test --release), and the
+#   core's once more on the scalar path (CDMP_FORCE_SCALAR=1: the vector path is what a CPU with
+#   AVX2 runs by default; tests/simd_paths.rs compares the two bit for bit in one process).
 #   Python: ruff and mypy over sim_bridge/, launch_scripts/*.py and tests/; the sim bridge's and
 #   the experiments' tests and the end-to-end tests in tests/ (pytest).
 set -euo pipefail
@@ -19,6 +21,8 @@ echo "[tests] mypy"
 "$CDMP_VENV/bin/mypy" tests
 echo "[tests] cargo test --release --workspace"
 cargo test --release --workspace
+echo "[tests] CDMP_FORCE_SCALAR=1 cargo test --release -p cdmp"
+CDMP_FORCE_SCALAR=1 cargo test --release -p cdmp
 py_dirs=()
 for d in sim_bridge/tests tests; do
   if compgen -G "$d/test_*.py" >/dev/null; then py_dirs+=("$d"); fi

@@ -3,9 +3,9 @@
 //! primitive rolled out again on its grid (the basis read from its phase table), DMP and CDMP,
 //! base and work-tree crates in interleaved rounds (7 DoF, 50 basis, 2000 steps of 1 ms).
 //! Usage: fresh [ROUNDS=101]
-#[path = "../common.rs"]
-mod common;
-use common::{arg, demo, median, min};
+#[cfg(not(feature = "base"))]
+use cdmp as cdmp_base; // the crate against itself: ab_speed.sh links another commit's
+use cdmp_ab::{arg, demo, median, min};
 use std::time::Instant;
 
 /// A new primitive of crate `$c` (bounded or not), its start and goal, and the grid's options.

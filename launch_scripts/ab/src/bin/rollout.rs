@@ -1,8 +1,8 @@
 //! Whole rollouts (7 DoF, 50 basis, 2000 steps of 1 ms) of a DMP and a CDMP, base and work-tree
 //! crates in interleaved rounds. Usage: rollout [ROUNDS=41]
-#[path = "../common.rs"]
-mod common;
-use common::{arg, demo, median, min};
+#[cfg(not(feature = "base"))]
+use cdmp as cdmp_base; // the crate against itself: ab_speed.sh links another commit's
+use cdmp_ab::{arg, demo, median, min};
 use std::time::Instant;
 
 macro_rules! primitive {

@@ -4,9 +4,9 @@
 //! +-25 rad/s^2) and one run of 400 `Integrator::step`s (dt changing and once NaN, couplings of up
 //! to +-40 rad/s^2, weights written through `weights_mut`). Prints how many runs differ; exits 1
 //! when any does. Usage: same [CASES=3000]
-#[path = "../common.rs"]
-mod common;
-use common::arg;
+#[cfg(not(feature = "base"))]
+use cdmp as cdmp_base; // the crate against itself: ab_speed.sh links another commit's
+use cdmp_ab::arg;
 
 type Run = (Vec<f64>, Vec<f64>, Vec<f64>);
 

@@ -1,9 +1,9 @@
 //! `Integrator::step` of a DMP and a CDMP (criterion's set-up: 50 basis, `tau` = 1e9, one
 //! integrator stepped on and on), base and work-tree crates in interleaved rounds.
 //! Usage: step [ROUNDS=31] [DOFS=7] [STEPS_PER_ROUND=50000]
-#[path = "../common.rs"]
-mod common;
-use common::{arg, demo, median, min};
+#[cfg(not(feature = "base"))]
+use cdmp as cdmp_base; // the crate against itself: ab_speed.sh links another commit's
+use cdmp_ab::{arg, demo, median, min};
 use std::hint::black_box;
 use std::time::Instant;
 
