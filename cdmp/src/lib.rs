@@ -52,3 +52,8 @@ pub use dmp::{
 pub use error::{check_finite, check_len, CdmpError, Result};
 pub use feasible::{BoundActivity, KinematicLimits};
 pub use kinematics::{Chain, ChainSpec, LinkId, RobotModel};
+
+/// The README's example, compiled and run as a doctest (`cargo test --doc -p cdmp`).
+#[cfg(doctest)]
+#[doc = include_str!("../../README.md")]
+struct ReadmeDoctests;
