@@ -22,8 +22,8 @@ pub enum ParameterUnits {
     State,
 }
 
-/// What [`Rollout::theta_norm_sq`] reports for an exploratory rollout (the evaluator may charge
-/// it, as the `g_N Theta^T Theta` term of Eq. 40 does).
+/// What [`Rollout::theta_norm_sq`](super::Rollout::theta_norm_sq) reports for an exploratory
+/// rollout (the evaluator may charge it, as the `g_N Theta^T Theta` term of Eq. 40 does).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ThetaNorm {
