@@ -144,6 +144,13 @@ impl KinematicLimits {
     }
 }
 
+/// Distance [rad] a joint moving at `v` travels while braking at `a > 0` in semi-implicit steps
+/// (at most `v^2 / (2 a)`, whatever the step).
+#[inline]
+pub fn braking_distance(v: f64, a: f64) -> f64 {
+    v * v / (2.0 * a)
+}
+
 /// The largest velocity with which a joint can still stop within `room >= 0` [rad] after one
 /// semi-implicit step of `dt` under deceleration `a`: `-a dt + sqrt(a^2 dt^2 + 2 a room)`.
 #[inline]

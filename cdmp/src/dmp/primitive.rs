@@ -533,6 +533,22 @@ impl Primitive {
         self.integrator_dmp_space(xs, xg, tau)
     }
 
+    /// [`Primitive::integrator`] from a start in motion: `start_velocity` [rad/s] (`None`: at
+    /// rest) through [`Integrator::set_start_velocity`], whose errors it returns too.
+    pub fn integrator_from(
+        &self,
+        start: &[f64],
+        start_velocity: Option<&[f64]>,
+        goal: &[f64],
+        tau: Option<f64>,
+    ) -> Result<Integrator> {
+        let mut it = self.integrator(start, goal, tau)?;
+        if let Some(v) = start_velocity {
+            it.set_start_velocity(v)?;
+        }
+        Ok(it)
+    }
+
     /// An integrator with start and goal given in DMP space (exogenous for a CDMP; finite).
     pub fn integrator_dmp_space(
         &self,
@@ -597,6 +613,21 @@ impl Primitive {
         coupling: &mut C,
     ) -> Result<Trajectory> {
         let it = self.integrator(start, goal, opts.tau)?;
+        Self::run_substeps(it, opts, self.tau, substeps, coupling)
+    }
+
+    /// [`Primitive::rollout_substeps`] from a start in motion ([`Primitive::integrator_from`]):
+    /// the first sample is `(start, start_velocity)`.
+    pub fn rollout_from<C: Coupling + ?Sized>(
+        &self,
+        start: &[f64],
+        start_velocity: Option<&[f64]>,
+        goal: &[f64],
+        opts: &RolloutOptions,
+        substeps: usize,
+        coupling: &mut C,
+    ) -> Result<Trajectory> {
+        let it = self.integrator_from(start, start_velocity, goal, opts.tau)?;
         Self::run_substeps(it, opts, self.tau, substeps, coupling)
     }
 

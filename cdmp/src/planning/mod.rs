@@ -24,7 +24,7 @@ pub use obstacles::{obstacle_boxes, Obstacle, Obstacles, Shape};
 
 use serde::{Deserialize, Serialize};
 
-use crate::bounded::{atanh_capped, to_joint};
+use crate::bounded::{atanh_capped, jacobian_floor, to_joint, XI_MAX};
 use crate::error::parse_name;
 use crate::{
     CdmpError, Coupling, Demonstration, DmpConfig, Integrator, KinematicLimits, Limits, Primitive,
@@ -37,6 +37,10 @@ use crate::{
 pub struct PlanRequest<'a> {
     /// Start positions [rad] (measured).
     pub start: &'a [f64],
+    /// Start velocities [rad/s]: the motion the plan continues (`None`: at rest). The plan's
+    /// first sample is `(start, start_velocity)`; see [`Integrator::set_start_velocity`] for
+    /// what is refused.
+    pub start_velocity: Option<&'a [f64]>,
     /// Goal positions [rad].
     pub goal: &'a [f64],
     /// Active CDMP limits.
@@ -91,6 +95,19 @@ pub fn min_jerk_phase(t: f64, duration: f64) -> (f64, f64, f64) {
     let ds = 30.0 * r * r * (1.0 - r) * (1.0 - r) / duration;
     let dds = 60.0 * r * (1.0 - r) * (1.0 - 2.0 * r) / (duration * duration);
     (s, ds, dds)
+}
+
+/// The quintic that carries a start velocity of 1 into a minimum-jerk motion over `duration`:
+/// `T h(r)`, `h(r) = r - 6 r^3 + 8 r^4 - 3 r^5` (`r = t / T`: value 0 at both ends, slope 1 at
+/// the start and 0 at the end, no acceleration at either); returns it and its first two time
+/// derivatives.
+pub fn start_velocity_phase(t: f64, duration: f64) -> (f64, f64, f64) {
+    let r = (t / duration).clamp(0.0, 1.0);
+    let (r2, r3) = (r * r, r * r * r);
+    let h = duration * (r - 6.0 * r3 + 8.0 * r2 * r2 - 3.0 * r2 * r3);
+    let dh = 1.0 - 18.0 * r2 + 32.0 * r3 - 15.0 * r2 * r2;
+    let ddh = (-36.0 * r + 96.0 * r2 - 60.0 * r3) / duration;
+    (h, dh, ddh)
 }
 
 /// The planners, by the name used in configuration (`plan.planner`).
@@ -191,19 +208,28 @@ pub fn roll_out(
         duration: Some(req.duration_s * m),
         tau: Some(req.duration_s),
     };
-    let first = prim.rollout_substeps(req.start, req.goal, &opts(1.0), req.substeps(), coupling)?;
+    let roll = |p: &Primitive, m: f64, c: &mut dyn Coupling| {
+        p.rollout_from(
+            req.start,
+            req.start_velocity,
+            req.goal,
+            &opts(m),
+            req.substeps(),
+            c,
+        )
+    };
+    let first = roll(prim, 1.0, coupling)?;
     if !first.bound_activity.active() || settled(&first, req.kinematic) {
         return Ok(first);
     }
     let free = prim.clone().with_kinematic_limits(None)?;
-    let unbounded =
-        free.rollout_substeps(req.start, req.goal, &opts(1.0), req.substeps(), coupling)?;
+    let unbounded = roll(&free, 1.0, coupling)?;
     if !settled(&unbounded, None) {
         return Ok(first);
     }
     let mut last = first;
     for m in &TIME_SCALINGS[1..] {
-        last = prim.rollout_substeps(req.start, req.goal, &opts(*m), req.substeps(), coupling)?;
+        last = roll(prim, *m, coupling)?;
         if settled(&last, req.kinematic) {
             break;
         }
@@ -258,8 +284,12 @@ impl Planner for CdmpPlanner {
     }
 
     fn integrator(&mut self, req: &PlanRequest<'_>) -> Result<Integrator> {
-        self.primitive(req)?
-            .integrator(req.start, req.goal, Some(req.duration_s))
+        self.primitive(req)?.integrator_from(
+            req.start,
+            req.start_velocity,
+            req.goal,
+            Some(req.duration_s),
+        )
     }
 
     fn plan(&mut self, req: &PlanRequest<'_>, coupling: &mut dyn Coupling) -> Result<Trajectory> {
@@ -345,7 +375,12 @@ impl Planner for CdmpCachedPlanner {
 
     fn integrator(&mut self, req: &PlanRequest<'_>) -> Result<Integrator> {
         self.primitive(req.limits, req.duration_s, req.kinematic)?
-            .integrator(req.start, req.goal, Some(req.duration_s))
+            .integrator_from(
+                req.start,
+                req.start_velocity,
+                req.goal,
+                Some(req.duration_s),
+            )
     }
 
     fn plan(&mut self, req: &PlanRequest<'_>, coupling: &mut dyn Coupling) -> Result<Trajectory> {
@@ -415,20 +450,33 @@ impl MinJerkExogenous {
                 .collect()
         };
         let (x0, xg) = (xi(req.start), xi(req.goal));
+        // the start velocity in exogenous space (dxi = v / J), continued by the quintic
+        // h(r) = r - 6 r^3 + 8 r^4 - 3 r^5 (h'(0) = 1, every other end condition 0)
+        let dx0: Vec<f64> = (0..n)
+            .map(|i| {
+                let v = req.start_velocity.map_or(0.0, |v| v[i]);
+                if v == 0.0 {
+                    return 0.0;
+                }
+                let (d, t) = (lim.half_range(i), ((x0[i]).clamp(-XI_MAX, XI_MAX)).tanh());
+                v / (d * (1.0 - t * t)).max(jacobian_floor(d))
+            })
+            .collect();
         let mut plan = Trajectory {
             n_dofs: n,
             ..Default::default()
         };
         for &t in &times {
             let (s, ds, dds) = min_jerk_phase(t, duration);
+            let (h, dh, ddh) = start_velocity_phase(t, duration);
             for i in 0..n {
                 let dx = xg[i] - x0[i];
                 let k = to_joint(
                     lim.centre(i),
                     lim.half_range(i),
-                    x0[i] + dx * s,
-                    dx * ds,
-                    dx * dds,
+                    x0[i] + dx * s + dx0[i] * h,
+                    dx * ds + dx0[i] * dh,
+                    dx * dds + dx0[i] * ddh,
                 );
                 plan.positions.push(k.y);
                 plan.velocities.push(k.dy);

@@ -17,6 +17,7 @@ fn min_jerk_is_bounded_and_ends_at_rest() {
     let obstacles = Obstacles::new();
     let req = PlanRequest {
         start: &[0.0, 0.1],
+        start_velocity: None,
         goal: &[0.999, 1.99],
         limits: &lim,
         duration_s: 2.0,
@@ -42,6 +43,7 @@ fn cdmp_planner_reaches_the_goal_inside_the_limits() {
     let obstacles = Obstacles::new();
     let req = PlanRequest {
         start: &[0.0, 0.1],
+        start_velocity: None,
         goal: &[0.99, 1.99],
         limits: &lim,
         duration_s: 2.0,
@@ -74,6 +76,7 @@ fn cached_planner_matches_the_exogenous_min_jerk() {
     for (start, goal) in [([0.0, 0.1], [0.99, 1.99]), ([0.5, 1.5], [-0.9, 0.2])] {
         let req = PlanRequest {
             start: &start,
+            start_velocity: None,
             goal: &goal,
             limits: &lim,
             duration_s: 2.0,

@@ -23,6 +23,7 @@ use super::phase::{PhaseCache, PhaseTable};
 use super::{Basis, DmpConfig, DofScaling};
 
 mod grid;
+mod start;
 mod step;
 #[cfg(test)]
 mod tests;

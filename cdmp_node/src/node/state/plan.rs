@@ -158,6 +158,7 @@ impl NodeState {
     ) -> R {
         let req = PlanRequest {
             start,
+            start_velocity: None,
             goal,
             limits: &self.limits,
             duration_s: self.cfg.plan.duration_s,
