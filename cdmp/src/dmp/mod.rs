@@ -22,6 +22,7 @@ mod imitation;
 mod integrator;
 mod phase;
 mod primitive;
+mod rollout;
 mod trajectory;
 
 pub use basis::Basis;
