@@ -213,6 +213,9 @@ class Controller:
         m = len(self.active)
         self.segments: list[_Segment] = [_Segment(None, 0.0, plant.home[plant.active_dofs].copy(), list(range(m)))]
         self.last_tau = np.zeros(plant.dof)
+        # what the last ``torques`` call followed: (t, q_ref, dq_ref, ddq_ref of the active joints,
+        # the measured q of all movable joints it was given); read by the bridge's reference log
+        self.last_reference: tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def hold_at(self, q_active: np.ndarray) -> None:
         """Every active joint holds ``q_active`` at rest (any trajectory dropped)."""
@@ -292,6 +295,7 @@ class Controller:
         pl = self.plant
         ad = pl.active_dofs
         qa, dqa, dda = self.reference(t)
+        self.last_reference = (t, qa, dqa, dda, q)
         a = self.kp * (pl.home - q) - self.kd * dq       # locked joints: hold home at rest
         a[ad] = dda + self.kp * (qa - q[ad]) + self.kd * (dqa - dq[ad])
         # M(q) a + h(q, dq) in one recursive Newton-Euler pass: inverse dynamics at acceleration a

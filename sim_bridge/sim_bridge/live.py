@@ -109,6 +109,8 @@ class LiveLoop:
         self.lag_events = 0
         self.dropped_s = 0.0
         self.on_lag: Callable[[int], None] | None = None   # called (outside the lock) with the steps dropped
+        # called after every physics step with the simulation (lock held): the reference log
+        self.on_step: Callable[[Simulation], None] | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: str | None = None      # why the thread stopped, if it failed
@@ -166,8 +168,11 @@ class LiveLoop:
                 self.lag_events += 1
                 self.dropped_s += dropped / self.physics_hz
                 due = self.max_catch_up
+            on_step = self.on_step
             for _ in range(max(due, 0)):
                 self.sim.step()
+                if on_step is not None:
+                    on_step(self.sim)
                 s = self._sample()
                 if s is not None:
                     out.append(s)

@@ -17,6 +17,10 @@ Topics and services (relative names, so ``--namespace ns`` puts them all under /
   srv  sim/reset             std_srvs/Trigger                  live robot back to the scene start, at rest
   srv  sim/snapshot          std_srvs/Trigger                  PNG of the live scene; message = path
   srv  sim/release_ball      std_srvs/Trigger                  release the ball held in the live scene
+
+``--reference-log FILE`` (opt-in) records the reference the live controller follows at every physics
+step, the measured positions and every trajectory received, and writes FILE (.npz) when the bridge
+closes (``sim_bridge.reflog``).
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from typing import Any
 from .config import MarkerRules, ObstacleSpec, load_marker_rules, load_robot, load_scenes, repo_root
 from .control import JointTrajectoryData, TrajectoryError, validate_trajectory
 from .live import LiveLoop, LiveSample, SampleQueue
+from .reflog import ReferenceLog, TrajectoryEvent
 from .rollout import RolloutResult, Simulation
 from .scene import ObstacleError, validate_obstacle
 from .worker import RolloutJob, RolloutWorker
@@ -129,7 +134,8 @@ def _stamp_msg(ns: int) -> TimeMsg:
 
 class SimBridge(Node):
     def __init__(self, robot_path: str, scenes_path: str, namespace: str = "", scene: str = "empty",
-                 gui: bool = False, node_config: str | None = None, live: bool = True) -> None:
+                 gui: bool = False, node_config: str | None = None, live: bool = True,
+                 reference_log: str | None = None) -> None:
         super().__init__("sim_bridge", namespace=namespace)
         self.cfg = load_robot(robot_path)
         self.marker_rules = load_marker_rules(node_config)
@@ -177,6 +183,10 @@ class SimBridge(Node):
         self.live_running = live
         self.samples = SampleQueue()
         self.publisher: threading.Thread | None = None
+        self.reflog: ReferenceLog | None = None
+        self.reflog_path = reference_log
+        if live and reference_log:
+            self.reflog = ReferenceLog(self.active, self.cfg.physics_hz)
         if live:
             # physics in a thread of its own against the clock; samples published from another
             # thread, stamped with the instant of their simulated time (sim_bridge.live)
@@ -184,6 +194,10 @@ class SimBridge(Node):
                                  self.cfg.distance_max, physics_hz=self.cfg.physics_hz,
                                  joint_state_hz=js_hz, distance_hz=ld_hz)
             self.loop.on_lag = self._on_lag
+            if self.reflog is not None:
+                self.loop.on_step = self.reflog.record_step
+                self.get_logger().info(f"reference log: every physics step ({self.cfg.physics_hz:.0f} Hz), "
+                                       f"written to {reference_log} on exit")
             self.loop.start()
             self.publisher = threading.Thread(target=self._publish_samples, name="sim_bridge_publish",
                                               daemon=True)
@@ -292,22 +306,45 @@ class SimBridge(Node):
             self.status("trajectory", False, "cdmp/trajectory ignored: this bridge serves rollouts only "
                         "(started with --rollouts-only)")
             return
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         try:
             traj = self._parse_trajectory(msg)
         except TrajectoryError as e:
+            with self.lock:
+                self._log_trajectory(msg, stamp_ns, math.nan, False, str(e))
             self.status("trajectory", False, f"rejected cdmp/trajectory: {e}")
             return
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        try:
-            with self.lock:
-                # a zero stamp starts on receipt; another starts at the simulated instant of the stamp
-                t_start = self.live.t if stamp_ns == 0 else self._sim_time_of(stamp_ns)
+        with self.lock:
+            # a zero stamp starts on receipt; another starts at the simulated instant of the stamp
+            t_start = self.live.t if stamp_ns == 0 else self._sim_time_of(stamp_ns)
+            dq_before = self.live.ctrl.reference(self.live.t)[1] if self.reflog is not None else None
+            try:
                 self.live.ctrl.set_trajectory(traj, t_start, self.live.t)
-        except TrajectoryError as e:
-            self.status("trajectory", False, f"rejected cdmp/trajectory: {e}")
+                refused: TrajectoryError | None = None
+            except TrajectoryError as e:
+                refused = e
+            self._log_trajectory(msg, stamp_ns, t_start, refused is None, "" if refused is None else str(refused),
+                                 dq_before)
+        if refused is not None:
+            self.status("trajectory", False, f"rejected cdmp/trajectory: {refused}")
             return
         self.status("trajectory", True, f"tracking {len(traj.times)} points over {traj.times[-1]:.3f} s "
                     f"for {traj.joint_names}", quiet=True)
+
+    def _log_trajectory(self, msg: JointTrajectory, stamp_ns: int, t_start: float, accepted: bool,
+                        message: str, dq_before: Any = None) -> None:
+        """The reference log's event of a trajectory received (with the lock held; ``dq_before``:
+        the reference velocity before it, else read now)."""
+        if self.reflog is None:
+            return
+        if dq_before is None:
+            dq_before = self.live.ctrl.reference(self.live.t)[1]
+        p0 = msg.points[0] if msg.points else None
+        self.reflog.event(TrajectoryEvent(
+            t=self.live.t, wall_ns=time.time_ns(), stamp_ns=stamp_ns, t_start=float(t_start), points=len(msg.points),
+            joints=list(msg.joint_names), first_positions=[] if p0 is None else [float(v) for v in p0.positions],
+            first_velocities=[] if p0 is None else [float(v) for v in p0.velocities],
+            reference_velocity=[float(v) for v in dq_before], accepted=accepted, message=message))
 
     def on_markers(self, msg: MarkerArray) -> None:
         with self.lock:
@@ -410,6 +447,12 @@ class SimBridge(Node):
     def close(self) -> None:
         if self.loop is not None:
             self.loop.stop()
+        if self.reflog is not None and self.reflog_path:
+            if self.loop is not None:
+                self.reflog.meta.update(lag_events=self.loop.lag_events, dropped_s=self.loop.dropped_s)
+            path = self.reflog.save(self.reflog_path)
+            self.get_logger().info(f"reference log: {len(self.reflog)} steps, {len(self.reflog.events)} "
+                                   f"trajectories written to {path}")
         self.samples.close()
         if self.publisher is not None:
             self.publisher.join(2.0)
@@ -431,6 +474,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rollouts-only", action="store_true",
                     help="serve sim/execute_rollout only: no live simulation, /joint_states or link distances "
                          "(a learning bridge: the live loop takes about 22 %% of a core)")
+    ap.add_argument("--reference-log", default=None, metavar="FILE",
+                    help="record the reference the live controller follows at every physics step, the measured "
+                         "positions and every trajectory received; written to FILE (.npz) on exit")
     a, ros_args = ap.parse_known_args(argv)
     # our own SIGINT/SIGTERM handling: set a flag, leave the spin loop, shut down in order
     # (rclpy's handlers shut the context down under a spinning executor, which can raise)
@@ -442,7 +488,8 @@ def main(argv: list[str] | None = None) -> int:
     executors: list[SingleThreadedExecutor] = []
     rc = 0
     try:
-        node = SimBridge(a.config, a.scenes, a.namespace, a.scene, a.gui, a.node_config, live=not a.rollouts_only)
+        node = SimBridge(a.config, a.scenes, a.namespace, a.scene, a.gui, a.node_config, live=not a.rollouts_only,
+                         reference_log=a.reference_log)
         if a.snapshot:
             from .snapshot import snapshot
 
