@@ -135,14 +135,19 @@ class Reference:
         return float(self.times[-1])
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, dq, ddq) at time t; held constant (zero velocity/acceleration) outside the span."""
-        if t <= self._t_first or len(self._tlist) == 1:
+        """(q, dq, ddq) at time t; held constant (zero velocity/acceleration) outside the span.
+
+        The span is closed: at its first and last instants the polynomials give the points' own
+        velocities and accelerations (a trajectory that starts in motion starts in motion at its
+        first instant, as joint_trajectory_controller samples it; holding at rest there put a 1 ms
+        dip to zero velocity at the start of every segment)."""
+        if t < self._t_first or len(self._tlist) == 1:
             z = np.zeros(self.m)
             return self.P[0].copy(), z, z.copy()
-        if t >= self._t_last:
+        if t > self._t_last:
             z = np.zeros(self.m)
             return self.P[-1].copy(), z, z.copy()
-        s = bisect.bisect_right(self._tlist, t) - 1
+        s = min(bisect.bisect_right(self._tlist, t) - 1, len(self._tlist) - 2)
         x = t - self._tlist[s]
         x2 = x * x
         x3 = x2 * x

@@ -29,6 +29,49 @@ def test_quintic_reproduces_points_and_derivatives() -> None:
                 np.testing.assert_allclose(ddq, A[k], atol=1e-5)
 
 
+def test_the_span_is_closed_a_trajectory_in_motion_starts_and_ends_in_motion() -> None:
+    """At its first and last instants a trajectory gives its points' velocities and accelerations
+    (not a hold at rest: that put a 1 ms dip to zero velocity at the start of every segment)."""
+    t = np.array([0.0, 0.1, 0.2])
+    P = np.array([[0.0], [0.1], [0.2]])
+    V = np.array([[1.0], [1.0], [1.0]])
+    A = np.zeros((3, 1))
+    for r in (Reference(t, P, V, A), Reference(t, P, V, None)):
+        q, dq, _ = r.sample(0.0)
+        assert q[0] == 0.0 and dq[0] == pytest.approx(1.0)
+        q, dq, _ = r.sample(0.2)
+        assert q[0] == pytest.approx(0.2) and dq[0] == pytest.approx(1.0)
+        q, dq, _ = r.sample(0.2 + 1e-9)       # past the end: held at rest
+        assert q[0] == 0.2 and dq[0] == 0.0
+        q, dq, _ = r.sample(-1e-9)            # before the start: at rest
+        assert q[0] == 0.0 and dq[0] == 0.0
+
+
+def test_preempting_in_motion_keeps_the_velocity_at_the_switch(sim) -> None:
+    """A trajectory due now whose point 0 carries the current reference velocity, and one starting
+    later (blended from the current reference state): the reference velocity does not step."""
+    pl = sim.plant
+    sim.reset("empty")
+    qa0 = pl.home[pl.active_dofs]
+    names = list(sim.cfg.active_joints)
+    tr = minimum_jerk_points(qa0, qa0 + 0.3, 1.0, 101)
+    tr.joint_names = names
+    sim.ctrl.set_trajectory(tr, 0.0, 0.0)
+    q, dq, ddq = sim.ctrl.reference(0.5)
+    assert float(np.abs(dq).min()) > 0.1
+    from sim_bridge.control import JointTrajectoryData
+    ts = np.array([0.0, 0.01, 0.02])
+    due = JointTrajectoryData(names, ts, np.vstack([q, q + 0.01 * dq, q + 0.02 * dq]), np.vstack([dq] * 3),
+                              np.zeros((3, len(q))))
+    sim.ctrl.set_trajectory(due, 0.5, 0.5)
+    np.testing.assert_allclose(sim.ctrl.reference(0.5)[1], dq, atol=1e-12)
+    q2, dq2, _ = sim.ctrl.reference(0.51)
+    later = JointTrajectoryData(names, ts + 0.005, np.vstack([q2 + 0.01 * dq2] * 3) + ts[:, None] * dq2,
+                                np.vstack([dq2] * 3), np.zeros((3, len(q))))
+    sim.ctrl.set_trajectory(later, 0.51, 0.51)
+    np.testing.assert_allclose(sim.ctrl.reference(0.51)[1], dq2, atol=1e-12)
+
+
 def test_quintic_is_exact_on_minimum_jerk() -> None:
     q0, q1 = np.array([0.1, -0.2]), np.array([0.6, 0.4])
     tr = minimum_jerk_points(q0, q1, 2.0, 5)
