@@ -202,6 +202,45 @@ pub fn step_is_feasible(
         && (v1 >= 0.0 || v1 * v1 <= 2.0 * a_max * (y1 - l) * slack)
 }
 
+/// A stop: from `(q0, v0)` every DoF decelerates at `a[i] > 0` until it rests, sampled every
+/// `dt` in semi-implicit steps (`v' = v - sign(v) min(|v|, a dt)`, `q' = q + dt v'`), so that
+/// every velocity change is within `a dt` and the last sample is at rest. The first sample is
+/// `(q0, v0)`; each DoF travels at most `v0^2 / (2 a)` (the braking distance of
+/// [`braking_distance`]). Reported accelerations are the steps' `(v' - v) / dt` (0 at the end).
+pub fn braking_trajectory(q0: &[f64], v0: &[f64], a: &[f64], dt: f64) -> crate::Trajectory {
+    let n = q0.len();
+    let (mut q, mut v) = (q0.to_vec(), v0.to_vec());
+    let mut tr = crate::Trajectory {
+        n_dofs: n,
+        ..Default::default()
+    };
+    let steps = (0..n)
+        .map(|i| (v[i].abs() / (a[i] * dt)).ceil())
+        .fold(0.0f64, f64::max)
+        .min(1e6) as usize;
+    for k in 0..=steps {
+        tr.times.push(k as f64 * dt);
+        tr.positions.extend_from_slice(&q);
+        tr.velocities.extend_from_slice(&v);
+        if k == steps {
+            tr.accelerations.extend(std::iter::repeat_n(0.0, n));
+            break;
+        }
+        for i in 0..n {
+            let dv = v[i].abs().min(a[i] * dt);
+            let v1 = if k + 1 == steps {
+                0.0
+            } else {
+                v[i] - v[i].signum() * dv
+            };
+            tr.accelerations.push((v1 - v[i]) / dt);
+            v[i] = v1;
+            q[i] += dt * v1;
+        }
+    }
+    tr
+}
+
 /// How the kinematic limits shaped a rollout.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct BoundActivity {
@@ -251,6 +290,37 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_braking_trajectory_stops_within_a_max_and_its_distance() {
+        let (q0, v0, a, dt) = ([0.1, -0.2, 0.3], [1.3, -0.7, 0.0], [10.0, 4.0, 5.0], 0.01);
+        let tr = braking_trajectory(&q0, &v0, &a, dt);
+        let n = 3;
+        let rows = tr.times.len();
+        assert_eq!(&tr.positions[..n], &q0);
+        assert_eq!(&tr.velocities[..n], &v0);
+        assert!(tr.velocities[(rows - 1) * n..].iter().all(|v| *v == 0.0));
+        for k in 1..rows {
+            for i in 0..n {
+                let dv = tr.velocities[k * n + i] - tr.velocities[(k - 1) * n + i];
+                assert!(
+                    dv.abs() <= a[i] * dt * (1.0 + 1e-12),
+                    "row {k} dof {i}: {dv}"
+                );
+                // never reverses
+                assert!(tr.velocities[k * n + i] * v0[i] >= 0.0);
+            }
+        }
+        for i in 0..n {
+            let travel = (tr.positions[(rows - 1) * n + i] - q0[i]).abs();
+            assert!(
+                travel <= braking_distance(v0[i], a[i]) + 1e-12,
+                "dof {i}: {travel}"
+            );
+        }
+        // the slowest to stop: 0.7 rad/s at 4 rad/s^2, 18 steps of 10 ms
+        assert_eq!(rows, 19);
     }
 
     #[test]

@@ -50,7 +50,7 @@ pub use dmp::{
     Space, StepOutput, Trajectory,
 };
 pub use error::{check_finite, check_len, CdmpError, Result};
-pub use feasible::{BoundActivity, KinematicLimits};
+pub use feasible::{braking_trajectory, BoundActivity, KinematicLimits};
 pub use kinematics::{Chain, ChainSpec, LinkId, RobotModel};
 
 /// The README's example, compiled and run as a doctest (`cargo test --doc -p cdmp`).

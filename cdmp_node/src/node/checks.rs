@@ -121,7 +121,8 @@ pub fn check_start_and_hard(
 }
 
 /// The velocity and acceleration guard of a published trajectory: every point's velocity and
-/// acceleration inside `kin`, and the velocity implied by consecutive positions too.
+/// acceleration inside `kin`, every velocity change between consecutive points within
+/// `a_max dt` (relative 1e-9), and the velocity implied by consecutive positions within `v_max`.
 pub fn check_kinematic(
     traj: &JointTrajectory,
     kin: Option<&cdmp::KinematicLimits>,
@@ -145,6 +146,18 @@ pub fn check_kinematic(
             if i > 0 {
                 let prev = &traj.points[i - 1];
                 let dt = seconds(&p.time_from_start) - seconds(&prev.time_from_start);
+                // the velocity change of a step within a_max dt (the acceleration the controller
+                // executes between two points, the last point's brake to rest included)
+                let dv = (p.velocities[j] - prev.velocities[j]).abs();
+                if dv > k.a_max()[j] * dt * (1.0 + 1e-9) + 1e-12 {
+                    return Err(format!(
+                        "points[{i}] joint {j}: the velocity changes by {} rad/s in {} s, more \
+                         than a_max = {} rad/s^2 allows",
+                        F(dv),
+                        F(dt),
+                        F(k.a_max()[j])
+                    ));
+                }
                 let dq = (p.positions[j] - prev.positions[j]).abs();
                 if dq > k.v_max()[j] * dt * slack + 1e-9 {
                     return Err(format!(
@@ -285,6 +298,30 @@ pub fn jtc_accepts(
         }
         if !p.effort.is_empty() {
             return Err(format!("points[{k}].effort is not empty"));
+        }
+    }
+    Ok(())
+}
+
+/// Continuity with the reference the trajectory takes over from: its first point must be the
+/// handover state `(q, dq)` (the running reference's point at the new trajectory's stamp),
+/// positions within 1e-9 rad and velocities within 1e-9 rad/s (relative to the velocity).
+pub fn check_continuity(traj: &JointTrajectory, q: &[f64], dq: &[f64]) -> Result<(), String> {
+    let first = traj.points.first().ok_or("no points")?;
+    for j in 0..q.len() {
+        let (p, v) = (
+            first.positions[j],
+            first.velocities.get(j).copied().unwrap_or(0.0),
+        );
+        if (p - q[j]).abs() > 1e-9 || (v - dq[j]).abs() > 1e-9 * (1.0 + dq[j].abs()) {
+            return Err(format!(
+                "points[0] joint {j} = ({}, {}) does not continue the reference ({}, {}) it \
+                 takes over from",
+                F(p),
+                F(v),
+                F(q[j]),
+                F(dq[j])
+            ));
         }
     }
     Ok(())

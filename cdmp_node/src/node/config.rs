@@ -168,6 +168,40 @@ pub struct PlanSection {
     /// Largest number of points of one trajectory.
     #[serde(default = "default_max_points")]
     pub max_points: usize,
+    /// What a plan or online motion starts from while the last published trajectory is still
+    /// running: `auto` continues it (its state at the handover point, velocity included), `rest`
+    /// starts every motion from the measured position at rest (the contrast case: a velocity
+    /// step at every preemption).
+    #[serde(default)]
+    pub start_velocity: StartVelocity,
+    /// How far ahead of the planning instant a continuing motion starts [s]: the time it has
+    /// to reach the controller (the handover point is the reference's first point at or after
+    /// this lead).
+    #[serde(default = "default_lead")]
+    pub lead_s: f64,
+    /// Largest distance between the measured position and the reference for a motion to
+    /// continue the reference [rad]; beyond it (a refused or late segment, a blocked arm) the
+    /// node plans from the measured position at rest and says so.
+    #[serde(default = "default_departure")]
+    pub departure_tolerance_rad: f64,
+}
+
+/// `plan.start_velocity`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum StartVelocity {
+    /// Continue the running reference (position and velocity).
+    #[default]
+    Auto,
+    /// Start from the measured position at rest.
+    Rest,
+}
+
+fn default_lead() -> f64 {
+    0.03
+}
+fn default_departure() -> f64 {
+    0.05
 }
 
 fn default_n_basis() -> usize {
@@ -391,6 +425,11 @@ impl NodeConfig {
             .validate()
             .map_err(|e| anyhow::anyhow!("plan.start_policy: {e}"))?;
         non_negative("plan.max_plan_rate_hz", p.max_plan_rate_hz)?;
+        non_negative("plan.lead_s", p.lead_s)?;
+        if p.lead_s > 1.0 {
+            bail!("plan.lead_s = {} must be <= 1 s", p.lead_s);
+        }
+        positive("plan.departure_tolerance_rad", p.departure_tolerance_rad)?;
         let points = (p.duration_s / p.dt_s).ceil() + 1.0;
         if points > p.max_points as f64 {
             bail!(

@@ -199,6 +199,7 @@ struct Io {
     limits: Subscription<msgs::JointLimits>,
     joint_states: Subscription<msgs::JointState>,
     distances: Subscription<msgs::LinkDistanceArray>,
+    cancel: Subscription<msgs::Empty>,
     learn_server: LearnServer,
     progress: Publisher<msgs::LearningProgress>,
     learned: Publisher<msgs::JointTrajectory>,
@@ -260,6 +261,7 @@ fn open(node: &mut Node, node_name: &str, t: Topics) -> Result<Io> {
             type_names::link_distance_array(),
             &sensor_qos,
         )?,
+        cancel: subscribe(node, t.cancel, type_names::empty(), &in_qos)?,
         learn_server,
         progress: publisher(
             node,
@@ -368,6 +370,7 @@ async fn main_loop(
     let mut limits = std::pin::pin!(io.limits.async_stream());
     let mut joint_states = std::pin::pin!(io.joint_states.async_stream());
     let mut distances = std::pin::pin!(io.distances.async_stream());
+    let mut cancels = std::pin::pin!(io.cancel.async_stream());
     let mut learn_requests = std::pin::pin!(io.learn_server.receive_request_stream());
     let mut tick = tokio::time::interval(tick_period);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -403,6 +406,9 @@ async fn main_loop(
             r = distances.next() => {
                 input!(r, t.link_distances, m => state.on_link_distances(&m, Instant::now()))
             }
+            r = cancels.next() => {
+                input!(r, t.cancel, _m => state.stop_motion(Instant::now(), t.cancel, "cancel"))
+            }
             _ = sleep_until(due) => state.on_tick(Instant::now()),
             _ = tick.tick() => {
                 let now = Instant::now();
@@ -429,6 +435,13 @@ async fn main_loop(
             }
             r = &mut stop => {
                 r?;
+                // a moving arm ramps down before the node goes (then DDS has a moment to send)
+                let out = state.stop_motion(Instant::now(), "signal", "SIGINT/SIGTERM");
+                let moving = !out.is_empty();
+                io.outputs.publish(out);
+                if moving {
+                    tokio::time::sleep(Duration::from_millis(300)).await;
+                }
                 break;
             }
         };

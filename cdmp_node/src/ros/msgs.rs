@@ -21,6 +21,14 @@ pub use ros2_interfaces_jazzy_serde::trajectory_msgs::msg::{
 pub use ros2_interfaces_jazzy_serde::visualization_msgs::msg::{Marker, MarkerArray};
 
 /// `cdmp_msgs/msg/JointLimits`: per-joint position bounds for the CDMP transform.
+/// `std_msgs/Empty` as ROS 2 serialises it (one placeholder byte: an IDL struct needs a
+/// member).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Empty {
+    /// The placeholder (`structure_needs_at_least_one_member`).
+    pub structure_needs_at_least_one_member: u8,
+}
+
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct JointLimits {
     /// Stamp and frame (frame unused).
@@ -192,6 +200,10 @@ impl ros2_client::Message for ExecuteRolloutResponse {}
 pub mod type_names {
     use super::MessageTypeName;
 
+    /// `std_msgs/Empty`.
+    pub fn empty() -> MessageTypeName {
+        MessageTypeName::new("std_msgs", "Empty")
+    }
     /// `sensor_msgs/JointState`.
     pub fn joint_state() -> MessageTypeName {
         MessageTypeName::new("sensor_msgs", "JointState")

@@ -28,8 +28,10 @@ impl NodeState {
             Ok(l) => {
                 self.limits = l;
                 let mut what = format!("active limits of {} joint(s) updated", msg.name.len());
-                if self.online.take().is_some() {
-                    what.push_str("; the running online motion was stopped (send the goal again)");
+                // a running motion was planned under the old limits: it ramps down
+                let stop = self.stop_motion(now, self.topics.limits, "new limits");
+                if !stop.is_empty() {
+                    what.push_str("; the running motion ramps down to rest (send the goal again)");
                 }
                 if state.is_none() {
                     what.push_str(" (no measured state yet: not checked against it)");
@@ -39,11 +41,13 @@ impl NodeState {
                 } else {
                     Level::Ok
                 };
-                vec![Output::Status(
+                let mut out = vec![Output::Status(
                     Status::accepted(self.topics.limits, level, what, Some(stamp))
                         .with("lower", format!("{:?}", self.limits.lower()))
                         .with("upper", format!("{:?}", self.limits.upper())),
-                )]
+                )];
+                out.extend(stop);
+                out
             }
             Err(r) => vec![Output::Status(Status::rejected(
                 self.topics.limits,

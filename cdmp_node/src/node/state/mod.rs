@@ -16,7 +16,9 @@ mod goals;
 mod measured;
 mod online;
 mod plan;
+mod reference;
 mod status;
+mod stop;
 mod topics;
 
 pub use status::{Level, NoKinematics, Output, Status};
@@ -45,7 +47,12 @@ struct PendingGoal {
 /// A motion of the online mode: an integrator stepped with the wall clock.
 struct OnlineMotion {
     it: Integrator,
+    /// Instant of the integrator's time 0.
     started: Instant,
+    /// The couplings of the last segment's steps, in order ([`online`]'s exact splices).
+    replay: std::collections::VecDeque<Vec<f64>>,
+    /// Steps taken beyond the last streamed segment (late calls), with the live coupling.
+    late_steps: u64,
     duration: f64,
     input: &'static str,
     stamp: Time,
@@ -77,6 +84,9 @@ fn stamp_ns(t: &Time) -> i64 {
 /// The node's state and logic.
 pub struct NodeState {
     online: Option<OnlineMotion>,
+    /// The last trajectory published (what the controller follows), for the next motion to
+    /// continue.
+    published: Option<reference::Published>,
     links: Box<dyn LinkCouplingSource + Send>,
     has_link_coupling: bool,
     cfg: NodeConfig,
@@ -114,6 +124,7 @@ impl NodeState {
         let hard = cfg.hard_limits();
         Self {
             online: None,
+            published: None,
             links: Box::new(NoLinkCoupling),
             has_link_coupling: false,
             limits: hard.clone(),
@@ -195,5 +206,7 @@ impl NodeState {
     }
 }
 
+#[cfg(test)]
+mod continuity_tests;
 #[cfg(test)]
 mod tests;

@@ -1,11 +1,47 @@
 //! The online mode: a CDMP integrator stepped with the wall clock, its coupling from the latest
 //! measured link distances, and short segments streamed ahead of it.
+//!
+//! Segments splice exactly: each segment is a preview of the integrator over the horizon, and
+//! the couplings the preview used are recorded; the next call advances the integrator to the
+//! splice instant (`plan.lead_s` ahead of now, inside the last segment) by replaying them, so
+//! that the integrator's state there *is* the last segment's, bit for bit. The next segment
+//! starts from that state: a new coupling or goal changes only the future. Only when the
+//! splice lies beyond the last segment (a late tick) does the integrator step with the live
+//! coupling (counted as `late_steps`).
 
-use std::time::Instant;
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
 
+use cdmp::coupling::CouplingInput;
 use cdmp::planning::MeasuredDistances;
 use cdmp::{Coupling, NoCoupling};
 
+/// The live coupling, its every output recorded (the preview of a segment).
+struct Recording<'a> {
+    live: &'a mut dyn Coupling,
+    values: VecDeque<Vec<f64>>,
+}
+
+impl Coupling for Recording<'_> {
+    fn joint_acceleration(&mut self, input: &CouplingInput<'_>, ddq: &mut [f64]) {
+        self.live.joint_acceleration(input, ddq);
+        self.values.push_back(ddq.to_vec());
+    }
+}
+
+/// The recorded couplings, in order (the integrator's advance over a published segment).
+struct Replay<'a>(&'a mut VecDeque<Vec<f64>>);
+
+impl Coupling for Replay<'_> {
+    fn joint_acceleration(&mut self, _input: &CouplingInput<'_>, ddq: &mut [f64]) {
+        match self.0.pop_front() {
+            Some(v) => ddq.copy_from_slice(&v),
+            None => ddq.fill(0.0),
+        }
+    }
+}
+
+use super::reference::{Handover, Published};
 use super::{Level, NodeState, OnlineMotion, Output, PendingGoal, Status};
 use crate::node::checks;
 use crate::node::validate::Rejected;
@@ -37,6 +73,7 @@ impl NodeState {
         &mut self,
         goal: &PendingGoal,
         start: &[f64],
+        handover: Option<Handover>,
         note: &str,
         adjusted: bool,
         now: Instant,
@@ -48,8 +85,16 @@ impl NodeState {
                 Some(&goal.stamp),
             ))]
         };
-        if let Some(m) = &mut self.online {
-            // a running motion is retargeted: the goal system moves the goal smoothly
+        if self.online.is_some() {
+            // a running motion is retargeted at the splice instant (what was streamed stays):
+            // the goal system moves the goal smoothly from there
+            let (mut coupling, _) = self.online_coupling();
+            let lead = self.cfg.plan.lead_s;
+            let dt = self.cfg.plan.dt_s;
+            let Some(m) = &mut self.online else {
+                return Vec::new();
+            };
+            advance(m, now, lead, dt, coupling.as_mut());
             if let Err(e) = m.it.set_goal(&goal.positions) {
                 return reject(Rejected {
                     field: "position".into(),
@@ -71,7 +116,12 @@ impl NodeState {
             out.extend(self.step_online(now));
             return out;
         }
-        let it = match self.plan_with(start, &goal.positions, |p, req| p.integrator(req)) {
+        let (start, velocity, started) = match &handover {
+            Some(h) => (h.q.as_slice(), Some(h.dq.as_slice()), h.at),
+            None => (start, None, now),
+        };
+        let it = match self.plan_with(start, velocity, &goal.positions, |p, req| p.integrator(req))
+        {
             Ok(it) => it,
             Err(e) => {
                 return reject(Rejected {
@@ -83,7 +133,9 @@ impl NodeState {
         };
         self.online = Some(OnlineMotion {
             it,
-            started: now,
+            started,
+            replay: VecDeque::new(),
+            late_steps: 0,
             duration: self.cfg.plan.duration_s,
             input: goal.input,
             stamp: goal.stamp.clone(),
@@ -108,19 +160,18 @@ impl NodeState {
         out.extend(self.step_online(now));
         out
     }
-    /// Advances the online motion to `now` and streams the next segment (the last one at rest).
+    /// Advances the online motion to the splice instant and streams the next segment (the last
+    /// one at rest).
     pub(super) fn step_online(&mut self, now: Instant) -> Vec<Output> {
         let (mut coupling, matched) = self.online_coupling();
         let names = self.cfg.joints.names.clone();
         let dt = self.cfg.plan.dt_s;
         let horizon = self.cfg.online.horizon_s;
+        let lead = self.cfg.plan.lead_s;
         let Some(m) = &mut self.online else {
             return Vec::new();
         };
-        let elapsed = now.duration_since(m.started).as_secs_f64().min(m.duration);
-        while m.it.time() + 0.5 * dt < elapsed {
-            m.it.step(dt, coupling.as_mut());
-        }
+        advance(m, now, lead, dt, coupling.as_mut());
         let mut preview = m.it.clone();
         let remaining = (m.duration - preview.time()).max(0.0);
         let last = remaining <= horizon + 0.5 * dt;
@@ -134,17 +185,22 @@ impl NodeState {
             Vec::with_capacity((steps + 1) * n),
             Vec::with_capacity((steps + 1) * n),
         );
+        let mut rec = Recording {
+            live: coupling.as_mut(),
+            values: VecDeque::with_capacity(steps),
+        };
         for k in 0..=steps {
             let o = if k < steps {
-                preview.step(dt, coupling.as_mut())
+                preview.step(dt, &mut rec)
             } else {
-                preview.current(coupling.as_mut())
+                preview.current(rec.live)
             };
             times.push(k as f64 * dt);
             pos.extend_from_slice(o.y);
             vel.extend_from_slice(o.dy);
             acc.extend_from_slice(o.ddy);
         }
+        m.replay = rec.values;
         let mut traj = convert::trajectory_segment(&names, &times, &pos, &vel, &acc, last);
         let first_point_at = m.started + std::time::Duration::from_secs_f64(m.it.time().max(0.0));
         let (input, stamp) = (m.input, m.stamp.clone());
@@ -175,6 +231,7 @@ impl NodeState {
         if self.cfg.online.stamp_segments {
             traj.header.stamp = self.ros_time(first_point_at);
         }
+        self.published = Some(Published::new(&traj, first_point_at));
         self.trajectories += 1;
         let mut out = vec![Output::Trajectory(self.outgoing(traj))];
         if last {
@@ -194,4 +251,23 @@ impl NodeState {
         }
         out
     }
+}
+
+/// Advances `m`'s integrator to the splice instant `now + lead` (at most its duration) by
+/// replaying the couplings its last segment was computed with; steps beyond that segment (a late
+/// call) take the live coupling.
+fn advance(m: &mut OnlineMotion, now: Instant, lead: f64, dt: f64, live: &mut dyn Coupling) {
+    let target = (now + Duration::from_secs_f64(lead))
+        .saturating_duration_since(m.started)
+        .as_secs_f64()
+        .min(m.duration);
+    while m.it.time() + 0.5 * dt < target {
+        if m.replay.is_empty() {
+            m.it.step(dt, live);
+            m.late_steps += 1;
+        } else {
+            m.it.step(dt, &mut Replay(&mut m.replay));
+        }
+    }
+    m.replay.clear();
 }

@@ -7,10 +7,11 @@ use std::time::{Duration, Instant};
 use cdmp::planning::{PlanRequest, Planner};
 use cdmp::{Coupling, NoCoupling};
 
+use super::reference::{Handover, Published};
 use super::status::report_values;
 use super::{Level, NodeState, Output, PendingGoal, Status};
 use crate::node::checks;
-use crate::node::config::Mode;
+use crate::node::config::{Mode, StartVelocity};
 use crate::node::validate::{self, Rejected, F};
 use crate::ros::convert;
 
@@ -94,17 +95,26 @@ impl NodeState {
                 F(*used)
             ));
         }
+        // a running reference is continued from its state at the handover point
+        let handover = self.handover(now, &measured, &mut note);
         if self.cfg.node.mode == Mode::Online {
             let adjusted = goal.adjusted || !adj.is_empty();
-            return self.start_online(&goal, &start, &note, adjusted, now);
+            return self.start_online(&goal, &start, handover, &note, adjusted, now);
         }
+        let (start, start_velocity) = match &handover {
+            Some(h) => (h.q.clone(), Some(h.dq.clone())),
+            None => (start, None),
+        };
         let t_plan = Instant::now();
         let link = self.links.plan_coupling(&self.obstacles);
         let coupled = link.is_some();
         let mut coupling: Box<dyn Coupling + Send> = link.unwrap_or_else(|| Box::new(NoCoupling));
-        let planned = self.plan_with(&start, &goal.positions, |p, req| {
-            p.plan(req, coupling.as_mut())
-        });
+        let planned = self.plan_with(
+            &start,
+            start_velocity.as_deref(),
+            &goal.positions,
+            |p, req| p.plan(req, coupling.as_mut()),
+        );
         let plan = match planned {
             Ok(p) => p,
             Err(e) => {
@@ -115,7 +125,7 @@ impl NodeState {
                 })
             }
         };
-        let traj = convert::joint_trajectory(
+        let mut traj = convert::joint_trajectory(
             self.names(),
             &plan.times,
             &plan.positions,
@@ -127,7 +137,14 @@ impl NodeState {
             .map(|i| 2.0 * validate::start_margin(&self.limits, i, self.cfg.plan.start_policy))
             .collect();
         let checked = checks::check_trajectory(&traj, self.names(), &self.limits)
-            .and_then(|()| checks::check_start_and_hard(&traj, &measured, &tol, &self.hard))
+            .and_then(|()| match &handover {
+                // the first point is the reference's state, which the measured one is near
+                Some(h) => {
+                    checks::check_start_and_hard(&traj, &h.q, &vec![0.0; h.q.len()], &self.hard)
+                        .and_then(|()| checks::check_continuity(&traj, &h.q, &h.dq))
+                }
+                None => checks::check_start_and_hard(&traj, &measured, &tol, &self.hard),
+            })
             .and_then(|()| checks::check_kinematic(&traj, self.kinematic.as_ref()))
             .and_then(|()| checks::jtc_accepts(&traj, self.names(), checks::JTC_PLAN, None));
         if let Err(e) = checked {
@@ -138,6 +155,14 @@ impl NodeState {
             });
         }
         let plan_us = t_plan.elapsed().as_secs_f64() * 1e6;
+        let first_point_at = match &handover {
+            Some(h) => {
+                traj.header.stamp = self.ros_time(h.at);
+                h.at
+            }
+            None => now,
+        };
+        self.published = Some(Published::new(&traj, first_point_at));
         self.trajectories += 1;
         let adjusted = goal.adjusted || !adj.is_empty();
         let status = self.planned_status(&goal, &plan, &traj, &note, adjusted, plan_us, coupled);
@@ -147,18 +172,56 @@ impl NodeState {
         ]
     }
 
+    /// The state a motion planned at `now` starts from: the running reference's point at or
+    /// after `now + plan.lead_s` (position and velocity), unless `plan.start_velocity = "rest"`,
+    /// the reference is over or at rest, or the measured position has departed from the
+    /// reference by more than `plan.departure_tolerance_rad` (then `None`: the measured position
+    /// at rest, and `note` says why).
+    pub(super) fn handover(
+        &self,
+        now: Instant,
+        measured: &[f64],
+        note: &mut String,
+    ) -> Option<Handover> {
+        if self.cfg.plan.start_velocity == StartVelocity::Rest {
+            return None;
+        }
+        let p = self.published.as_ref()?;
+        let h = p.handover(now + Duration::from_secs_f64(self.cfg.plan.lead_s))?;
+        let tol = self.cfg.plan.departure_tolerance_rad;
+        let reference = p.position_at(now);
+        let (j, off) = measured
+            .iter()
+            .zip(reference)
+            .map(|(m, r)| (m - r).abs())
+            .enumerate()
+            .fold((0, 0.0), |b, (j, d)| if d > b.1 { (j, d) } else { b });
+        if off > tol {
+            note.push_str(&format!(
+                "; the measured {} is {} rad from the reference (more than \
+                 plan.departure_tolerance_rad = {}): planned from the measured position at rest",
+                self.names()[j],
+                F(off),
+                F(tol)
+            ));
+            return None;
+        }
+        Some(h)
+    }
+
     /// Hands `f` the planner and the planning problem from `start` to `goal`: the active limits,
     /// obstacles and kinematic limits with `[plan]`'s duration and step (the one place a
     /// [`PlanRequest`] is built, for plans and online motions alike).
     pub(super) fn plan_with<R>(
         &mut self,
         start: &[f64],
+        start_velocity: Option<&[f64]>,
         goal: &[f64],
         f: impl FnOnce(&mut dyn Planner, &PlanRequest<'_>) -> R,
     ) -> R {
         let req = PlanRequest {
             start,
-            start_velocity: None,
+            start_velocity,
             goal,
             limits: &self.limits,
             duration_s: self.cfg.plan.duration_s,

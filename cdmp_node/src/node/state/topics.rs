@@ -28,6 +28,8 @@ pub struct Topics {
     pub learning_progress: &'static str,
     /// The learned trajectory out (latched).
     pub learned_trajectory: &'static str,
+    /// Cancel in: the running motion ramps down to rest.
+    pub cancel: &'static str,
 }
 
 impl Default for Topics {
@@ -44,13 +46,14 @@ impl Default for Topics {
             learn: "/cdmp/learn",
             learning_progress: "/cdmp/learning_progress",
             learned_trajectory: "/cdmp/learned_trajectory",
+            cancel: "/cdmp/cancel",
         }
     }
 }
 
 impl Topics {
     /// The names as the node writes them (relative to its namespace), in field order.
-    pub const RELATIVE: [&'static str; 11] = [
+    pub const RELATIVE: [&'static str; 12] = [
         "goal",
         "goal_point",
         "obstacles",
@@ -62,6 +65,7 @@ impl Topics {
         "learn",
         "learning_progress",
         "learned_trajectory",
+        "cancel",
     ];
 
     /// Every name resolved by `names` (the strings live as long as the process: a node
@@ -84,6 +88,7 @@ impl Topics {
             learn: r[8],
             learning_progress: r[9],
             learned_trajectory: r[10],
+            cancel: r[11],
         })
     }
 }

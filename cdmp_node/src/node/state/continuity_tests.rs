@@ -1,0 +1,208 @@
+//! The motion the controller executes across preemptions, splices and stops: a plan that
+//! preempts a moving arm continues the running reference's point (position and velocity) at its
+//! stamp; consecutive online segments agree exactly where they overlap, whatever the coupling
+//! does between them; a stop ramps down within `a_max`.
+
+use std::time::{Duration, Instant};
+
+use super::*;
+use crate::node::checks;
+use crate::node::config::tests::SMALL;
+use crate::ros::convert::seconds;
+use crate::ros::msgs::{JointLimits, JointState, JointTrajectory, LinkDistanceArray};
+use cdmp::planning::{CdmpPlanner, MeasuredDistances, MinJerkExogenous};
+use cdmp::Coupling;
+
+fn js(p: &[f64]) -> JointState {
+    JointState {
+        name: vec!["a".into(), "b".into()],
+        position: p.to_vec(),
+        ..Default::default()
+    }
+}
+
+fn trajs(out: &[Output]) -> Vec<JointTrajectory> {
+    out.iter()
+        .filter_map(|o| match o {
+            Output::Trajectory(t) => Some(t.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
+/// A plan-mode node; `plan` is added to its `[plan]` section.
+fn plan_node(plan: &str) -> NodeState {
+    let cfg =
+        NodeConfig::parse(&SMALL.replace("[plan]", &format!("[plan]\n{plan}"))).expect("valid");
+    NodeState::new(cfg, Box::new(MinJerkExogenous), Box::new(NoKinematics))
+}
+
+/// The point of `t` at `offset` s from its first point.
+fn point_at(t: &JointTrajectory, offset: f64) -> &crate::ros::msgs::JointTrajectoryPoint {
+    t.points
+        .iter()
+        .find(|p| (seconds(&p.time_from_start) - offset).abs() < 1e-6)
+        .unwrap_or_else(|| panic!("no point at {offset} s"))
+}
+
+#[test]
+fn a_plan_that_preempts_a_moving_arm_continues_its_reference() {
+    let mut n = plan_node("");
+    let t0 = Instant::now();
+    n.on_joint_state(&js(&[0.0, 1.0]), t0);
+    let first = trajs(&n.on_goal(&js(&[0.9, 1.9]), t0));
+    assert_eq!(first.len(), 1);
+    // 0.4 s later the arm is on the reference; a new goal preempts it
+    let t1 = t0 + Duration::from_millis(400);
+    let on_ref = n.published.as_ref().unwrap().position_at(t1).to_vec();
+    n.on_joint_state(&js(&on_ref), t1);
+    let out = n.on_goal(&js(&[-0.5, 1.2]), t1);
+    let second = trajs(&out);
+    assert_eq!(second.len(), 1, "{out:?}");
+    let p0 = &second[0].points[0];
+    // it starts at the first reference's point at t1 + lead (0.43 s: on the 10 ms grid)
+    let at = point_at(&first[0], 0.43);
+    assert_eq!(p0.positions, at.positions);
+    for (v, w) in p0.velocities.iter().zip(&at.velocities) {
+        assert!((v - w).abs() < 1e-9, "{v} vs {w}");
+    }
+    assert!(at.velocities.iter().any(|v| v.abs() > 0.1), "the arm moves");
+    // stamped with that point's instant
+    let stamp = second[0].header.stamp.clone();
+    assert!(stamp.sec != 0 || stamp.nanosec != 0);
+    // the contrast: started at rest, a velocity step of the full velocity
+    let mut rest = plan_node("start_velocity = \"rest\"");
+    rest.on_joint_state(&js(&[0.0, 1.0]), t0);
+    rest.on_goal(&js(&[0.9, 1.9]), t0);
+    rest.on_joint_state(&js(&on_ref), t1);
+    let r = trajs(&rest.on_goal(&js(&[-0.5, 1.2]), t1));
+    assert!(r[0].points[0].velocities.iter().all(|v| *v == 0.0));
+}
+
+#[test]
+fn a_departed_arm_is_planned_from_its_measured_position_at_rest() {
+    let mut n = plan_node("");
+    let t0 = Instant::now();
+    n.on_joint_state(&js(&[0.0, 1.0]), t0);
+    n.on_goal(&js(&[0.9, 1.9]), t0);
+    let t1 = t0 + Duration::from_millis(400);
+    // the arm did not move (blocked): 0.1 rad or more behind its reference
+    n.on_joint_state(&js(&[0.0, 1.0]), t1);
+    let out = n.on_goal(&js(&[-0.5, 1.2]), t1);
+    let t = trajs(&out);
+    assert_eq!(t[0].points[0].positions, vec![0.0, 1.0]);
+    assert!(t[0].points[0].velocities.iter().all(|v| *v == 0.0));
+    let s = out
+        .iter()
+        .find_map(|o| match o {
+            Output::Status(s) => Some(s),
+            _ => None,
+        })
+        .unwrap();
+    assert!(
+        s.message.contains("departure_tolerance_rad"),
+        "{}",
+        s.message
+    );
+}
+
+/// A link coupling whose strength changes with every segment (every call).
+struct Changing(u32);
+impl LinkCouplingSource for Changing {
+    fn coupling(&mut self, _: MeasuredDistances<'_>) -> Option<Box<dyn Coupling + Send>> {
+        self.0 += 1;
+        let a = if self.0 % 2 == 0 { 40.0 } else { -60.0 };
+        Some(Box::new(cdmp::coupling::ConstantCoupling::new(vec![
+            a,
+            -0.5 * a,
+        ])))
+    }
+}
+
+#[test]
+fn online_segments_splice_exactly_while_the_coupling_changes() {
+    let cfg = NodeConfig::parse(&SMALL.replace(
+        "name = \"cdmp_test\"",
+        "name = \"cdmp_test\"\nmode = \"online\"",
+    ))
+    .expect("valid");
+    let mut n = NodeState::new(cfg, Box::new(CdmpPlanner::new(10)), Box::new(NoKinematics));
+    n.set_link_coupling(Box::new(Changing(0)));
+    let t0 = Instant::now();
+    n.on_joint_state(&js(&[0.0, 1.0]), t0);
+    let mut segs: Vec<(JointTrajectory, Instant)> = Vec::new();
+    let out = n.on_goal(&js(&[0.9, 1.9]), t0);
+    segs.extend(
+        trajs(&out)
+            .into_iter()
+            .map(|t| (t, n.published.as_ref().unwrap().start())),
+    );
+    for k in 1..=40 {
+        let now = t0 + Duration::from_millis(20 * k);
+        // fresh distances every tick: the coupling is on and changes each segment
+        let mut out = n.on_link_distances(&LinkDistanceArray::default(), now);
+        out.extend(n.on_tick(now));
+        for t in trajs(&out) {
+            segs.push((t, n.published.as_ref().unwrap().start()));
+        }
+    }
+    assert!(segs.len() >= 30, "{}", segs.len());
+    let mut compared = 0;
+    for w in segs.windows(2) {
+        let ((a, ta), (b, tb)) = (&w[0], &w[1]);
+        let offset = tb.duration_since(*ta).as_secs_f64();
+        let p = point_at(a, (offset * 100.0).round() / 100.0);
+        let q = &b.points[0];
+        for j in 0..2 {
+            assert!(
+                (p.positions[j] - q.positions[j]).abs() < 1e-12
+                    && (p.velocities[j] - q.velocities[j]).abs() < 1e-12,
+                "splice at +{offset} s: {p:?} vs {q:?}"
+            );
+        }
+        compared += 1;
+    }
+    assert!(compared >= 29);
+}
+
+#[test]
+fn new_limits_while_moving_ramp_the_motion_down_within_a_max() {
+    let mut n = plan_node("");
+    let kin = cdmp::KinematicLimits::new(vec![2.0, 2.0], vec![8.0, 8.0]).unwrap();
+    n.set_kinematic_limits(Some(kin.clone()));
+    let t0 = Instant::now();
+    n.on_joint_state(&js(&[0.0, 1.0]), t0);
+    let first = trajs(&n.on_goal(&js(&[0.9, 1.9]), t0));
+    assert_eq!(first.len(), 1);
+    let t1 = t0 + Duration::from_millis(500);
+    let on_ref = n.published.as_ref().unwrap().position_at(t1).to_vec();
+    n.on_joint_state(&js(&on_ref), t1);
+    let msg = JointLimits {
+        name: vec!["a".into(), "b".into()],
+        lower: vec![-0.95, 0.05],
+        upper: vec![0.95, 1.95],
+        ..Default::default()
+    };
+    let out = n.on_limits(&msg, t1);
+    let stop = trajs(&out);
+    assert_eq!(stop.len(), 1, "{out:?}");
+    let s = &stop[0];
+    let lead = Duration::from_secs_f64(n.cfg.plan.lead_s);
+    let at = reference::Published::new(&first[0], t0)
+        .handover(t1 + lead)
+        .unwrap();
+    assert_eq!(s.points[0].positions, at.q);
+    assert_eq!(s.points[0].velocities, at.dq);
+    assert!(s.points[0].velocities.iter().any(|v| v.abs() > 0.1));
+    assert!(s
+        .points
+        .last()
+        .unwrap()
+        .velocities
+        .iter()
+        .all(|v| *v == 0.0));
+    checks::check_kinematic(s, Some(&kin)).expect("within a_max");
+    // a second stop has nothing left to ramp down... until the ramp is over it continues it
+    let done = t1 + Duration::from_secs(2);
+    assert!(n.stop_motion(done, "cancel", "cancel").is_empty());
+}
