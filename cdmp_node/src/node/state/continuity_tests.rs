@@ -135,7 +135,7 @@ fn online_segments_splice_exactly_while_the_coupling_changes() {
     segs.extend(
         trajs(&out)
             .into_iter()
-            .map(|t| (t, n.published.as_ref().unwrap().start())),
+            .map(|t| (t, n.published.as_ref().unwrap().start_instant())),
     );
     for k in 1..=40 {
         let now = t0 + Duration::from_millis(20 * k);
@@ -143,7 +143,7 @@ fn online_segments_splice_exactly_while_the_coupling_changes() {
         let mut out = n.on_link_distances(&LinkDistanceArray::default(), now);
         out.extend(n.on_tick(now));
         for t in trajs(&out) {
-            segs.push((t, n.published.as_ref().unwrap().start()));
+            segs.push((t, n.published.as_ref().unwrap().start_instant()));
         }
     }
     assert!(segs.len() >= 30, "{}", segs.len());
@@ -205,4 +205,64 @@ fn new_limits_while_moving_ramp_the_motion_down_within_a_max() {
     // a second stop has nothing left to ramp down... until the ramp is over it continues it
     let done = t1 + Duration::from_secs(2);
     assert!(n.stop_motion(done, "cancel", "cancel").is_empty());
+}
+
+#[test]
+fn an_online_motion_whose_arm_is_blocked_is_replanned_from_the_measured_position() {
+    let cfg = NodeConfig::parse(&SMALL.replace(
+        "name = \"cdmp_test\"",
+        "name = \"cdmp_test\"\nmode = \"online\"",
+    ))
+    .expect("valid");
+    let mut n = NodeState::new(cfg, Box::new(CdmpPlanner::new(10)), Box::new(NoKinematics));
+    let t0 = Instant::now();
+    n.on_joint_state(&js(&[0.0, 1.0]), t0);
+    n.on_goal(&js(&[0.9, 1.9]), t0);
+    let mut replans = Vec::new();
+    for k in 1..=50 {
+        let now = t0 + Duration::from_millis(20 * k);
+        // the arm does not move
+        n.on_joint_state(&js(&[0.0, 1.0]), now);
+        for o in n.on_tick(now) {
+            match o {
+                Output::Status(s) if s.get("online") == Some("replan") => replans.push(s),
+                Output::Trajectory(t) => {
+                    // a re-planned motion starts where the arm is
+                    if replans.len() == 1 && t.header.stamp.sec == 0 {
+                        assert!((t.points[0].positions[0]).abs() < 1e-9);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    assert!(!replans.is_empty(), "the departure was never noticed");
+    assert!(
+        replans[0].message.contains("departure_tolerance_rad"),
+        "{}",
+        replans[0].message
+    );
+    // ...and a tracking arm is never re-planned
+    let mut m = NodeState::new(
+        NodeConfig::parse(&SMALL.replace(
+            "name = \"cdmp_test\"",
+            "name = \"cdmp_test\"\nmode = \"online\"",
+        ))
+        .expect("valid"),
+        Box::new(CdmpPlanner::new(10)),
+        Box::new(NoKinematics),
+    );
+    m.on_joint_state(&js(&[0.0, 1.0]), t0);
+    m.on_goal(&js(&[0.9, 1.9]), t0);
+    for k in 1..=50 {
+        let now = t0 + Duration::from_millis(20 * k);
+        let q = m.published.as_ref().unwrap().position_at(now).to_vec();
+        m.on_joint_state(&js(&q), now);
+        let out = m.on_tick(now);
+        assert!(
+            !out.iter()
+                .any(|o| matches!(o, Output::Status(s) if s.get("online") == Some("replan"))),
+            "tick {k}"
+        );
+    }
 }

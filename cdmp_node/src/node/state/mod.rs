@@ -53,6 +53,10 @@ struct OnlineMotion {
     replay: std::collections::VecDeque<Vec<f64>>,
     /// Steps taken beyond the last streamed segment (late calls), with the live coupling.
     late_steps: u64,
+    /// The joint goal (for a re-plan from the measured state).
+    goal: Vec<f64>,
+    /// Times the motion was re-planned from the measured state (the arm left the reference).
+    replans: u64,
     duration: f64,
     input: &'static str,
     stamp: Time,
@@ -76,6 +80,10 @@ struct DistanceSample {
 /// Joint states kept to match link-distance samples by stamp (0.5 s at 100 Hz).
 const STATE_HISTORY: usize = 50;
 
+/// Published trajectories kept for [`NodeState::reference_at`] (over half a second of online
+/// segments at 50 Hz).
+const REFERENCE_HISTORY: usize = 32;
+
 /// Nanoseconds of a stamp (0 for the zero stamp).
 fn stamp_ns(t: &Time) -> i64 {
     i64::from(t.sec) * 1_000_000_000 + i64::from(t.nanosec)
@@ -87,6 +95,9 @@ pub struct NodeState {
     /// The last trajectory published (what the controller follows), for the next motion to
     /// continue.
     published: Option<reference::Published>,
+    /// The last few published trajectories, newest last (where the reference was at an instant
+    /// a measured sample is compared at).
+    reference_history: std::collections::VecDeque<reference::Published>,
     links: Box<dyn LinkCouplingSource + Send>,
     has_link_coupling: bool,
     cfg: NodeConfig,
@@ -125,6 +136,7 @@ impl NodeState {
         Self {
             online: None,
             published: None,
+            reference_history: std::collections::VecDeque::with_capacity(REFERENCE_HISTORY),
             links: Box::new(NoLinkCoupling),
             has_link_coupling: false,
             limits: hard.clone(),
@@ -193,6 +205,25 @@ impl NodeState {
             sec: i32::try_from(ns / 1_000_000_000).unwrap_or(i32::MAX),
             nanosec: (ns % 1_000_000_000) as u32,
         }
+    }
+
+    /// Records `p` as the reference the controller now follows.
+    fn publish_reference(&mut self, p: reference::Published) {
+        if self.reference_history.len() == REFERENCE_HISTORY {
+            self.reference_history.pop_front();
+        }
+        self.reference_history.push_back(p.clone());
+        self.published = Some(p);
+    }
+
+    /// The reference position at `at`: from the newest published trajectory that had started
+    /// by then (`None` before the first one).
+    fn reference_at(&self, at: Instant) -> Option<&[f64]> {
+        self.reference_history
+            .iter()
+            .rev()
+            .find(|p| p.start_instant() <= at)
+            .map(|p| p.position_at(at))
     }
 
     fn names(&self) -> &[String] {

@@ -44,7 +44,7 @@ impl Coupling for Replay<'_> {
 use super::reference::{Handover, Published};
 use super::{Level, NodeState, OnlineMotion, Output, PendingGoal, Status};
 use crate::node::checks;
-use crate::node::validate::Rejected;
+use crate::node::validate::{Rejected, F};
 use crate::ros::convert;
 
 impl NodeState {
@@ -103,6 +103,7 @@ impl NodeState {
                 });
             }
             m.duration = m.it.time() + self.cfg.plan.duration_s;
+            m.goal = goal.positions.clone();
             m.input = goal.input;
             m.stamp = goal.stamp.clone();
             let st = Status::accepted(
@@ -136,6 +137,8 @@ impl NodeState {
             started,
             replay: VecDeque::new(),
             late_steps: 0,
+            goal: goal.positions.clone(),
+            replans: 0,
             duration: self.cfg.plan.duration_s,
             input: goal.input,
             stamp: goal.stamp.clone(),
@@ -160,9 +163,83 @@ impl NodeState {
         out.extend(self.step_online(now));
         out
     }
+    /// Re-plans the online motion from the measured position at rest when the arm has left the
+    /// reference by more than `plan.departure_tolerance_rad` (a refused or late segment, a
+    /// blocked arm, a collision): the integrator never runs away from the robot. The measured
+    /// sample is compared with the reference at the instant it was received.
+    fn rejoin_robot(&mut self, now: Instant) -> Option<Output> {
+        let q = self.fresh_state(now).ok()?;
+        let (_, at) = self.state.as_ref()?;
+        let reference = self.reference_at(*at)?;
+        let (j, off) = q
+            .iter()
+            .zip(reference)
+            .map(|(m, r)| (m - r).abs())
+            .enumerate()
+            .fold((0, 0.0), |b, (j, d)| if d > b.1 { (j, d) } else { b });
+        let tol = self.cfg.plan.departure_tolerance_rad;
+        if off <= tol || self.online.is_none() {
+            return None;
+        }
+        let m = self.online.take()?;
+        let it = self.plan_with(&q, None, &m.goal, |p, req| p.integrator(req));
+        let joint = self.names()[j].clone();
+        let why = format!(
+            "the measured {joint} was {} rad from the reference (more than \
+             plan.departure_tolerance_rad = {})",
+            F(off),
+            F(tol)
+        );
+        let (input, stamp) = (m.input, m.stamp.clone());
+        match it {
+            Ok(it) => {
+                let replans = m.replans + 1;
+                self.online = Some(OnlineMotion {
+                    it,
+                    started: now,
+                    duration: self.cfg.plan.duration_s,
+                    replay: VecDeque::new(),
+                    late_steps: m.late_steps,
+                    replans,
+                    ..m
+                });
+                self.published = None;
+                self.reference_history.clear();
+                Some(Output::Status(
+                    Status::accepted(
+                        input,
+                        Level::Warn,
+                        format!(
+                            "online motion re-planned from the measured position at rest: {why}"
+                        ),
+                        Some(&stamp),
+                    )
+                    .with("online", "replan")
+                    .with("replans", replans),
+                ))
+            }
+            Err(e) => Some(Output::Status(Status::rejected(
+                input,
+                &Rejected {
+                    field: "plan".into(),
+                    value: joint,
+                    reason: format!("{why}; re-planning from the measured position failed: {e}"),
+                },
+                Some(&stamp),
+            ))),
+        }
+    }
+
     /// Advances the online motion to the splice instant and streams the next segment (the last
     /// one at rest).
     pub(super) fn step_online(&mut self, now: Instant) -> Vec<Output> {
+        let mut out: Vec<Output> = self.rejoin_robot(now).into_iter().collect();
+        out.extend(self.stream_segment(now));
+        out
+    }
+
+    /// [`Self::step_online`] after the departure check.
+    fn stream_segment(&mut self, now: Instant) -> Vec<Output> {
         let (mut coupling, matched) = self.online_coupling();
         let names = self.cfg.joints.names.clone();
         let dt = self.cfg.plan.dt_s;
@@ -208,6 +285,7 @@ impl NodeState {
         m.matched_segments += u64::from(matched);
         m.last_segment = Some(now);
         let (segments, stale, matched_segments) = (m.segments, m.stale_events, m.matched_segments);
+        let (replans, late_steps) = (m.replans, m.late_steps);
         let rules = if last {
             checks::JTC_PLAN
         } else {
@@ -231,7 +309,7 @@ impl NodeState {
         if self.cfg.online.stamp_segments {
             traj.header.stamp = self.ros_time(first_point_at);
         }
-        self.published = Some(Published::new(&traj, first_point_at));
+        self.publish_reference(Published::new(&traj, first_point_at));
         self.trajectories += 1;
         let mut out = vec![Output::Trajectory(self.outgoing(traj))];
         if last {
@@ -246,7 +324,9 @@ impl NodeState {
                 .with("online", "finished")
                 .with("segments", segments)
                 .with("stale_events", stale)
-                .with("segments_matched_to_joint_states", matched_segments),
+                .with("segments_matched_to_joint_states", matched_segments)
+                .with("replans", replans)
+                .with("late_steps", late_steps),
             ));
         }
         out

@@ -125,6 +125,7 @@ impl NodeState {
                 })
             }
         };
+        let plan = self.with_braking_tail(plan, self.cfg.plan.dt_s);
         let mut traj = convert::joint_trajectory(
             self.names(),
             &plan.times,
@@ -162,7 +163,7 @@ impl NodeState {
             }
             None => now,
         };
-        self.published = Some(Published::new(&traj, first_point_at));
+        self.publish_reference(Published::new(&traj, first_point_at));
         self.trajectories += 1;
         let adjusted = goal.adjusted || !adj.is_empty();
         let status = self.planned_status(&goal, &plan, &traj, &note, adjusted, plan_us, coupled);
@@ -189,22 +190,26 @@ impl NodeState {
         let p = self.published.as_ref()?;
         let h = p.handover(now + Duration::from_secs_f64(self.cfg.plan.lead_s))?;
         let tol = self.cfg.plan.departure_tolerance_rad;
-        let reference = p.position_at(now);
-        let (j, off) = measured
-            .iter()
-            .zip(reference)
-            .map(|(m, r)| (m - r).abs())
-            .enumerate()
-            .fold((0, 0.0), |b, (j, d)| if d > b.1 { (j, d) } else { b });
-        if off > tol {
-            note.push_str(&format!(
-                "; the measured {} is {} rad from the reference (more than \
-                 plan.departure_tolerance_rad = {}): planned from the measured position at rest",
-                self.names()[j],
-                F(off),
-                F(tol)
-            ));
-            return None;
+        // compared with where the reference was when the measured sample came (unknown while no
+        // trajectory had started)
+        let at = self.state.as_ref().map_or(now, |(_, t)| *t);
+        if let Some(reference) = self.reference_at(at) {
+            let (j, off) = measured
+                .iter()
+                .zip(reference)
+                .map(|(m, r)| (m - r).abs())
+                .enumerate()
+                .fold((0, 0.0), |b, (j, d)| if d > b.1 { (j, d) } else { b });
+            if off > tol {
+                note.push_str(&format!(
+                    "; the measured {} is {} rad from the reference (more than \
+                     plan.departure_tolerance_rad = {}): planned from the measured position at rest",
+                    self.names()[j],
+                    F(off),
+                    F(tol)
+                ));
+                return None;
+            }
         }
         Some(h)
     }

@@ -64,8 +64,7 @@ impl Published {
     }
 
     /// Instant of the first point.
-    #[cfg(test)]
-    pub fn start(&self) -> Instant {
+    pub fn start_instant(&self) -> Instant {
         self.start
     }
 

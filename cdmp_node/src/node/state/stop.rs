@@ -16,6 +16,59 @@ use crate::ros::convert;
 const STOP_WITHOUT_LIMITS_S: f64 = 0.5;
 
 impl NodeState {
+    /// Per-joint deceleration of a stop from velocities `dq`: `a_max` with kinematic limits,
+    /// else a ramp over [`STOP_WITHOUT_LIMITS_S`].
+    fn stop_deceleration(&self, dq: &[f64]) -> Vec<f64> {
+        match &self.kinematic {
+            Some(k) => k.a_max().to_vec(),
+            None => dq
+                .iter()
+                .map(|v| (v.abs() / STOP_WITHOUT_LIMITS_S).max(1e-9))
+                .collect(),
+        }
+    }
+
+    /// A plan that has not come to rest by its end (a strong coupling field, limits that slowed
+    /// it) is extended by a braking tail instead of having its last velocity set to zero (a
+    /// step the controller would have to follow in one period): the tail is added when the last
+    /// velocity exceeds what one period at `a_max` removes (or 1e-3 rad/s without kinematic
+    /// limits).
+    pub(super) fn with_braking_tail(&self, mut tr: cdmp::Trajectory, dt: f64) -> cdmp::Trajectory {
+        let n = tr.n_dofs;
+        let rows = tr.times.len();
+        if rows == 0 || n == 0 {
+            return tr;
+        }
+        let (q, v) = (
+            tr.positions[(rows - 1) * n..].to_vec(),
+            tr.velocities[(rows - 1) * n..].to_vec(),
+        );
+        let a = self.stop_deceleration(&v);
+        let moving = v.iter().zip(&a).any(|(v, a)| match &self.kinematic {
+            Some(_) => v.abs() > a * dt,
+            None => v.abs() > 1e-3,
+        });
+        if !moving {
+            return tr;
+        }
+        let tail = cdmp::braking_trajectory(&q, &v, &a, dt);
+        let t_end = tr.times[rows - 1];
+        // the tail's first sample is the plan's last; its braking acceleration replaces the
+        // last sample's
+        tr.accelerations.truncate((rows - 1) * n);
+        tr.accelerations.extend_from_slice(&tail.accelerations[..n]);
+        for k in 1..tail.times.len() {
+            tr.times.push(t_end + tail.times[k]);
+            tr.positions
+                .extend_from_slice(&tail.positions[k * n..(k + 1) * n]);
+            tr.velocities
+                .extend_from_slice(&tail.velocities[k * n..(k + 1) * n]);
+            tr.accelerations
+                .extend_from_slice(&tail.accelerations[k * n..(k + 1) * n]);
+        }
+        tr
+    }
+
     /// Ends the running motion (plan or online) with a ramp to rest, published from the
     /// reference's handover point; `input` and `why` name the cause in the status. Nothing is
     /// published when the reference is already at rest or over. A pending goal is dropped.
@@ -60,7 +113,7 @@ impl NodeState {
             ))];
         }
         traj.header.stamp = self.ros_time(h.at);
-        self.published = Some(Published::new(&traj, h.at));
+        self.publish_reference(Published::new(&traj, h.at));
         self.trajectories += 1;
         let duration = tr.times.last().copied().unwrap_or(0.0);
         let st = Status::accepted(

@@ -337,13 +337,17 @@ fn online_loop_pairs_stamps_reacts_to_samples_and_counts_stale_spells() {
     n.on_goal(&js(&["a"], &[0.5]), t0);
     let mut finished = None;
     let (mut reacted, mut ticked) = (0, 0);
+    let mut sent: Vec<Vec<f64>> = vec![vec![0.0, 1.0]];
     for k in 1..=400i64 {
         let now = t0 + Duration::from_millis(10 * k as u64);
         let ns = base + k * 10_000_000;
         // distances stop between 0.3 s and 0.6 s (a stale spell of 0.3 s > 0.2 s; the motion
         // lasts 1 s)
         let live = !(30..60).contains(&k);
-        n.on_joint_state(&stamped(js(&["a", "b"], &[0.0, 1.0]), ns), now);
+        // the arm tracks its reference (one that did not would be re-planned from where it is)
+        let q = n.reference_at(now).map_or(vec![0.0, 1.0], <[f64]>::to_vec);
+        n.on_joint_state(&stamped(js(&["a", "b"], &q), ns), now);
+        sent.push(q);
         let mut out = Vec::new();
         if live {
             let o = n.on_link_distances(&distances_at(ns), now);
@@ -374,8 +378,8 @@ fn online_loop_pairs_stamps_reacts_to_samples_and_counts_stale_spells() {
     assert!(!seen.is_empty());
     // every coupling was built from distances paired with their joint state, with prediction on
     assert!(
-        seen.iter()
-            .all(|(q, predict)| *predict && q.as_deref() == Some(&[0.0, 1.0][..])),
+        seen.iter().all(|(q, predict)| *predict
+            && q.as_ref().is_some_and(|q| sent.iter().any(|s| s == q))),
         "{seen:?}"
     );
     assert_eq!(
