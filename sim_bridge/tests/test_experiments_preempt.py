@@ -16,6 +16,13 @@ from cdmp_experiments.preempt.metrics import (
     run_metrics,
     valid_steps,
 )
+from cdmp_experiments.preempt.published import (
+    handover_metrics,
+    interpolated_metrics,
+    published_metrics,
+    quintic,
+    sample_at,
+)
 from cdmp_experiments.preempt.schedule import EVENT_GAP_S, goal_in, make_schedule, narrowed_limits, pad_of
 from cdmp_experiments.preempt.summary import summarize
 from sim_bridge.reflog import ReferenceLogData, TrajectoryEvent
@@ -215,3 +222,79 @@ def test_summary_overall_per_mode_contrast_and_bars() -> None:
     assert s["bars"]["plan"]["goal_preemptions >= 50"] and not s["bars"]["online"]["goal_preemptions >= 50"]
     assert s["bars"]["overall"]["preemptions >= 50"] and not s["bars_met"]
     assert s["seed"] == 1 and s["limits"]["a_max"] == [25.0, 25.0]
+
+
+def test_published_metrics_per_trajectory() -> None:
+    """Two trajectories of 3 points (10 ms): the first within a_max, the second with an
+    acceleration field of 4 a_max and a velocity step of 2 a_max dt; the step between the last
+    point of one and the first of the next is not a step."""
+    n = np.array([3, 3])
+    t = np.array([0.0, 0.01, 0.02, 0.0, 0.01, 0.02])
+    V = np.array([[0.0, 0.0], [0.2, 0.0], [0.4, 0.0], [5.0, 0.0], [5.5, 0.0], [5.5, 0.0]])
+    A = np.array([[20.0, 0.0], [20.0, 0.0], [20.0, 0.0], [0.0, 0.0], [100.0, 0.0], [0.0, 0.0]])
+    m = published_metrics(n, t, V, A, V_MAX * 2, A_MAX)
+    assert m["published_trajectories"] == 2 and m["published_points"] == 6
+    assert m["points_max_acceleration_ratio"] == pytest.approx(4.0) and m["points_acceleration_over"] == 1
+    assert m["points_max_velocity_step_ratio"] == pytest.approx(2.0) and m["points_velocity_steps_over"] == 1
+    # the first trajectory is consistent (dv/dt = 20 = mean of a); the second's step 0 -> 1: 50 - 50 = 0, 1 -> 2: 0 - 50
+    assert m["points_max_acceleration_mismatch_ratio"] == pytest.approx(2.0)
+    assert published_metrics(np.zeros(0), np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2)), V_MAX, A_MAX) == \
+        {"published_trajectories": 0, "published_points": 0}
+
+
+def mj(t: np.ndarray, d: float = 0.3, T: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A minimum-jerk move of ``d`` over ``T`` (one joint): p, v, a at ``t``."""
+    s = np.clip(t / T, 0, 1)
+    return (d * (10 * s**3 - 15 * s**4 + 6 * s**5), d * (30 * s**2 - 60 * s**3 + 30 * s**4) / T,
+            d * (60 * s - 180 * s**2 + 120 * s**3) / T**2)
+
+
+def test_quintic_reproduces_minimum_jerk_and_interpolates_consistent_points_within_a_max() -> None:
+    t = np.linspace(0.0, 0.5, 51)
+    p, v, a = (x[:, None] for x in mj(t))
+    c = quintic(0.01, p[10], v[10], a[10], p[11], v[11], a[11])
+    _, _, a_mid = (x[0] for x in mj(np.array([0.105])))
+    assert 2 * c[2, 0] + 6 * c[3, 0] * 0.005 + 12 * c[4, 0] * 0.005**2 + 20 * c[5, 0] * 0.005**3 == \
+        pytest.approx(a_mid, rel=1e-9)
+    q, dq = sample_at(t, p, v, a, 0.105)
+    assert q[0] == pytest.approx(mj(np.array([0.105]))[0][0], rel=1e-9)
+    peak = float(np.abs(a).max())                 # 5.77 d / T^2 = 6.93 rad/s^2
+    m = interpolated_metrics(np.array([51]), t, p, v, a, np.array([peak * 1.001]))
+    assert m["interpolated_max_acceleration_ratio"] == pytest.approx(1.0, abs=2e-3)
+    assert m["interpolated_trajectories_over"] == 0 and m["points_max_position_mismatch_rad"] < 1e-6
+
+
+def test_positions_inconsistent_with_velocities_show_in_the_interpolation() -> None:
+    """A stop whose points hold the position while the velocity ramps down (within a_max dt):
+    the points pass, the quintic between them does not (3.7 x a_max here: the steps seen in the runs)."""
+    t = np.array([0.0, 0.01, 0.02])
+    P = np.array([[0.5], [0.5], [0.5]])
+    V = np.array([[-0.25], [0.0], [0.0]])
+    A = np.array([[25.0], [0.0], [0.0]])
+    assert published_metrics(np.array([3]), t, V, A, V_MAX[:1], A_MAX[:1])["points_velocity_steps_over"] == 0
+    m = interpolated_metrics(np.array([3]), t, P, V, A, A_MAX[:1])
+    assert m["interpolated_max_acceleration_ratio"] == pytest.approx(3.68, abs=0.01)
+    assert m["interpolated_trajectories_over"] == 1
+    assert m["points_max_position_mismatch_rad"] == pytest.approx(0.25 * 0.01 / 2 + 25 * 1e-4 / 12)
+    assert m["interpolated_worst"] == {"trajectory": 0, "interval": 0, "t": 0.0}
+
+
+def test_handover_compares_the_first_point_with_the_previous_trajectory_at_that_instant() -> None:
+    """Two stamped plans: the second starts 0.2 s after the first on the first's state there (no
+    difference), a third starts at rest where the reference moves (the velocity difference)."""
+    t = np.linspace(0.0, 0.5, 51)
+    p, v, a = (x[:, None] for x in mj(t))
+    tb = t[:31]
+    p2, v2, a2 = p[20:], v[20:], a[20:]           # the first plan from 0.2 s on, re-timed from 0
+    p3 = p[30:31].repeat(31, axis=0)
+    z = np.zeros_like(p3)
+    n = np.array([51, 31, 31])
+    T = np.concatenate([t, tb, tb])
+    P, V, A = np.vstack([p, p2, p3]), np.vstack([v, v2, z]), np.vstack([a, a2, z])
+    stamps = np.array([10**18, 10**18 + 200_000_000, 10**18 + 300_000_000])
+    m = handover_metrics(n, stamps, T, P, V, A)
+    assert m["handovers"] == 2
+    assert m["handover_max_position_difference_rad"] < 1e-9
+    assert m["handover_max_velocity_difference"] == pytest.approx(float(v[30, 0]), rel=1e-9)
+    assert m["handover_worst"]["trajectory"] == 2
+    assert handover_metrics(n, np.array([0, 0, 0]), T, P, V, A)["handovers"] == 0

@@ -35,10 +35,13 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+import numpy as np
+
 from sim_bridge.testing import Processes, new_domain_id, ros_env_for
 
 from .metrics import run_metrics
 from .plots import VelocityTrace, busiest_joint, plot_velocity, trace
+from .published import published_summary
 from .run import (
     CANCEL_TOPIC,
     ROOT,
@@ -143,6 +146,10 @@ def run(out: Path, domain: int, opts: Options) -> dict[str, Any]:
     figures: dict[str, dict[str, Any]] = {}
     for tag, rec in records.items():
         f = run_metrics(rec.load(), limits, rec.mode, rec.accepted_goal_ns())
+        if rec.trajectories:
+            with np.load(rec.trajectories) as z:
+                f["published"] = published_summary(z["n"], z["stamp_ns"], z["t"], z["positions"], z["velocities"],
+                                                   z["accelerations"], limits.v_max, limits.a_max)
         f.update(goals_sent=len(rec.goals), goals_accepted=sum(1 for g in rec.goals if g.get("accepted")),
                  came_to_rest=rec.came_to_rest, start_velocity=rec.start_velocity or "node default",
                  wall_s=round(rec.wall_s, 1))
@@ -152,6 +159,15 @@ def run(out: Path, domain: int, opts: Options) -> dict[str, Any]:
             f"a/a_max {f['reference_max_acceleration_ratio']:.2f}, {f['reference_velocity_jumps']} velocity jumps, "
             f"{f['measured_violations']} measured samples outside the URDF limits, "
             f"max jerk {f['reference_max_jerk']:.3g} rad/s^3")
+        if "published" in f:
+            p = f["published"]
+            log(f"{tag}: as published: points |a|/a_max up to {p.get('points_max_acceleration_ratio')}, velocity "
+                f"steps between points up to {p.get('points_max_velocity_step_ratio')} x a_max dt; interpolated "
+                f"|a|/a_max up to {p.get('interpolated_max_acceleration_ratio')} "
+                f"({p.get('interpolated_trajectories_over')} trajectories over), points' position mismatch up to "
+                f"{p.get('points_max_position_mismatch_rad')} rad; handovers: |dv| up to "
+                f"{p.get('handover_max_velocity_difference')}, |dp| up to "
+                f"{p.get('handover_max_position_difference_rad')}")
     joint = figure(out, records, contrast, limits.a_max.tolist(), limits.joints, sch.at.tolist()) \
         if figures else None
     events = {t: {"limits_change": r.limits_change, "cancel": r.cancel} for t, r in records.items()}

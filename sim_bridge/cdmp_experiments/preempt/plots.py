@@ -80,7 +80,7 @@ def plot_velocity(path: Path, joint: str, a_max: float, plan: list[VelocityTrace
         az.plot(online.t, online.v, color="tab:green", lw=1.2,
                 label=f"{online.label} ({online.jumps} velocity jumps > a_max dt)")
         az.set_ylabel(f"{joint} reference velocity [rad/s]")
-        az.set_title("Online mode: streamed segments spliced, same kind of goal sequence", fontsize=10)
+        az.set_title("Online mode: streamed segments spliced, the same goal sequence", fontsize=10)
         az.grid(alpha=0.3)
         az.legend(fontsize=8, loc="upper right")
     axes[-1, 0].set_xlabel("time since the first goal's trajectory [s] (bridge reference at 1 kHz)")

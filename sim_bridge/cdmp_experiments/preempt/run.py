@@ -144,6 +144,7 @@ class RunRecord:
     wall_s: float = 0.0
     came_to_rest: bool = False
     warm_up: dict[str, Any] = field(default_factory=dict)
+    trajectories: str = ""      # the node's trajectories as received (save_trajectories)
 
     def accepted_goal_ns(self) -> list[int]:
         return [int(g["sent_ns"]) for g in self.goals if g.get("accepted")]
@@ -154,6 +155,29 @@ class RunRecord:
 
 def _stamp_ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def save_trajectories(path: Path, received: list[tuple[float, Any]]) -> Path:
+    """The node's trajectories as this client received them, in one .npz: per trajectory its
+    receive time (monotonic), header stamp and point count (``n``); per point, concatenated,
+    time_from_start, positions, velocities and accelerations (nan where a field is empty)."""
+    rx, stamp, n, t, P, V, A = [], [], [], [], [], [], []
+    for t_rx, m in received:
+        pts = list(m.points)
+        if not pts:
+            continue
+        k = len(m.joint_names)
+        rx.append(t_rx)
+        stamp.append(_stamp_ns(m.header.stamp))
+        n.append(len(pts))
+        for p in pts:
+            t.append(p.time_from_start.sec + p.time_from_start.nanosec * 1e-9)
+            P.append(list(p.positions))
+            V.append(list(p.velocities) if len(p.velocities) == k else [np.nan] * k)
+            A.append(list(p.accelerations) if len(p.accelerations) == k else [np.nan] * k)
+    np.savez_compressed(path, rx=np.array(rx), stamp_ns=np.array(stamp, dtype=np.int64), n=np.array(n, dtype=np.int64),
+                        t=np.array(t), positions=np.array(P), velocities=np.array(V), accelerations=np.array(A))
+    return path
 
 
 class Experiment:
@@ -189,7 +213,7 @@ class Experiment:
                                    f"{why[-300:]}")
             return Failure(f"{spec.tag}: the node exited with code {node.popen.returncode}:\n{text[-2000:]}")
 
-        while not self.c.wait_connected(2.0):
+        def alive() -> None:
             if not node.alive():
                 raise node_failed()
             try:
@@ -198,11 +222,17 @@ class Experiment:
                 if not node.alive():
                     raise node_failed() from None
                 raise
+
+        # stale discovery data of the previous run's node can match at once: the node's answer
+        # to a probe goal (wait_ready) is the real sign of life
+        while True:
+            alive()
+            if self.c.wait_connected(2.0) and self.c.wait_ready(2.0):
+                break
             if time.monotonic() > deadline:
-                raise Failure(f"{spec.tag}: the node did not connect within 60 s")
-        if not self.c.wait_ready(60.0):
-            self._check()
-            raise Failure(f"{spec.tag}: the node never had the bridge's /joint_states")
+                alive()
+                raise Failure(f"{spec.tag}: the node did not come up within 60 s (connected, with the bridge's "
+                              "/joint_states)")
         try:
             wait_for(lambda: self.meas.fresh() is not None and self.meas.still_for(0.2), 20.0,
                      "the arm at rest with fresh /joint_states")
@@ -227,10 +257,10 @@ class Experiment:
         got = [x.message for x in self.c.statuses[n0:] if "cancel" in x.input.lower() or "cancel" in x.message.lower()]
         return {"limits_at_rest": st.message, "cancel_at_rest": got[0] if got else None}
 
-    def _stop(self, spec: RunSpec, ref: Path) -> None:
+    def _stop(self, spec: RunSpec, ref: Path, require_log: bool) -> None:
         self.procs.stop(f"{spec.tag}_node", timeout=10.0)
         self.procs.stop(f"{spec.tag}_bridge", timeout=20.0)   # the bridge writes its log on the way out
-        if not ref.exists():
+        if require_log and not ref.exists():
             raise Failure(f"{spec.tag}: the bridge wrote no reference log {ref}")
 
     # -- the stimulus ----------------------------------------------------------------------------
@@ -286,6 +316,7 @@ class Experiment:
         sch = self.schedule
         log(f"{spec.tag}: starting the bridge (reference log) and the node ({spec.mode} mode"
             + (f", start_velocity = {spec.start_velocity}" if spec.start_velocity else "") + ")")
+        completed = False
         try:
             self._start(spec, d, ref)
             subscribed = False
@@ -295,6 +326,7 @@ class Experiment:
             except WaitTimeout:
                 pass
             rec.warm_up = self._warm_up(spec)
+            n_traj0 = len(self.c.trajectories)
             lo, hi = self.active_lo.copy(), self.active_hi.copy()
             joints = self.limits.joints
             t0 = time.monotonic()
@@ -336,9 +368,12 @@ class Experiment:
             if lim.get("sent") and lim.get("message") is None and lim["stamp"] in by_stamp:
                 st = by_stamp[lim["stamp"]]   # answered after the next goal: too late for it
                 lim.update(accepted=bool(st.accepted), message=st.message, answered_late=True)
+            save_trajectories(d / "trajectories.npz", list(self.c.trajectories[n_traj0:]))
+            rec.trajectories = str(d / "trajectories.npz")
+            completed = True
         finally:
             try:
-                self._stop(spec, ref)
+                self._stop(spec, ref, require_log=completed)
             finally:
                 rec.wall_s = time.monotonic() - wall0
                 (d / "run.json").write_text(json.dumps(asdict(rec), indent=1))
