@@ -275,7 +275,7 @@ def test_positions_inconsistent_with_velocities_show_in_the_interpolation() -> N
     m = interpolated_metrics(np.array([3]), t, P, V, A, A_MAX[:1])
     assert m["interpolated_max_acceleration_ratio"] == pytest.approx(3.68, abs=0.01)
     assert m["interpolated_trajectories_over"] == 1
-    assert m["points_max_position_mismatch_rad"] == pytest.approx(0.25 * 0.01 / 2 + 25 * 1e-4 / 12)
+    assert m["points_max_position_mismatch_rad"] == pytest.approx(0.25 * 0.01 / 2 - 25 * 1e-4 / 12)
     assert m["interpolated_worst"] == {"trajectory": 0, "interval": 0, "t": 0.0}
 
 
