@@ -223,14 +223,17 @@ fn an_online_motion_whose_arm_is_blocked_is_replanned_from_the_measured_position
         let now = t0 + Duration::from_millis(20 * k);
         // the arm does not move
         n.on_joint_state(&js(&[0.0, 1.0]), now);
-        for o in n.on_tick(now) {
+        let out = n.on_tick(now);
+        let replanned = out
+            .iter()
+            .any(|o| matches!(o, Output::Status(s) if s.get("online") == Some("replan")));
+        for o in out {
             match o {
                 Output::Status(s) if s.get("online") == Some("replan") => replans.push(s),
-                Output::Trajectory(t) => {
-                    // a re-planned motion starts where the arm is
-                    if replans.len() == 1 && t.header.stamp.sec == 0 {
-                        assert!((t.points[0].positions[0]).abs() < 1e-9);
-                    }
+                // the re-planned motion's first segment starts where the arm is
+                Output::Trajectory(t) if replanned => {
+                    assert_eq!(t.points[0].positions, vec![0.0, 1.0]);
+                    assert!(t.points[0].velocities.iter().all(|v| *v == 0.0));
                 }
                 _ => {}
             }

@@ -194,9 +194,11 @@ impl NodeState {
         match it {
             Ok(it) => {
                 let replans = m.replans + 1;
+                // time 0 at the splice instant: the first segment starts where the arm is
+                let lead = Duration::from_secs_f64(self.cfg.plan.lead_s);
                 self.online = Some(OnlineMotion {
                     it,
-                    started: now,
+                    started: now + lead,
                     duration: self.cfg.plan.duration_s,
                     replay: VecDeque::new(),
                     late_steps: m.late_steps,
