@@ -22,8 +22,9 @@ done
 # shellcheck source=/dev/null
 source "$here/env.sh"
 cd "$CDMP_ROOT"
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$((100 + $$ % 100))}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+# ROS_DOMAIN_ID if set; else the driver picks a private one on which no other process has nodes
+if [ -n "${ROS_DOMAIN_ID:-}" ]; then args+=(--domain-id "$ROS_DOMAIN_ID"); fi
 mkdir -p "$out"
 pid=""
 # the driver starts and stops the bridges and the nodes itself (also on SIGTERM); this trap makes
@@ -38,7 +39,7 @@ cleanup() {
 trap cleanup EXIT INT TERM
 # deadline: 15 minutes (3 runs of ~1 min each; more goals take longer)
 timeout --signal=TERM --kill-after=30 900 \
-  "$CDMP_VENV/bin/python" "$here/preempt.py" --out "$out" --domain-id "$ROS_DOMAIN_ID" ${args[@]+"${args[@]}"} &
+  "$CDMP_VENV/bin/python" "$here/preempt.py" --out "$out" ${args[@]+"${args[@]}"} &
 pid=$!
 rc=0
 wait "$pid" || rc=$?

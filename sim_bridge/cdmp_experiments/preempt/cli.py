@@ -54,6 +54,8 @@ from .run import (
     Unsupported,
     log,
     node_toml_has,
+    nodes_on,
+    pick_domain,
     robot_limits,
 )
 from .schedule import make_schedule
@@ -150,6 +152,7 @@ def run(out: Path, domain: int, opts: Options) -> dict[str, Any]:
             with np.load(rec.trajectories) as z:
                 f["published"] = published_summary(z["n"], z["stamp_ns"], z["t"], z["positions"], z["velocities"],
                                                    z["accelerations"], limits.v_max, limits.a_max)
+        f.update(foreign_nodes=rec.foreign_nodes, node_binary=rec.node_binary)
         f.update(goals_sent=len(rec.goals), goals_accepted=sum(1 for g in rec.goals if g.get("accepted")),
                  came_to_rest=rec.came_to_rest, start_velocity=rec.start_velocity or "node default",
                  wall_s=round(rec.wall_s, 1))
@@ -193,13 +196,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cpu-load", type=int, default=0, metavar="N", help="N CPU-bound processes alongside")
     ap.add_argument("--no-contrast", action="store_true", help="skip the plan-mode run with plans started at rest")
     ap.add_argument("--modes", default="plan,online", help="comma-separated: plan, online (default both)")
-    ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: env, else a private one)")
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS_DOMAIN_ID (default: a private one on which no other process has nodes)")
     ap.add_argument("--strict", action="store_true", help="exit code 2 when a bar of the issue is missed")
     a = ap.parse_args(argv)
     modes = tuple(m for m in a.modes.split(",") if m)
     if not modes or any(m not in ("plan", "online") for m in modes):
         ap.error(f"--modes {a.modes!r}: plan and/or online")
-    domain = a.domain_id if a.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID") or new_domain_id())
+    if a.domain_id is not None:
+        domain = a.domain_id
+        busy = nodes_on(domain)
+        if busy:
+            log(f"WARNING: ROS_DOMAIN_ID={domain} already has nodes of another process: {busy[:6]}")
+    else:
+        domain = pick_domain(new_domain_id())
     out = a.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
 

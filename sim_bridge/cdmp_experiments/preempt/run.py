@@ -29,6 +29,51 @@ CANCEL_TOPIC = "/cdmp/cancel"
 START_VELOCITY_KEY = "start_velocity"
 
 
+# the nodes of a run: the cdmp node, the bridge (two rclpy nodes) and this client
+OWN_NODES = frozenset({"cdmp", "sim_bridge", "sim_bridge_rollouts", "preempt"})
+
+
+def nodes_on(domain: int, window: float = 1.5) -> list[str]:
+    """The ROS nodes another process has on ``domain`` (seen within ``window`` s of discovery)."""
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    try:
+        node = rclpy.create_node("preempt_probe", context=ctx)
+
+        def others() -> list[str]:
+            return sorted(f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()
+                          if n != "preempt_probe")
+
+        try:
+            return list(wait_for(others, window, "other nodes", interval=0.1))
+        except WaitTimeout:
+            return []
+        finally:
+            node.destroy_node()
+    finally:
+        ctx.shutdown()
+
+
+def pick_domain(first: int, tries: int = 8) -> int:
+    """The first of ``first``, ``first + 1``, ... (within 100..219) where no other process has ROS
+    nodes: another session on the same domain would talk to this run's node and bridge."""
+    for k in range(tries):
+        d = 100 + (first - 100 + k) % 120
+        busy = nodes_on(d)
+        if not busy:
+            return d
+        log(f"ROS_DOMAIN_ID={d} is in use ({', '.join(busy[:4])}): trying the next")
+    raise Failure(f"no free ROS_DOMAIN_ID among {tries} from {first}")
+
+
+def foreign_nodes(node: Any) -> list[str]:
+    """Nodes seen by ``node`` (the client's) that are not this run's."""
+    return sorted(f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces() if n not in OWN_NODES)
+
+
 class Failure(RuntimeError):
     """A step of the experiment failed (the message says which and why)."""
 
@@ -145,12 +190,26 @@ class RunRecord:
     came_to_rest: bool = False
     warm_up: dict[str, Any] = field(default_factory=dict)
     trajectories: str = ""      # the node's trajectories as received (save_trajectories)
+    foreign_nodes: list[str] = field(default_factory=list)   # other sessions' nodes seen on the domain
+    node_binary: dict[str, Any] = field(default_factory=dict)  # the cdmp binary this run started
 
     def accepted_goal_ns(self) -> list[int]:
         return [int(g["sent_ns"]) for g in self.goals if g.get("accepted")]
 
     def load(self) -> ReferenceLogData:
         return load_reference_log(self.reference_log)
+
+
+def binary_facts(path: str) -> dict[str, Any]:
+    """The binary a run starts (its modification time) and the repository's HEAD then: the node is
+    rebuilt by others while experiments run."""
+    import subprocess
+
+    p = Path(path)
+    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                          timeout=10).stdout.strip()
+    mtime = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(p.stat().st_mtime)) + " UTC" if p.exists() else None
+    return {"path": str(p), "modified": mtime, "git_head": head}
 
 
 def _stamp_ns(stamp: Any) -> int:
@@ -312,6 +371,7 @@ class Experiment:
         ref = d / "reference.npz"
         ref.unlink(missing_ok=True)
         rec = RunRecord(spec.tag, spec.mode, spec.label, spec.start_velocity, str(ref))
+        rec.node_binary = binary_facts(self.cdmp_bin)
         wall0 = time.monotonic()
         sch = self.schedule
         log(f"{spec.tag}: starting the bridge (reference log) and the node ({spec.mode} mode"
@@ -368,6 +428,9 @@ class Experiment:
             if lim.get("sent") and lim.get("message") is None and lim["stamp"] in by_stamp:
                 st = by_stamp[lim["stamp"]]   # answered after the next goal: too late for it
                 lim.update(accepted=bool(st.accepted), message=st.message, answered_late=True)
+            rec.foreign_nodes = foreign_nodes(self.c.node)
+            if rec.foreign_nodes:
+                log(f"{spec.tag}: WARNING: other nodes on this ROS_DOMAIN_ID: {rec.foreign_nodes}")
             save_trajectories(d / "trajectories.npz", list(self.c.trajectories[n_traj0:]))
             rec.trajectories = str(d / "trajectories.npz")
             completed = True
