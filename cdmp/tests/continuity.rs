@@ -108,7 +108,7 @@ fn sequence(seed: u64, plans: usize, with_velocity: bool, braking: bool) -> Foun
         (0..nd).map(|_| 3.0 + 30.0 * r()).collect(),
     )
     .unwrap();
-    let dt = [1e-3, 2e-3, 5e-3][(r() * 3.0) as usize];
+    let dt = [1e-3, 2e-3, 5e-3, 1e-2][(r() * 4.0) as usize];
     let inside = |r: &mut dyn FnMut() -> f64, i: usize| {
         lower[i] + (0.05 + 0.9 * r()) * (upper[i] - lower[i])
     };

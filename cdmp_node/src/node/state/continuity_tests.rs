@@ -111,7 +111,7 @@ struct Changing(u32);
 impl LinkCouplingSource for Changing {
     fn coupling(&mut self, _: MeasuredDistances<'_>) -> Option<Box<dyn Coupling + Send>> {
         self.0 += 1;
-        let a = if self.0 % 2 == 0 { 40.0 } else { -60.0 };
+        let a = if self.0 % 2 == 0 { 400.0 } else { -600.0 };
         Some(Box::new(cdmp::coupling::ConstantCoupling::new(vec![
             a,
             -0.5 * a,
@@ -267,5 +267,38 @@ fn an_online_motion_whose_arm_is_blocked_is_replanned_from_the_measured_position
                 .any(|o| matches!(o, Output::Status(s) if s.get("online") == Some("replan"))),
             "tick {k}"
         );
+    }
+}
+
+#[test]
+fn online_segments_under_a_strong_field_stay_within_a_max() {
+    let cfg = NodeConfig::parse(&SMALL.replace(
+        "name = \"cdmp_test\"",
+        "name = \"cdmp_test\"\nmode = \"online\"",
+    ))
+    .expect("valid");
+    let mut n = NodeState::new(cfg, Box::new(CdmpPlanner::new(10)), Box::new(NoKinematics));
+    let kin = cdmp::KinematicLimits::new(vec![2.0, 2.0], vec![25.0, 25.0]).unwrap();
+    n.set_kinematic_limits(Some(kin.clone()));
+    n.set_link_coupling(Box::new(Changing(0)));
+    let t0 = Instant::now();
+    n.on_joint_state(&js(&[0.0, 1.0]), t0);
+    let mut all = trajs(&n.on_goal(&js(&[0.9, 1.9]), t0));
+    for k in 1..=120 {
+        let now = t0 + Duration::from_millis(20 * k);
+        let q = n.reference_at(now).map_or(vec![0.0, 1.0], <[f64]>::to_vec);
+        n.on_joint_state(&js(&q), now);
+        let mut out = n.on_link_distances(&LinkDistanceArray::default(), now);
+        out.extend(n.on_tick(now));
+        for o in &out {
+            if let Output::Status(s) = o {
+                assert!(!s.message.contains("internal error"), "{}", s.message);
+            }
+        }
+        all.extend(trajs(&out));
+    }
+    assert!(all.len() > 30, "{}", all.len());
+    for t in &all {
+        checks::check_kinematic(t, Some(&kin)).expect("within the limits");
     }
 }

@@ -117,9 +117,15 @@ impl NodeState {
             out.extend(self.step_online(now));
             return out;
         }
+        // time 0 of the motion: the handover point, or (from rest) the splice instant, so that
+        // the first segment starts at the start state
         let (start, velocity, started) = match &handover {
             Some(h) => (h.q.as_slice(), Some(h.dq.as_slice()), h.at),
-            None => (start, None, now),
+            None => (
+                start,
+                None,
+                now + Duration::from_secs_f64(self.cfg.plan.lead_s),
+            ),
         };
         let it = match self.plan_with(start, velocity, &goal.positions, |p, req| p.integrator(req))
         {
@@ -280,6 +286,19 @@ impl NodeState {
             acc.extend_from_slice(o.ddy);
         }
         m.replay = rec.values;
+        if last {
+            // the motion's end: a braking tail if it has not come to rest
+            let tr = cdmp::Trajectory {
+                n_dofs: n,
+                times,
+                positions: pos,
+                velocities: vel,
+                accelerations: acc,
+                ..Default::default()
+            };
+            let tr = super::stop::with_braking_tail(self.kinematic.as_ref(), tr, dt);
+            (times, pos, vel, acc) = (tr.times, tr.positions, tr.velocities, tr.accelerations);
+        }
         let mut traj = convert::trajectory_segment(&names, &times, &pos, &vel, &acc, last);
         let first_point_at = m.started + std::time::Duration::from_secs_f64(m.it.time().max(0.0));
         let (input, stamp) = (m.input, m.stamp.clone());

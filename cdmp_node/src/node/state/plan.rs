@@ -125,7 +125,8 @@ impl NodeState {
                 })
             }
         };
-        let plan = self.with_braking_tail(plan, self.cfg.plan.dt_s);
+        let plan =
+            super::stop::with_braking_tail(self.kinematic.as_ref(), plan, self.cfg.plan.dt_s);
         let mut traj = convert::joint_trajectory(
             self.names(),
             &plan.times,

@@ -11,64 +11,15 @@ use crate::node::checks;
 use crate::node::validate::Rejected;
 use crate::ros::convert;
 
-/// Without velocity and acceleration limits a stop takes this long [s] (each joint decelerates
-/// uniformly from its velocity).
+/// Without velocity and acceleration limits a stop takes at most this long [s] (each joint
+/// decelerates uniformly from its velocity, at least at [`STOP_MIN_DECELERATION`]).
 const STOP_WITHOUT_LIMITS_S: f64 = 0.5;
 
+/// The least deceleration of a stop without kinematic limits [rad/s^2]: a slow joint stops at
+/// once instead of creeping on for half a second.
+const STOP_MIN_DECELERATION: f64 = 1.0;
+
 impl NodeState {
-    /// Per-joint deceleration of a stop from velocities `dq`: `a_max` with kinematic limits,
-    /// else a ramp over [`STOP_WITHOUT_LIMITS_S`].
-    fn stop_deceleration(&self, dq: &[f64]) -> Vec<f64> {
-        match &self.kinematic {
-            Some(k) => k.a_max().to_vec(),
-            None => dq
-                .iter()
-                .map(|v| (v.abs() / STOP_WITHOUT_LIMITS_S).max(1e-9))
-                .collect(),
-        }
-    }
-
-    /// A plan that has not come to rest by its end (a strong coupling field, limits that slowed
-    /// it) is extended by a braking tail instead of having its last velocity set to zero (a
-    /// step the controller would have to follow in one period): the tail is added when the last
-    /// velocity exceeds what one period at `a_max` removes (or 1e-3 rad/s without kinematic
-    /// limits).
-    pub(super) fn with_braking_tail(&self, mut tr: cdmp::Trajectory, dt: f64) -> cdmp::Trajectory {
-        let n = tr.n_dofs;
-        let rows = tr.times.len();
-        if rows == 0 || n == 0 {
-            return tr;
-        }
-        let (q, v) = (
-            tr.positions[(rows - 1) * n..].to_vec(),
-            tr.velocities[(rows - 1) * n..].to_vec(),
-        );
-        let a = self.stop_deceleration(&v);
-        let moving = v.iter().zip(&a).any(|(v, a)| match &self.kinematic {
-            Some(_) => v.abs() > a * dt,
-            None => v.abs() > 1e-3,
-        });
-        if !moving {
-            return tr;
-        }
-        let tail = cdmp::braking_trajectory(&q, &v, &a, dt);
-        let t_end = tr.times[rows - 1];
-        // the tail's first sample is the plan's last; its braking acceleration replaces the
-        // last sample's
-        tr.accelerations.truncate((rows - 1) * n);
-        tr.accelerations.extend_from_slice(&tail.accelerations[..n]);
-        for k in 1..tail.times.len() {
-            tr.times.push(t_end + tail.times[k]);
-            tr.positions
-                .extend_from_slice(&tail.positions[k * n..(k + 1) * n]);
-            tr.velocities
-                .extend_from_slice(&tail.velocities[k * n..(k + 1) * n]);
-            tr.accelerations
-                .extend_from_slice(&tail.accelerations[k * n..(k + 1) * n]);
-        }
-        tr
-    }
-
     /// Ends the running motion (plan or online) with a ramp to rest, published from the
     /// reference's handover point; `input` and `why` name the cause in the status. Nothing is
     /// published when the reference is already at rest or over. A pending goal is dropped.
@@ -126,4 +77,61 @@ impl NodeState {
         .with("stop_duration_s", format!("{duration}"));
         vec![Output::Trajectory(self.outgoing(traj)), Output::Status(st)]
     }
+}
+
+/// Per-joint deceleration of a stop from velocities `dq`: `a_max` with kinematic limits, else a
+/// ramp over at most [`STOP_WITHOUT_LIMITS_S`] at no less than [`STOP_MIN_DECELERATION`].
+fn stop_deceleration(kin: Option<&cdmp::KinematicLimits>, dq: &[f64]) -> Vec<f64> {
+    match kin {
+        Some(k) => k.a_max().to_vec(),
+        None => dq
+            .iter()
+            .map(|v| (v.abs() / STOP_WITHOUT_LIMITS_S).max(STOP_MIN_DECELERATION))
+            .collect(),
+    }
+}
+
+/// A motion that has not come to rest by its end (a strong coupling field, limits that slowed
+/// it: a plan, or the last segment of an online motion) is extended by a braking tail instead
+/// of having its last velocity set to zero (a step the controller would have to follow in one
+/// period): the tail is added when the last velocity exceeds what one period at `a_max`
+/// removes (or 1e-3 rad/s without kinematic limits).
+pub(super) fn with_braking_tail(
+    kin: Option<&cdmp::KinematicLimits>,
+    mut tr: cdmp::Trajectory,
+    dt: f64,
+) -> cdmp::Trajectory {
+    let n = tr.n_dofs;
+    let rows = tr.times.len();
+    if rows == 0 || n == 0 {
+        return tr;
+    }
+    let (q, v) = (
+        tr.positions[(rows - 1) * n..].to_vec(),
+        tr.velocities[(rows - 1) * n..].to_vec(),
+    );
+    let a = stop_deceleration(kin, &v);
+    let moving = v.iter().zip(&a).any(|(v, a)| match kin {
+        Some(_) => v.abs() > a * dt,
+        None => v.abs() > 1e-3,
+    });
+    if !moving {
+        return tr;
+    }
+    let tail = cdmp::braking_trajectory(&q, &v, &a, dt);
+    let t_end = tr.times[rows - 1];
+    // the tail's first sample is the motion's last; its braking acceleration replaces the last
+    // sample's
+    tr.accelerations.truncate((rows - 1) * n);
+    tr.accelerations.extend_from_slice(&tail.accelerations[..n]);
+    for k in 1..tail.times.len() {
+        tr.times.push(t_end + tail.times[k]);
+        tr.positions
+            .extend_from_slice(&tail.positions[k * n..(k + 1) * n]);
+        tr.velocities
+            .extend_from_slice(&tail.velocities[k * n..(k + 1) * n]);
+        tr.accelerations
+            .extend_from_slice(&tail.accelerations[k * n..(k + 1) * n]);
+    }
+    tr
 }
