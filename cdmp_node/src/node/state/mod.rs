@@ -17,6 +17,7 @@ mod measured;
 mod online;
 mod plan;
 mod reference;
+mod samples;
 mod status;
 mod stop;
 mod topics;

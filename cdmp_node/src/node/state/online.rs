@@ -120,15 +120,20 @@ impl NodeState {
         // time 0 of the motion: the handover point, or (from rest) the splice instant, so that
         // the first segment starts at the start state
         let (start, velocity, started) = match &handover {
-            Some(h) => (h.q.as_slice(), Some(h.dq.as_slice()), h.at),
+            Some(h) => (
+                super::samples::integrator_start(&h.q, &h.dq, self.cfg.plan.dt_s),
+                Some(h.dq.as_slice()),
+                h.at,
+            ),
             None => (
-                start,
+                start.to_vec(),
                 None,
                 now + Duration::from_secs_f64(self.cfg.plan.lead_s),
             ),
         };
-        let it = match self.plan_with(start, velocity, &goal.positions, |p, req| p.integrator(req))
-        {
+        let it = match self.plan_with(&start, velocity, &goal.positions, |p, req| {
+            p.integrator(req)
+        }) {
             Ok(it) => it,
             Err(e) => {
                 return reject(Rejected {
@@ -286,20 +291,27 @@ impl NodeState {
             acc.extend_from_slice(o.ddy);
         }
         m.replay = rec.values;
+        let mut tr = cdmp::Trajectory {
+            n_dofs: n,
+            times,
+            positions: pos,
+            velocities: vel,
+            accelerations: acc,
+            ..Default::default()
+        };
         if last {
             // the motion's end: a braking tail if it has not come to rest
-            let tr = cdmp::Trajectory {
-                n_dofs: n,
-                times,
-                positions: pos,
-                velocities: vel,
-                accelerations: acc,
-                ..Default::default()
-            };
-            let tr = super::stop::with_braking_tail(self.kinematic.as_ref(), tr, dt);
-            (times, pos, vel, acc) = (tr.times, tr.positions, tr.velocities, tr.accelerations);
+            tr = super::stop::with_braking_tail(self.kinematic.as_ref(), tr, dt);
         }
-        let mut traj = convert::trajectory_segment(&names, &times, &pos, &vel, &acc, last);
+        super::samples::as_controller_samples(&mut tr, &self.limits);
+        let mut traj = convert::trajectory_segment(
+            &names,
+            &tr.times,
+            &tr.positions,
+            &tr.velocities,
+            &tr.accelerations,
+            last,
+        );
         let first_point_at = m.started + std::time::Duration::from_secs_f64(m.it.time().max(0.0));
         let (input, stamp) = (m.input, m.stamp.clone());
         m.segments += 1;

@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use cdmp::planning::{PlanRequest, Planner};
+use cdmp::planning::{PlanRequest, Planner, PlannerKind};
 use cdmp::{Coupling, NoCoupling};
 
 use super::reference::{Handover, Published};
@@ -101,7 +101,14 @@ impl NodeState {
             let adjusted = goal.adjusted || !adj.is_empty();
             return self.start_online(&goal, &start, handover, &note, adjusted, now);
         }
+        // an integrated plan's points are published as a controller interpolates them
+        // (samples.rs): its integrator starts half a step ahead of the handover point
+        let integrated = self.cfg.plan.planner != PlannerKind::MinJerk;
         let (start, start_velocity) = match &handover {
+            Some(h) if integrated => (
+                super::samples::integrator_start(&h.q, &h.dq, self.cfg.plan.dt_s),
+                Some(h.dq.clone()),
+            ),
             Some(h) => (h.q.clone(), Some(h.dq.clone())),
             None => (start, None),
         };
@@ -125,8 +132,11 @@ impl NodeState {
                 })
             }
         };
-        let plan =
+        let mut plan =
             super::stop::with_braking_tail(self.kinematic.as_ref(), plan, self.cfg.plan.dt_s);
+        if integrated {
+            super::samples::as_controller_samples(&mut plan, &self.limits);
+        }
         let mut traj = convert::joint_trajectory(
             self.names(),
             &plan.times,

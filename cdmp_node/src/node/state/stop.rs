@@ -38,7 +38,10 @@ impl NodeState {
                     .collect()
             }
         };
-        let tr = cdmp::braking_trajectory(&h.q, &h.dq, &a, self.cfg.plan.dt_s);
+        let dt = self.cfg.plan.dt_s;
+        let from = super::samples::integrator_start(&h.q, &h.dq, dt);
+        let mut tr = cdmp::braking_trajectory(&from, &h.dq, &a, dt);
+        super::samples::as_controller_samples(&mut tr, &self.hard);
         let names = self.names().to_vec();
         let mut traj = convert::joint_trajectory(
             &names,
