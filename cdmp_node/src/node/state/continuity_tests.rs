@@ -59,10 +59,20 @@ fn a_plan_that_preempts_a_moving_arm_continues_its_reference() {
     let out = n.on_goal(&js(&[-0.5, 1.2]), t1);
     let second = trajs(&out);
     assert_eq!(second.len(), 1, "{out:?}");
-    let p0 = &second[0].points[0];
-    // it starts at the first reference's point at t1 + lead (0.43 s: on the 10 ms grid)
+    // it repeats the first reference's points from t1 (0.40 s) and takes over at t1 + lead
+    // (0.43 s: on the 10 ms grid): a controller receiving it before 0.43 s follows the same
+    // reference up to there
+    for (k, t) in [0.40, 0.41, 0.42].iter().enumerate() {
+        let mut p = point_at(&first[0], *t).clone();
+        p.time_from_start = second[0].points[k].time_from_start.clone();
+        assert_eq!(second[0].points[k], p);
+    }
+    let p0 = &second[0].points[3];
+    assert!((seconds(&p0.time_from_start) - 0.03).abs() < 1e-9);
     let at = point_at(&first[0], 0.43);
-    assert_eq!(p0.positions, at.positions);
+    for (q, w) in p0.positions.iter().zip(&at.positions) {
+        assert!((q - w).abs() < 1e-12, "{q} vs {w}");
+    }
     for (v, w) in p0.velocities.iter().zip(&at.velocities) {
         assert!((v - w).abs() < 1e-9, "{v} vs {w}");
     }
@@ -130,12 +140,12 @@ fn online_segments_splice_exactly_while_the_coupling_changes() {
     n.set_link_coupling(Box::new(Changing(0)));
     let t0 = Instant::now();
     n.on_joint_state(&js(&[0.0, 1.0]), t0);
-    let mut segs: Vec<(JointTrajectory, Instant)> = Vec::new();
+    let mut segs: Vec<(JointTrajectory, Instant, Instant)> = Vec::new();
     let out = n.on_goal(&js(&[0.9, 1.9]), t0);
     segs.extend(
         trajs(&out)
             .into_iter()
-            .map(|t| (t, n.published.as_ref().unwrap().start_instant())),
+            .map(|t| (t, n.published.as_ref().unwrap().start_instant(), t0)),
     );
     for k in 1..=40 {
         let now = t0 + Duration::from_millis(20 * k);
@@ -143,26 +153,47 @@ fn online_segments_splice_exactly_while_the_coupling_changes() {
         let mut out = n.on_link_distances(&LinkDistanceArray::default(), now);
         out.extend(n.on_tick(now));
         for t in trajs(&out) {
-            segs.push((t, n.published.as_ref().unwrap().start_instant()));
+            segs.push((t, n.published.as_ref().unwrap().start_instant(), now));
         }
     }
     assert!(segs.len() >= 30, "{}", segs.len());
     let mut compared = 0;
     for w in segs.windows(2) {
-        let ((a, ta), (b, tb)) = (&w[0], &w[1]);
+        let ((a, ta, _), (b, tb, tick)) = (&w[0], &w[1]);
         let offset = tb.duration_since(*ta).as_secs_f64();
-        let p = point_at(a, (offset * 100.0).round() / 100.0);
-        let q = &b.points[0];
-        for j in 0..2 {
+        // b repeats a's points from its tick up to its splice (tick + lead), and the splice
+        // point itself is a's state there: every point of b up to the splice agrees with a (an
+        // integrator that ran away from what a said disagrees at the splice)
+        let lead = n.cfg.plan.lead_s;
+        let splice = (*tick + Duration::from_secs_f64(lead))
+            .saturating_duration_since(*tb)
+            .as_secs_f64();
+        let expected = (splice / 0.01).round() as usize + 1;
+        let same = b
+            .points
+            .iter()
+            .take_while(|q| {
+                let t = ((offset + seconds(&q.time_from_start)) * 100.0).round() / 100.0;
+                a.points
+                    .iter()
+                    .find(|p| (seconds(&p.time_from_start) - t).abs() < 1e-6)
+                    .is_some_and(|p| {
+                        (0..2).all(|j| {
+                            (p.positions[j] - q.positions[j]).abs() < 1e-12
+                                && (p.velocities[j] - q.velocities[j]).abs() < 1e-12
+                        })
+                    })
+            })
+            .count();
+        if b.points.len() > expected {
             assert!(
-                (p.positions[j] - q.positions[j]).abs() < 1e-12
-                    && (p.velocities[j] - q.velocities[j]).abs() < 1e-12,
-                "splice at +{offset} s: {p:?} vs {q:?}"
+                same >= expected,
+                "splice at +{offset} s: {same} points agree, {expected} expected"
             );
+            compared += 1;
         }
-        compared += 1;
     }
-    assert!(compared >= 29);
+    assert!(compared >= 25, "{compared}");
 }
 
 #[test]
@@ -191,9 +222,19 @@ fn new_limits_while_moving_ramp_the_motion_down_within_a_max() {
     let at = reference::Published::new(&first[0], t0)
         .handover(t1 + lead)
         .unwrap();
-    assert_eq!(s.points[0].positions, at.q);
-    assert_eq!(s.points[0].velocities, at.dq);
-    assert!(s.points[0].velocities.iter().any(|v| v.abs() > 0.1));
+    // the old reference's points up to the handover, then the ramp from it
+    let k = s
+        .points
+        .iter()
+        .position(|p| p.velocities == at.dq)
+        .expect("the handover point");
+    for (q, w) in s.points[k].positions.iter().zip(&at.q) {
+        assert!((q - w).abs() < 1e-12, "{q} vs {w}");
+    }
+    for p in &s.points[..k] {
+        assert!(first[0].points.iter().any(|f| f.positions == p.positions));
+    }
+    assert!(s.points[k].velocities.iter().any(|v| v.abs() > 0.1));
     assert!(s
         .points
         .last()

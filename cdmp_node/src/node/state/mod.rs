@@ -54,6 +54,9 @@ struct OnlineMotion {
     replay: std::collections::VecDeque<Vec<f64>>,
     /// Steps taken beyond the last streamed segment (late calls), with the live coupling.
     late_steps: u64,
+    /// Whether the motion continues a reference (its first segment then repeats that
+    /// reference's points up to the splice, as every later segment does).
+    continues: bool,
     /// The joint goal (for a re-plan from the measured state).
     goal: Vec<f64>,
     /// Times the motion was re-planned from the measured state (the arm left the reference).

@@ -41,7 +41,7 @@ impl Coupling for Replay<'_> {
     }
 }
 
-use super::reference::{Handover, Published};
+use super::reference::{with_prefix, Handover, Published};
 use super::{Level, NodeState, OnlineMotion, Output, PendingGoal, Status};
 use crate::node::checks;
 use crate::node::validate::{Rejected, F};
@@ -148,6 +148,7 @@ impl NodeState {
             started,
             replay: VecDeque::new(),
             late_steps: 0,
+            continues: handover.is_some(),
             goal: goal.positions.clone(),
             replans: 0,
             duration: self.cfg.plan.duration_s,
@@ -213,6 +214,8 @@ impl NodeState {
                     duration: self.cfg.plan.duration_s,
                     replay: VecDeque::new(),
                     late_steps: m.late_steps,
+                    continues: false,
+                    segments: 0,
                     replans,
                     ..m
                 });
@@ -312,7 +315,9 @@ impl NodeState {
             &tr.accelerations,
             last,
         );
-        let first_point_at = m.started + std::time::Duration::from_secs_f64(m.it.time().max(0.0));
+        let mut first_point_at =
+            m.started + std::time::Duration::from_secs_f64(m.it.time().max(0.0));
+        let continues = m.segments > 0 || m.continues;
         let (input, stamp) = (m.input, m.stamp.clone());
         m.segments += 1;
         m.matched_segments += u64::from(matched);
@@ -338,6 +343,14 @@ impl NodeState {
                 },
                 Some(&stamp),
             ))];
+        }
+        if continues {
+            // the points of the reference being followed from now up to the splice come first
+            // (the controller finds it unchanged up to the splice, whenever the segment arrives)
+            if let Some(p) = self.published.as_ref() {
+                first_point_at =
+                    with_prefix(&mut traj, first_point_at, p.prefix(now, first_point_at));
+            }
         }
         if self.cfg.online.stamp_segments {
             traj.header.stamp = self.ros_time(first_point_at);

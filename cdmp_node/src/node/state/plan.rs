@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use cdmp::planning::{PlanRequest, Planner, PlannerKind};
 use cdmp::{Coupling, NoCoupling};
 
-use super::reference::{Handover, Published};
+use super::reference::{with_prefix, Handover, Published};
 use super::status::report_values;
 use super::{Level, NodeState, Output, PendingGoal, Status};
 use crate::node::checks;
@@ -169,8 +169,15 @@ impl NodeState {
         let plan_us = t_plan.elapsed().as_secs_f64() * 1e6;
         let first_point_at = match &handover {
             Some(h) => {
-                traj.header.stamp = self.ros_time(h.at);
-                h.at
+                // the old reference's points from now up to the handover come first: the
+                // controller follows it unchanged until then, whenever the message arrives
+                let prefix = self.published.as_ref().map(|p| p.prefix(now, h.at));
+                let first = match prefix {
+                    Some(pre) => with_prefix(&mut traj, h.at, pre),
+                    None => h.at,
+                };
+                traj.header.stamp = self.ros_time(first);
+                first
             }
             None => now,
         };

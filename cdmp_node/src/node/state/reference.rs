@@ -14,7 +14,7 @@
 use std::time::{Duration, Instant};
 
 use crate::ros::convert;
-use crate::ros::msgs::JointTrajectory;
+use crate::ros::msgs::{JointTrajectory, JointTrajectoryPoint};
 
 /// A published trajectory as the controller follows it.
 #[derive(Debug, Clone)]
@@ -27,6 +27,8 @@ pub(super) struct Published {
     pos: Vec<f64>,
     vel: Vec<f64>,
     n: usize,
+    /// The points as published (for the prefix of the next motion).
+    points: Vec<JointTrajectoryPoint>,
 }
 
 /// The state a new motion starts from: a point of the reference and its instant.
@@ -50,6 +52,7 @@ impl Published {
             pos: Vec::with_capacity(traj.points.len() * n),
             vel: Vec::with_capacity(traj.points.len() * n),
             n,
+            points: traj.points.clone(),
         };
         for pt in &traj.points {
             p.times.push(convert::seconds(&pt.time_from_start));
@@ -107,6 +110,29 @@ impl Published {
         })
     }
 
+    /// The published points from the last one at or before `from` up to the one before the
+    /// handover point at `to`, and the instant of the first: what a motion taking over at `to`
+    /// repeats before its own points, so that a controller receiving it any time before `to`
+    /// finds the reference it follows unchanged up to `to` (it samples a trajectory whose start
+    /// is past between its own points). Empty when `from` is not before `to`.
+    pub fn prefix(&self, from: Instant, to: Instant) -> (Instant, Vec<JointTrajectoryPoint>) {
+        let (k0, mut out) = (self.index_at_or_before(from), Vec::new());
+        let t0 = self.times.get(k0).copied().unwrap_or(0.0);
+        let first_at = self.start + Duration::from_secs_f64(t0.max(0.0));
+        if first_at >= to {
+            return (to, out);
+        }
+        for (k, p) in self.points.iter().enumerate().skip(k0) {
+            if self.start + Duration::from_secs_f64(self.times[k].max(0.0)) >= to {
+                break;
+            }
+            let mut p = p.clone();
+            p.time_from_start = convert::duration(self.times[k] - t0);
+            out.push(p);
+        }
+        (first_at, out)
+    }
+
     fn index_at_or_before(&self, at: Instant) -> usize {
         if self.times.is_empty() {
             return 0;
@@ -117,6 +143,27 @@ impl Published {
             .saturating_sub(1)
             .min(self.times.len() - 1)
     }
+}
+
+/// `traj`, whose first point is due at `at`, preceded by `prefix` (the old reference's points
+/// from `first_at`, see [`Published::prefix`]): its points shifted by `at - first_at`. Returns
+/// the instant of the new first point.
+pub(super) fn with_prefix(
+    traj: &mut JointTrajectory,
+    at: Instant,
+    (first_at, prefix): (Instant, Vec<JointTrajectoryPoint>),
+) -> Instant {
+    if prefix.is_empty() {
+        return at;
+    }
+    let shift = at.saturating_duration_since(first_at).as_secs_f64();
+    for p in &mut traj.points {
+        p.time_from_start = convert::duration(convert::seconds(&p.time_from_start) + shift);
+    }
+    let mut points = prefix;
+    points.append(&mut traj.points);
+    traj.points = points;
+    first_at
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use super::reference::Published;
+use super::reference::{with_prefix, Published};
 use super::{Level, NodeState, Output, Status};
 use crate::node::checks;
 use crate::node::validate::Rejected;
@@ -66,8 +66,13 @@ impl NodeState {
                 None,
             ))];
         }
-        traj.header.stamp = self.ros_time(h.at);
-        self.publish_reference(Published::new(&traj, h.at));
+        let prefix = self.published.as_ref().map(|p| p.prefix(now, h.at));
+        let first = match prefix {
+            Some(pre) => with_prefix(&mut traj, h.at, pre),
+            None => h.at,
+        };
+        traj.header.stamp = self.ros_time(first);
+        self.publish_reference(Published::new(&traj, first));
         self.trajectories += 1;
         let duration = tr.times.last().copied().unwrap_or(0.0);
         let st = Status::accepted(
