@@ -59,16 +59,16 @@ fn a_plan_that_preempts_a_moving_arm_continues_its_reference() {
     let out = n.on_goal(&js(&[-0.5, 1.2]), t1);
     let second = trajs(&out);
     assert_eq!(second.len(), 1, "{out:?}");
-    // it repeats the first reference's points from t1 (0.40 s) and takes over at t1 + lead
-    // (0.43 s: on the 10 ms grid): a controller receiving it before 0.43 s follows the same
-    // reference up to there
-    for (k, t) in [0.40, 0.41, 0.42].iter().enumerate() {
-        let mut p = point_at(&first[0], *t).clone();
+    // it repeats the first reference's points from t1 - 0.1 s (0.30 s: a controller clock
+    // lagging by up to 0.1 s) and takes over at t1 + lead (0.43 s: on the 10 ms grid): a
+    // controller receiving it before 0.43 s follows the same reference up to there
+    for k in 0..13 {
+        let mut p = point_at(&first[0], 0.30 + 0.01 * k as f64).clone();
         p.time_from_start = second[0].points[k].time_from_start.clone();
         assert_eq!(second[0].points[k], p);
     }
-    let p0 = &second[0].points[3];
-    assert!((seconds(&p0.time_from_start) - 0.03).abs() < 1e-9);
+    let p0 = &second[0].points[13];
+    assert!((seconds(&p0.time_from_start) - 0.13).abs() < 1e-9);
     let at = point_at(&first[0], 0.43);
     for (q, w) in p0.positions.iter().zip(&at.positions) {
         assert!((q - w).abs() < 1e-12, "{q} vs {w}");

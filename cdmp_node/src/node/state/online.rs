@@ -348,8 +348,11 @@ impl NodeState {
             // the points of the reference being followed from now up to the splice come first
             // (the controller finds it unchanged up to the splice, whenever the segment arrives)
             if let Some(p) = self.published.as_ref() {
-                first_point_at =
-                    with_prefix(&mut traj, first_point_at, p.prefix(now, first_point_at));
+                first_point_at = with_prefix(
+                    &mut traj,
+                    first_point_at,
+                    p.prefix(super::reference::prefix_from(now), first_point_at),
+                );
             }
         }
         if self.cfg.online.stamp_segments {

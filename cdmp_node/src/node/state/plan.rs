@@ -171,7 +171,10 @@ impl NodeState {
             Some(h) => {
                 // the old reference's points from now up to the handover come first: the
                 // controller follows it unchanged until then, whenever the message arrives
-                let prefix = self.published.as_ref().map(|p| p.prefix(now, h.at));
+                let prefix = self
+                    .published
+                    .as_ref()
+                    .map(|p| p.prefix(super::reference::prefix_from(now), h.at));
                 let first = match prefix {
                     Some(pre) => with_prefix(&mut traj, h.at, pre),
                     None => h.at,

@@ -16,6 +16,18 @@ use std::time::{Duration, Instant};
 use crate::ros::convert;
 use crate::ros::msgs::{JointTrajectory, JointTrajectoryPoint};
 
+/// How far back before the planning instant a continuing motion repeats the running reference
+/// [s]: a controller whose clock lags the node's by up to this much (a busy machine; the
+/// simulator measured 47 ms behind next to two CPU-bound processes) still finds the reference
+/// it is following in the new message, instead of blending from it to a future first point.
+pub(super) const PREFIX_BACK_S: f64 = 0.1;
+
+/// The instant the prefix of a motion planned at `now` starts from ([`PREFIX_BACK_S`] before).
+pub(super) fn prefix_from(now: Instant) -> Instant {
+    now.checked_sub(Duration::from_secs_f64(PREFIX_BACK_S))
+        .unwrap_or(now)
+}
+
 /// A published trajectory as the controller follows it.
 #[derive(Debug, Clone)]
 pub(super) struct Published {

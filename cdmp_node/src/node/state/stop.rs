@@ -66,7 +66,10 @@ impl NodeState {
                 None,
             ))];
         }
-        let prefix = self.published.as_ref().map(|p| p.prefix(now, h.at));
+        let prefix = self
+            .published
+            .as_ref()
+            .map(|p| p.prefix(super::reference::prefix_from(now), h.at));
         let first = match prefix {
             Some(pre) => with_prefix(&mut traj, h.at, pre),
             None => h.at,
