@@ -112,7 +112,9 @@ def node_toml_has(key: str) -> bool:
 def write_node_config(dest: Path, mode: str, start_velocity: str | None) -> Path:
     """config/node.toml in ``mode``, with ``[plan] start_velocity`` set (added when node.toml has
     no such line) unless None."""
-    path = node_config(dest, mode=f'"{mode}"')
+    # positions and velocities: the controller interpolates cubics, exact through cdmp's points
+    # (a quintic with the accelerations overshoots where they reverse; config/node.toml)
+    path = node_config(dest, mode=f'"{mode}"', fields='"positions_velocities"')
     if start_velocity is None:
         return path
     text = path.read_text()

@@ -24,7 +24,18 @@ impl NodeState {
                     }
                     self.state_history.push_back((key, q.clone()));
                 }
+                // when it was measured: its stamp on the node's clock, unless the stamp is zero
+                // or more than 1 s from its arrival (another machine's clock)
+                let at = (key != 0)
+                    .then(|| self.instant_of_stamp(key))
+                    .flatten()
+                    .filter(|t| {
+                        let d = if *t > now { *t - now } else { now - *t };
+                        d < Duration::from_secs(1)
+                    })
+                    .unwrap_or(now);
                 self.state = Some((q, now));
+                self.state_measured_at = at;
                 self.last_state_error = None;
                 Vec::new()
             }

@@ -108,6 +108,9 @@ pub struct NodeState {
     hard: Limits,
     limits: Limits,
     state: Option<(Vec<f64>, Instant)>,
+    /// When the latest measured state was measured (its stamp on the node's clock, else its
+    /// arrival): where the reference is compared with it.
+    state_measured_at: Instant,
     /// Recent measured states by stamp (nonzero stamps only), newest last.
     state_history: std::collections::VecDeque<(i64, Vec<f64>)>,
     last_state_error: Option<(String, Instant)>,
@@ -147,6 +150,7 @@ impl NodeState {
             hard,
             cfg,
             state: None,
+            state_measured_at: Instant::now(),
             state_history: std::collections::VecDeque::with_capacity(STATE_HISTORY),
             last_state_error: None,
             obstacles: Obstacles::new(),
@@ -193,6 +197,16 @@ impl NodeState {
             }
         }
         traj
+    }
+
+    /// The node's instant of the ROS time (system clock) `ns` [ns] (`None` when out of range).
+    fn instant_of_stamp(&self, ns: i64) -> Option<Instant> {
+        let stamp =
+            std::time::UNIX_EPOCH + std::time::Duration::from_nanos(u64::try_from(ns).ok()?);
+        match stamp.duration_since(self.epoch.1) {
+            Ok(d) => self.epoch.0.checked_add(d),
+            Err(e) => self.epoch.0.checked_sub(e.duration()),
+        }
     }
 
     /// The ROS time (system clock) of `at`.

@@ -181,8 +181,7 @@ impl NodeState {
     /// sample is compared with the reference at the instant it was received.
     fn rejoin_robot(&mut self, now: Instant) -> Option<Output> {
         let q = self.fresh_state(now).ok()?;
-        let (_, at) = self.state.as_ref()?;
-        let reference = self.reference_at(*at)?;
+        let reference = self.reference_at(self.state_measured_at)?;
         let (j, off) = q
             .iter()
             .zip(reference)

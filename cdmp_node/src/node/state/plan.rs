@@ -213,8 +213,7 @@ impl NodeState {
         let tol = self.cfg.plan.departure_tolerance_rad;
         // compared with where the reference was when the measured sample came (unknown while no
         // trajectory had started)
-        let at = self.state.as_ref().map_or(now, |(_, t)| *t);
-        if let Some(reference) = self.reference_at(at) {
+        if let Some(reference) = self.reference_at(self.state_measured_at) {
             let (j, off) = measured
                 .iter()
                 .zip(reference)
