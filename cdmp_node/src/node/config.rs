@@ -275,6 +275,11 @@ pub struct OnlineSection {
     pub link_damping: f64,
     /// How far beyond the influence distance the damping acts [m].
     pub link_damping_margin_m: f64,
+    /// Re-plan the running motion from the measured position at rest when the arm leaves its
+    /// reference by more than `plan.departure_tolerance_rad` (a blocked arm, refused or late
+    /// segments). Off by default: a driver that publishes a joint state the arm does not follow
+    /// (a test harness, a simulator paused) would re-plan forever.
+    pub replan_on_departure: bool,
 }
 
 impl Default for OnlineSection {
@@ -287,6 +292,7 @@ impl Default for OnlineSection {
             stamp_segments: true,
             link_damping: 10.0,
             link_damping_margin_m: 0.01,
+            replan_on_departure: false,
         }
     }
 }

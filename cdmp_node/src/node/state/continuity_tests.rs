@@ -21,6 +21,14 @@ fn js(p: &[f64]) -> JointState {
     }
 }
 
+/// A joint state measured at `at`: stamped with `at` on `n`'s clock (the departure check compares
+/// stamped states only).
+fn js_at(n: &NodeState, p: &[f64], at: Instant) -> JointState {
+    let mut m = js(p);
+    m.header.stamp = n.ros_time(at);
+    m
+}
+
 fn trajs(out: &[Output]) -> Vec<JointTrajectory> {
     out.iter()
         .filter_map(|o| match o {
@@ -97,7 +105,8 @@ fn a_departed_arm_is_planned_from_its_measured_position_at_rest() {
     n.on_goal(&js(&[0.9, 1.9]), t0);
     let t1 = t0 + Duration::from_millis(400);
     // the arm did not move (blocked): 0.1 rad or more behind its reference
-    n.on_joint_state(&js(&[0.0, 1.0]), t1);
+    let blocked = js_at(&n, &[0.0, 1.0], t1);
+    n.on_joint_state(&blocked, t1);
     let out = n.on_goal(&js(&[-0.5, 1.2]), t1);
     let t = trajs(&out);
     assert_eq!(t[0].points[0].positions, vec![0.0, 1.0]);
@@ -252,7 +261,7 @@ fn new_limits_while_moving_ramp_the_motion_down_within_a_max() {
 fn an_online_motion_whose_arm_is_blocked_is_replanned_from_the_measured_position() {
     let cfg = NodeConfig::parse(&SMALL.replace(
         "name = \"cdmp_test\"",
-        "name = \"cdmp_test\"\nmode = \"online\"",
+        "name = \"cdmp_test\"\nmode = \"online\"\n[online]\nreplan_on_departure = true",
     ))
     .expect("valid");
     let mut n = NodeState::new(cfg, Box::new(CdmpPlanner::new(10)), Box::new(NoKinematics));
@@ -263,7 +272,8 @@ fn an_online_motion_whose_arm_is_blocked_is_replanned_from_the_measured_position
     for k in 1..=50 {
         let now = t0 + Duration::from_millis(20 * k);
         // the arm does not move
-        n.on_joint_state(&js(&[0.0, 1.0]), now);
+        let blocked = js_at(&n, &[0.0, 1.0], now);
+        n.on_joint_state(&blocked, now);
         let out = n.on_tick(now);
         let replanned = out
             .iter()
@@ -290,7 +300,7 @@ fn an_online_motion_whose_arm_is_blocked_is_replanned_from_the_measured_position
     let mut m = NodeState::new(
         NodeConfig::parse(&SMALL.replace(
             "name = \"cdmp_test\"",
-            "name = \"cdmp_test\"\nmode = \"online\"",
+            "name = \"cdmp_test\"\nmode = \"online\"\n[online]\nreplan_on_departure = true",
         ))
         .expect("valid"),
         Box::new(CdmpPlanner::new(10)),
@@ -300,8 +310,9 @@ fn an_online_motion_whose_arm_is_blocked_is_replanned_from_the_measured_position
     m.on_goal(&js(&[0.9, 1.9]), t0);
     for k in 1..=50 {
         let now = t0 + Duration::from_millis(20 * k);
-        let q = m.published.as_ref().unwrap().position_at(now).to_vec();
-        m.on_joint_state(&js(&q), now);
+        let q = m.reference_at(now).map_or(vec![0.0, 1.0], <[f64]>::to_vec);
+        let tracking = js_at(&m, &q, now);
+        m.on_joint_state(&tracking, now);
         let out = m.on_tick(now);
         assert!(
             !out.iter()
@@ -341,5 +352,26 @@ fn online_segments_under_a_strong_field_stay_within_a_max() {
     assert!(all.len() > 30, "{}", all.len());
     for t in &all {
         checks::check_kinematic(t, Some(&kin)).expect("within the limits");
+    }
+}
+
+#[test]
+fn a_motion_ending_in_slow_motion_is_braked_not_zeroed() {
+    // the last point at 0.2 rad/s (under a_max dt = 0.25), the one before at 0.45: zeroing the
+    // last velocity would step by 0.45 rad/s in one 10 ms period (45 rad/s^2)
+    let kin = cdmp::KinematicLimits::new(vec![2.0], vec![25.0]).unwrap();
+    let tr = cdmp::Trajectory {
+        n_dofs: 1,
+        times: vec![0.0, 0.01],
+        positions: vec![0.0, 0.002],
+        velocities: vec![0.45, 0.2],
+        accelerations: vec![-25.0, -20.0],
+        ..Default::default()
+    };
+    let tr = super::stop::with_braking_tail(Some(&kin), tr, 0.01);
+    assert!(tr.times.len() > 2);
+    assert_eq!(*tr.velocities.last().unwrap(), 0.0);
+    for w in tr.velocities.windows(2) {
+        assert!((w[1] - w[0]).abs() <= 0.25 + 1e-12, "{:?}", tr.velocities);
     }
 }

@@ -24,8 +24,8 @@ impl NodeState {
                     }
                     self.state_history.push_back((key, q.clone()));
                 }
-                // when it was measured: its stamp on the node's clock, unless the stamp is zero
-                // or more than 1 s from its arrival (another machine's clock)
+                // when it was measured: its stamp on the node's clock (its arrival for a zero
+                // stamp or one more than 1 s from its arrival: another machine's clock)
                 let at = (key != 0)
                     .then(|| self.instant_of_stamp(key))
                     .flatten()
@@ -35,7 +35,7 @@ impl NodeState {
                     })
                     .unwrap_or(now);
                 self.state = Some((q, now));
-                self.state_measured_at = at;
+                self.state_measured_at = Some(at);
                 self.last_state_error = None;
                 Vec::new()
             }

@@ -108,9 +108,9 @@ pub struct NodeState {
     hard: Limits,
     limits: Limits,
     state: Option<(Vec<f64>, Instant)>,
-    /// When the latest measured state was measured (its stamp on the node's clock, else its
-    /// arrival): where the reference is compared with it.
-    state_measured_at: Instant,
+    /// When the latest measured state was measured (its stamp on the node's clock, its arrival
+    /// when unstamped): where the reference is compared with it.
+    state_measured_at: Option<Instant>,
     /// Recent measured states by stamp (nonzero stamps only), newest last.
     state_history: std::collections::VecDeque<(i64, Vec<f64>)>,
     last_state_error: Option<(String, Instant)>,
@@ -150,7 +150,7 @@ impl NodeState {
             hard,
             cfg,
             state: None,
-            state_measured_at: Instant::now(),
+            state_measured_at: None,
             state_history: std::collections::VecDeque::with_capacity(STATE_HISTORY),
             last_state_error: None,
             obstacles: Obstacles::new(),

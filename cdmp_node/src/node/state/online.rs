@@ -181,7 +181,7 @@ impl NodeState {
     /// sample is compared with the reference at the instant it was received.
     fn rejoin_robot(&mut self, now: Instant) -> Option<Output> {
         let q = self.fresh_state(now).ok()?;
-        let reference = self.reference_at(self.state_measured_at)?;
+        let reference = self.reference_at(self.state_measured_at?)?;
         let (j, off) = q
             .iter()
             .zip(reference)
@@ -189,7 +189,7 @@ impl NodeState {
             .enumerate()
             .fold((0, 0.0), |b, (j, d)| if d > b.1 { (j, d) } else { b });
         let tol = self.cfg.plan.departure_tolerance_rad;
-        if off <= tol || self.online.is_none() {
+        if off <= tol || self.online.is_none() || !self.cfg.online.replan_on_departure {
             return None;
         }
         let m = self.online.take()?;

@@ -213,7 +213,7 @@ impl NodeState {
         let tol = self.cfg.plan.departure_tolerance_rad;
         // compared with where the reference was when the measured sample came (unknown while no
         // trajectory had started)
-        if let Some(reference) = self.reference_at(self.state_measured_at) {
+        if let Some(reference) = self.state_measured_at.and_then(|t| self.reference_at(t)) {
             let (j, off) = measured
                 .iter()
                 .zip(reference)

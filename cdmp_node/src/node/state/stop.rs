@@ -105,8 +105,8 @@ fn stop_deceleration(kin: Option<&cdmp::KinematicLimits>, dq: &[f64]) -> Vec<f64
 /// A motion that has not come to rest by its end (a strong coupling field, limits that slowed
 /// it: a plan, or the last segment of an online motion) is extended by a braking tail instead
 /// of having its last velocity set to zero (a step the controller would have to follow in one
-/// period): the tail is added when the last velocity exceeds what one period at `a_max`
-/// removes (or 1e-3 rad/s without kinematic limits).
+/// period): with kinematic limits when zeroing the last velocity would step by more than
+/// `a_max dt` (from the last point or the one before), without them above 1e-3 rad/s.
 pub(super) fn with_braking_tail(
     kin: Option<&cdmp::KinematicLimits>,
     mut tr: cdmp::Trajectory,
@@ -122,9 +122,13 @@ pub(super) fn with_braking_tail(
         tr.velocities[(rows - 1) * n..].to_vec(),
     );
     let a = stop_deceleration(kin, &v);
-    let moving = v.iter().zip(&a).any(|(v, a)| match kin {
-        Some(_) => v.abs() > a * dt,
-        None => v.abs() > 1e-3,
+    // with kinematic limits: braking unless setting the last velocity to zero is itself within
+    // a_max dt, from the point before it as well (that one can be up to 2 a_max dt from zero);
+    // without: only a noticeable velocity
+    let prev = &tr.velocities[rows.saturating_sub(2) * n..rows.saturating_sub(1).max(1) * n];
+    let moving = (0..n).any(|i| match kin {
+        Some(_) => v[i].abs() > a[i] * dt || prev[i].abs() > a[i] * dt,
+        None => v[i].abs() > 1e-3,
     });
     if !moving {
         return tr;
