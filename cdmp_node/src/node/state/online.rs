@@ -316,7 +316,11 @@ impl NodeState {
         );
         let mut first_point_at =
             m.started + std::time::Duration::from_secs_f64(m.it.time().max(0.0));
-        let continues = m.segments > 0 || m.continues;
+        // only the first segment of a motion that continues another reference repeats it: the
+        // segments of one motion splice exactly at a future instant (measured: repeating the
+        // last segment before every splice made 179 small steps at arrivals in the simulator,
+        // none without)
+        let continues = m.segments == 0 && m.continues;
         let (input, stamp) = (m.input, m.stamp.clone());
         m.segments += 1;
         m.matched_segments += u64::from(matched);

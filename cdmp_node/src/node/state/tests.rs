@@ -437,10 +437,7 @@ fn online_segments_are_stamped_with_their_first_point() {
         .unwrap()
         .as_nanos() as i64;
     assert!((now - on[0]).abs() < 5_000_000_000, "{on:?} vs {now}");
-    // the second segment repeats the first's points from the last one at or before its tick
-    // (t0 + 20 ms) up to its splice; the first one's first point is at t0 + lead (30 ms), so
-    // both start there
-    assert_eq!(on[1] - on[0], 0, "{on:?}");
+    assert_eq!(on[1] - on[0], 20_000_000, "{on:?}");
     assert_eq!(stamps(false), vec![0, 0]);
 }
 
