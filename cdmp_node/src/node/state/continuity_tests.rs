@@ -62,7 +62,7 @@ fn a_plan_that_preempts_a_moving_arm_continues_its_reference() {
     assert_eq!(first.len(), 1);
     // 0.4 s later the arm is on the reference; a new goal preempts it
     let t1 = t0 + Duration::from_millis(400);
-    let on_ref = n.published.as_ref().unwrap().position_at(t1).to_vec();
+    let on_ref = n.published().unwrap().position_at(t1).to_vec();
     n.on_joint_state(&js(&on_ref), t1);
     let out = n.on_goal(&js(&[-0.5, 1.2]), t1);
     let second = trajs(&out);
@@ -154,7 +154,7 @@ fn online_segments_splice_exactly_while_the_coupling_changes() {
     segs.extend(
         trajs(&out)
             .into_iter()
-            .map(|t| (t, n.published.as_ref().unwrap().start_instant(), t0)),
+            .map(|t| (t, n.published().unwrap().start_instant(), t0)),
     );
     for k in 1..=40 {
         let now = t0 + Duration::from_millis(20 * k);
@@ -162,7 +162,7 @@ fn online_segments_splice_exactly_while_the_coupling_changes() {
         let mut out = n.on_link_distances(&LinkDistanceArray::default(), now);
         out.extend(n.on_tick(now));
         for t in trajs(&out) {
-            segs.push((t, n.published.as_ref().unwrap().start_instant(), now));
+            segs.push((t, n.published().unwrap().start_instant(), now));
         }
     }
     assert!(segs.len() >= 30, "{}", segs.len());
@@ -215,7 +215,7 @@ fn new_limits_while_moving_ramp_the_motion_down_within_a_max() {
     let first = trajs(&n.on_goal(&js(&[0.9, 1.9]), t0));
     assert_eq!(first.len(), 1);
     let t1 = t0 + Duration::from_millis(500);
-    let on_ref = n.published.as_ref().unwrap().position_at(t1).to_vec();
+    let on_ref = n.published().unwrap().position_at(t1).to_vec();
     n.on_joint_state(&js(&on_ref), t1);
     let msg = JointLimits {
         name: vec!["a".into(), "b".into()],

@@ -96,11 +96,9 @@ fn stamp_ns(t: &Time) -> i64 {
 /// The node's state and logic.
 pub struct NodeState {
     online: Option<OnlineMotion>,
-    /// The last trajectory published (what the controller follows), for the next motion to
-    /// continue.
-    published: Option<reference::Published>,
-    /// The last few published trajectories, newest last (where the reference was at an instant
-    /// a measured sample is compared at).
+    /// The last few published trajectories, newest last: the newest is what the controller
+    /// follows (the next motion continues it); the others say where the reference was at the
+    /// instant a measured sample is compared at.
     reference_history: std::collections::VecDeque<reference::Published>,
     links: Box<dyn LinkCouplingSource + Send>,
     has_link_coupling: bool,
@@ -142,7 +140,6 @@ impl NodeState {
         let hard = cfg.hard_limits();
         Self {
             online: None,
-            published: None,
             reference_history: std::collections::VecDeque::with_capacity(REFERENCE_HISTORY),
             links: Box::new(NoLinkCoupling),
             has_link_coupling: false,
@@ -225,13 +222,33 @@ impl NodeState {
         }
     }
 
+    /// Puts the running reference's points from [`reference::PREFIX_BACK_S`] before `now` up to
+    /// `at` in front of `traj` (whose first point is due at `at`; see
+    /// [`reference::Published::prefix`]); returns the instant of the new first point (`at`
+    /// when nothing is running).
+    fn take_over(
+        &self,
+        traj: &mut crate::ros::msgs::JointTrajectory,
+        now: Instant,
+        at: Instant,
+    ) -> Instant {
+        match self.published() {
+            Some(p) => reference::with_prefix(traj, at, p.prefix(reference::prefix_from(now), at)),
+            None => at,
+        }
+    }
+
+    /// The last trajectory published (what the controller follows), if any.
+    fn published(&self) -> Option<&reference::Published> {
+        self.reference_history.back()
+    }
+
     /// Records `p` as the reference the controller now follows.
     fn publish_reference(&mut self, p: reference::Published) {
         if self.reference_history.len() == REFERENCE_HISTORY {
             self.reference_history.pop_front();
         }
-        self.reference_history.push_back(p.clone());
-        self.published = Some(p);
+        self.reference_history.push_back(p);
     }
 
     /// The reference position at `at`: from the newest published trajectory that had started

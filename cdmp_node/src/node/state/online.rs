@@ -41,7 +41,7 @@ impl Coupling for Replay<'_> {
     }
 }
 
-use super::reference::{with_prefix, Handover, Published};
+use super::reference::{Handover, Published};
 use super::{Level, NodeState, OnlineMotion, Output, PendingGoal, Status};
 use crate::node::checks;
 use crate::node::validate::{Rejected, F};
@@ -218,7 +218,6 @@ impl NodeState {
                     replans,
                     ..m
                 });
-                self.published = None;
                 self.reference_history.clear();
                 Some(Output::Status(
                     Status::accepted(
@@ -350,13 +349,7 @@ impl NodeState {
         if continues {
             // the points of the reference being followed from now up to the splice come first
             // (the controller finds it unchanged up to the splice, whenever the segment arrives)
-            if let Some(p) = self.published.as_ref() {
-                first_point_at = with_prefix(
-                    &mut traj,
-                    first_point_at,
-                    p.prefix(super::reference::prefix_from(now), first_point_at),
-                );
-            }
+            first_point_at = self.take_over(&mut traj, now, first_point_at);
         }
         if self.cfg.online.stamp_segments {
             traj.header.stamp = self.ros_time(first_point_at);

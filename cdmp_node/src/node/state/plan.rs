@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use cdmp::planning::{PlanRequest, Planner, PlannerKind};
 use cdmp::{Coupling, NoCoupling};
 
-use super::reference::{with_prefix, Handover, Published};
+use super::reference::{Handover, Published};
 use super::status::report_values;
 use super::{Level, NodeState, Output, PendingGoal, Status};
 use crate::node::checks;
@@ -171,14 +171,7 @@ impl NodeState {
             Some(h) => {
                 // the old reference's points from now up to the handover come first: the
                 // controller follows it unchanged until then, whenever the message arrives
-                let prefix = self
-                    .published
-                    .as_ref()
-                    .map(|p| p.prefix(super::reference::prefix_from(now), h.at));
-                let first = match prefix {
-                    Some(pre) => with_prefix(&mut traj, h.at, pre),
-                    None => h.at,
-                };
+                let first = self.take_over(&mut traj, now, h.at);
                 traj.header.stamp = self.ros_time(first);
                 first
             }
@@ -208,7 +201,7 @@ impl NodeState {
         if self.cfg.plan.start_velocity == StartVelocity::Rest {
             return None;
         }
-        let p = self.published.as_ref()?;
+        let p = self.published()?;
         let h = p.handover(now + Duration::from_secs_f64(self.cfg.plan.lead_s))?;
         let tol = self.cfg.plan.departure_tolerance_rad;
         // compared with where the reference was when the measured sample came (unknown while no

@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use super::reference::{with_prefix, Published};
+use super::reference::Published;
 use super::{Level, NodeState, Output, Status};
 use crate::node::checks;
 use crate::node::validate::Rejected;
@@ -27,7 +27,7 @@ impl NodeState {
         self.online = None;
         self.pending = None;
         let lead = std::time::Duration::from_secs_f64(self.cfg.plan.lead_s);
-        let Some(h) = self.published.as_ref().and_then(|p| p.handover(now + lead)) else {
+        let Some(h) = self.published().and_then(|p| p.handover(now + lead)) else {
             return Vec::new();
         };
         let a: Vec<f64> = match &self.kinematic {
@@ -66,14 +66,7 @@ impl NodeState {
                 None,
             ))];
         }
-        let prefix = self
-            .published
-            .as_ref()
-            .map(|p| p.prefix(super::reference::prefix_from(now), h.at));
-        let first = match prefix {
-            Some(pre) => with_prefix(&mut traj, h.at, pre),
-            None => h.at,
-        };
+        let first = self.take_over(&mut traj, now, h.at);
         traj.header.stamp = self.ros_time(first);
         self.publish_reference(Published::new(&traj, first));
         self.trajectories += 1;
