@@ -6,20 +6,29 @@
 #
 #   launch_scripts/ball_drop.sh [--runs 10] [--out results/ball_drop] [--bridges 2] [--updates 12]
 #       [--rollouts 5] [--seed0 1] [--timeout 30] [--speedup] [--no-snapshots] [--no-control]
-#       [--set KEY=VALUE]...
+#       [--start-torso-pitch 0.25] [--start-runs 3] [--no-start-variant] [--variants FILE]
+#       [--set KEY=VALUE]... [--discovery-range LOCALHOST|SUBNET|OFF] [--remote-bridges NS1,NS2]
 #
 # The plain-DMP control (same task, noise, seeds and updates with an unbounded DMP) runs after
-# the CDMP runs into DIR/control/ unless --no-control. --set is passed to every `cdmp learn`
-# (e.g. --set ball_drop.pi2.h=5; see `cdmp learn --help`).
+# the CDMP runs into DIR/control/ unless --no-control. The start-posture variant (--start-runs
+# runs, seeds seed0.., with the start torso pitch held at --start-torso-pitch and the hand at x0:
+# ball_drop.start_torso_pitch) runs into DIR/start_variant/ unless --no-start-variant; its torso
+# extremes go to summary.json's start_posture_variant. --set is passed to every `cdmp learn` and
+# to the summary (e.g. --set ball_drop.pi2.h=5; see `cdmp learn --help`); --variants names
+# ball_drop_variants.sh's variants.json for the summary's deviations_from_paper.
 # --speedup: one more learning run (seed0) with 1 bridge and with all bridges, timed
 # (DIR/speedup.json). Requires `cargo build --release` and the venv (launch_scripts/setup.sh).
+# Several hosts: --discovery-range SUBNET (default: ROS_AUTOMATIC_DISCOVERY_RANGE, else LOCALHOST)
+# and --remote-bridges with the namespaces of bridges started on other machines on the same
+# ROS_DOMAIN_ID (`--bridges 0` uses those only); docs/learning.md, "Several bridges, several hosts".
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 # shellcheck source=/dev/null
 source "$here/env.sh"
 
 runs=10 out="$CDMP_ROOT/results/ball_drop" bridges=2 updates=12 rollouts=5 seed0=1 timeout=30
-speedup=0 snapshots=1 control=1
+speedup=0 snapshots=1 control=1 start_pitch=0.25 start_runs=3 start_variant=1 variants=""
+range="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" remote=""
 sets=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -33,24 +42,40 @@ while [ $# -gt 0 ]; do
     --speedup) speedup=1; shift ;;
     --no-snapshots) snapshots=0; shift ;;
     --no-control) control=0; shift ;;
+    --start-torso-pitch) start_pitch="$2"; shift 2 ;;
+    --start-runs) start_runs="$2"; shift 2 ;;
+    --no-start-variant) start_variant=0; shift ;;
+    --variants) variants="$2"; shift 2 ;;
     --set) sets+=(--set "$2"); shift 2 ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    --discovery-range) range="$2"; shift 2 ;;
+    --remote-bridges) remote="$2"; shift 2 ;;
+    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
     *) echo "ball_drop.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
-for v in runs bridges updates rollouts; do
-  if ! [[ "${!v}" =~ ^[0-9]+$ ]] || [ "${!v}" -lt 1 ]; then
-    echo "ball_drop.sh: --$v = '${!v}' must be a positive integer" >&2; exit 2
+for v in runs bridges updates rollouts start_runs; do
+  if ! [[ "${!v}" =~ ^[0-9]+$ ]] || { [ "${!v}" -lt 1 ] && [ "$v" != bridges ]; }; then
+    echo "ball_drop.sh: --${v/_/-} = '${!v}' must be a positive integer" >&2; exit 2
   fi
 done
+case "$range" in
+  LOCALHOST|SUBNET|OFF|SYSTEM_DEFAULT) ;;
+  *) echo "ball_drop.sh: --discovery-range = '$range' must be LOCALHOST, SUBNET, OFF or SYSTEM_DEFAULT" >&2; exit 2 ;;
+esac
+if [ "$bridges" = 0 ] && [ -z "$remote" ]; then
+  echo "ball_drop.sh: --bridges = 0 needs --remote-bridges (no bridge to learn on)" >&2; exit 2
+fi
+if ! [[ "$start_pitch" =~ ^[-+]?[0-9]*\.?[0-9]+$ ]]; then
+  echo "ball_drop.sh: --start-torso-pitch = '$start_pitch' must be a number [rad]" >&2; exit 2
+fi
 [ -x "$CDMP_BIN" ] || { echo "ball_drop.sh: $CDMP_BIN missing: run cargo build --release" >&2; exit 2; }
 
 out="$(realpath -m "$out")"
-mkdir -p "$out/runs" "$out/logs" "$out/control/runs"
-rm -f "$out"/runs/skill_*.json "$out"/control/runs/skill_*.json
+mkdir -p "$out/runs" "$out/logs" "$out/control/runs" "$out/start_variant/runs"
+rm -f "$out"/runs/skill_*.json "$out"/control/runs/skill_*.json "$out"/start_variant/runs/skill_*.json
 # a private domain unless the caller chose one
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$((120 + $$ % 100))}"
-export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+export ROS_AUTOMATIC_DISCOVERY_RANGE="$range"
 
 pids=()
 cleanup() {
@@ -72,8 +97,11 @@ for i in $(seq 0 $((bridges - 1))); do
   python -m sim_bridge.node --scene ball_drop --namespace "$ns" --rollouts-only >"$out/logs/bridge_$ns.log" 2>&1 &
   pids+=($!)
 done
+more=()
+[ -z "$remote" ] || IFS=, read -r -a more <<<"$remote"
+names+=("${more[@]}")
 bridge_list="$(IFS=,; echo "${names[*]}")"
-echo "[ball_drop] ROS_DOMAIN_ID=$ROS_DOMAIN_ID, bridges $bridge_list, $runs runs x $updates updates x $rollouts rollouts -> $out"
+echo "[ball_drop] ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery range $range, bridges $bridge_list, $runs runs x $updates updates x $rollouts rollouts -> $out"
 
 learn() {  # seed bridges outdir logname [more cdmp learn arguments]
   local seed="$1" br="$2" dir="$3" log="$4"
@@ -109,6 +137,20 @@ if [ "$control" = 1 ]; then
   ctrl_args=(--control "$out/control/runs")
 fi
 
+sv_args=()
+if [ "$start_variant" = 1 ]; then
+  for r in $(seq 0 $((start_runs - 1))); do
+    seed=$((seed0 + r))
+    echo "[ball_drop] start-posture variant (torso pitch $start_pitch) run $((r + 1))/$start_runs (seed $seed)"
+    if ! learn "$seed" "$bridge_list" "$out/start_variant/runs" "start_variant_seed$seed" \
+        --set "ball_drop.start_torso_pitch=$start_pitch" >/dev/null; then
+      echo "[ball_drop] start-variant run with seed $seed FAILED (log: $out/logs/start_variant_seed$seed.log)" >&2
+      failed=$((failed + 1))
+    fi
+  done
+  sv_args=(--start-variant "$out/start_variant/runs" --start-torso-pitch "$start_pitch")
+fi
+
 sp_args=()
 if [ "$speedup" = 1 ]; then
   echo "[ball_drop] speedup: one run (seed $seed0) with 1 bridge, then with $bridges"
@@ -126,6 +168,9 @@ fi
 
 snap_args=()
 [ "$snapshots" = 1 ] || snap_args=(--no-snapshots)
-python "$here/ball_drop.py" --out "$out" "${sp_args[@]}" "${snap_args[@]}" "${ctrl_args[@]}"
+var_args=()
+[ -z "$variants" ] || var_args=(--variants "$variants")
+python "$here/ball_drop.py" --out "$out" "${sp_args[@]}" "${snap_args[@]}" "${ctrl_args[@]}" "${sv_args[@]}" \
+  "${var_args[@]}" "${sets[@]}"
 echo "[ball_drop] summary: $out/summary.json"
 [ "$failed" = 0 ]

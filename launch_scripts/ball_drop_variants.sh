@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Variants of the ball-drop experiment, each a full `ball_drop.sh` (own bridges, own domain) with
-# fewer runs, for the README's two small tables: how `g_N Theta^T Theta` is charged, and how
-# sensitive the result is to the noise magnitude, h, the noise mode and the start posture.
+# fewer runs, for docs/experiments.md's variants table: the deviations from the paper that an option
+# restores (Eq. 24's (g - x0) forcing scaling), how `g_N Theta^T Theta` is charged, and how sensitive
+# the result is to the noise magnitude, h, the noise mode and the start posture (an offset of the
+# torso pitch, and the torso pitch held with the hand at x0).
 #
 #   launch_scripts/ball_drop_variants.sh [--runs 5] [--updates 12] [--out results/ball_drop_variants]
 #       [--only NAME[,NAME...]]
@@ -39,6 +41,8 @@ variants=(
   "h_20|sens|ball_drop.pi2.h=20"
   "per_rollout|sens|ball_drop.pi2.noise_mode=per_rollout"
   "start_torso_pitch_+0.05|sens|ball_drop.start_offset.torso_pitch=0.05"
+  "forcing_goal_minus_start|dev|ball_drop.forcing_scaling=goal_minus_start"
+  "start_held_torso_+0.25|sens|ball_drop.start_torso_pitch=0.25"
 )
 for v in "${variants[@]}"; do
   IFS='|' read -r name _ sets <<<"$v"
@@ -47,7 +51,7 @@ for v in "${variants[@]}"; do
   for s in $sets; do args+=(--set "$s"); done
   echo "[variants] $name (${sets:-as configured}): $runs runs x $updates updates"
   ROS_DOMAIN_ID="" "$here/ball_drop.sh" --runs "$runs" --updates "$updates" --out "$out/$name" \
-    --no-snapshots --no-control "${args[@]}" >"$out/$name.log" 2>&1 \
+    --no-snapshots --no-control --no-start-variant "${args[@]}" >"$out/$name.log" 2>&1 \
     || echo "[variants] $name FAILED (log: $out/$name.log)" >&2
 done
 

@@ -10,13 +10,21 @@ from typing import Any
 import numpy as np
 import pytest
 
+from cdmp_experiments.ball_drop.deviations import (
+    activation_sum_range,
+    by_construction,
+    deviations_from_paper,
+    effective_settings,
+    rollouts_at_band,
+    start_posture_variant,
+    theta_norms,
+)
 from cdmp_experiments.ball_drop.summary import (
     PAPER,
     control_stats,
     exploratory_range,
     fmt,
     load_runs,
-    min_jerk_via,
     record_torso_pitch,
     summarize,
     table,
@@ -140,10 +148,84 @@ def test_table() -> None:
     assert "paper's torso swing" not in table(summarize(runs(), BOUNDS, None))
 
 
-def test_fmt_and_min_jerk_via() -> None:
+def test_fmt() -> None:
     assert fmt(None) == "-" and fmt(0.12345) == "0.123"
-    t = np.linspace(0.0, 2.0, 201)
-    y = min_jerk_via(t, [0.0, 1.0, 2.0], [0.0, 1.0, -0.5])
-    assert y[0] == 0.0 and y[100] == pytest.approx(1.0) and y[-1] == pytest.approx(-0.5)
-    assert y[50] == pytest.approx(0.5)  # halfway through a minimum-jerk segment
-    assert np.all(np.diff(y[:101]) >= 0) and np.all(np.diff(y[100:]) <= 0)
+
+
+LEARN: dict[str, Any] = {"ball_drop": {
+    "torso_pitch_bounds": [-0.27, 0.32], "forcing_scaling": "fixed", "cup_estimate_offset": [0.0, -0.1, 0.0],
+    "duration": 2.0, "dt": 0.01, "pi2": {"parameter_units": "state", "h": 10.0}}}
+ROBOT: dict[str, Any] = {"kinematic_limits": {"position_margin": 0.002, "default_velocity": 5.1,
+                                              "default_acceleration": 25.0}}
+SCENE: dict[str, Any] = {"start": {"torso_pitch": -0.1546}, "cup": {"position": [0.318, 0.113, 0.670]}}
+
+
+def with_primitive(s: dict[str, Any], weights: list[float]) -> dict[str, Any]:
+    """``s`` with a learned primitive of 2 basis functions per joint (the DMP defaults of [3])."""
+    cfg = {"alpha_z": 25.0, "beta_z": 6.25, "alpha_s": 25.0 / 3.0, "width_factor": 1.0}
+    return dict(s, primitive={"config": cfg, "weights": weights, "tau": 2.0})
+
+
+def test_effective_settings_apply_the_runs_sets() -> None:
+    e = effective_settings(LEARN, ["ball_drop.pi2.h=5", "ball_drop.forcing_scaling=goal_minus_start",
+                                   "ball_drop.start_torso_pitch=0.25", "ball_drop.new.key=word"])
+    assert e["ball_drop"]["pi2"]["h"] == 5 and e["ball_drop"]["forcing_scaling"] == "goal_minus_start"
+    assert e["ball_drop"]["start_torso_pitch"] == 0.25 and e["ball_drop"]["new"]["key"] == "word"
+    assert LEARN["ball_drop"]["pi2"]["h"] == 10.0  # the input is not changed
+    with pytest.raises(ValueError, match="KEY=VALUE"):
+        effective_settings(LEARN, ["ball_drop.pi2.h"])
+
+
+def test_theta_norms_and_activation_sums() -> None:
+    s = with_primitive(runs()[0], [1.0, 2.0, 3.0, 4.0])
+    forcing, state = theta_norms(s)
+    assert forcing == pytest.approx(30.0)
+    c1 = np.exp(-25.0 / 3.0)  # the second centre; the first is 1
+    k = 25.0 * 6.25
+    assert state == pytest.approx(((1.0**2 + 3.0**2) + (2.0 * c1) ** 2 + (4.0 * c1) ** 2) / k**2)
+    lo, hi = activation_sum_range(s, 2.0, 0.01)
+    # at t = 0 (s = 1, the first centre): 1 + exp(-1) from the neighbour one spacing away
+    assert lo == pytest.approx(1.0 + np.exp(-1.0)) and lo < hi < 2.0
+
+
+def test_rollouts_at_the_braking_band() -> None:
+    a = skill(1, [0.0], [record([-0.1, -0.268]), record([-0.26]), record(None), record([-0.2679], exploratory=False)],
+              None, [], [])
+    assert rollouts_at_band([a], -0.268) == (1, 2)
+
+
+def test_deviations_and_by_construction() -> None:
+    rs = [with_primitive(r, [1.0, 2.0, 3.0, 4.0]) for r in runs()]
+    s = summarize(rs, BOUNDS, None)
+    devs = deviations_from_paper(LEARN, ROBOT, SCENE, rs, s)
+    assert all(set(d) >= {"what", "paper", "ours", "why", "effect", "where"} for d in devs)
+    text = " ".join(d["what"] for d in devs)
+    for word in ("braking", "Eq. 24", "state units", "Eq. 36", "cup estimate", "start posture", "board"):
+        assert word in text, word
+    brake = next(d for d in devs if "braking" in d["what"])
+    assert "-0.268" in brake["effect"] and "0 of 3 exploratory rollouts" in brake["effect"]
+    assert next(d for d in devs if "Eq. 24" in d["what"])["variant"] == "forcing_goal_minus_start"
+    bc = {b["key"]: b for b in by_construction(LEARN, ROBOT, s)}
+    assert "-0.27 + 0.002 = -0.268" in bc["exploratory_torso_pitch_min"]["set_by"]
+    assert bc["initial_policy_success"]["value"] == "0 of 2"
+    assert bc["first_success_rollouts_mean"]["contrast"] == {"key": "first_success_rollouts_median", "value": 7.0}
+    assert bc["exploratory_limit_violations"]["contrast"]["value"] == "not run (--no-control)"
+    s["by_construction"] = list(bc.values())
+    s["deviations_from_paper"] = devs
+    text = table(s)
+    assert "| 0 (bounded) | 3 in 3 rollouts † |" in text and "† `exploratory_torso_pitch_min`: set by" in text
+    assert "## Deviations from the paper" in text and "\\|dq\\|" in text  # pipes escaped in the cells
+
+
+def test_start_posture_variant() -> None:
+    a, b = runs()
+    a = dict(a, start=[0.25, 1.0])
+    v = start_posture_variant([a, b], 0.25, {"torso_pitch_min": -0.256, "torso_pitch_max": -0.108})
+    assert v["start_torso_pitch"] == 0.25 and v["start_torso_pitch_measured"] == 0.25 and v["runs"] == 2
+    assert v["torso_pitch_min"] == pytest.approx(-0.2) and v["torso_pitch_max"] == pytest.approx(0.3)
+    assert (v["exploratory_torso_pitch_min"], v["exploratory_torso_pitch_max"]) == (-0.2, 0.3)
+    assert v["first_success_rollouts"] == [7, None] and v["final_success_rate"] == 0.5
+    assert v["exploratory_limit_violations"] == 3 and v["default_torso_pitch_max"] == -0.108
+    s = summarize(runs(), BOUNDS, None)
+    s["start_posture_variant"] = v
+    assert "start torso pitch held at +0.25 (hand at x0), 2 runs" in table(s)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from cdmp_experiments.reach.common import GOAL, LINK, PAPER, SETTLE_S, WITH, WITHOUT
+from cdmp_experiments.reach.deviations import by_construction, deviations_from_paper
 from cdmp_experiments.reach.metrics import (
     final_distance,
     latency_stats,
@@ -163,3 +164,45 @@ def test_plan_summary() -> None:
     assert s["ik_q_node_minus_reach_model_rad"] == pytest.approx(0.05)
     assert s["online_segments"] == 4
     assert math.isclose(s["link_distance_with_m_replayed"], 0.011)
+
+
+ROBOT = {"coupling": {"link_strength": 3.0, "link_influence_m": 0.01},
+         "kinematic_limits": {"default_velocity": 5.1, "default_acceleration": 25.0, "position_margin": 0.002}}
+NODE = {"online": {"link_damping": 10.0, "link_damping_margin_m": 0.01, "latency_compensation": True,
+                   "react_to_distances": True, "stamp_segments": True}}
+
+
+def test_reach_deviations_name_the_loop_features_and_their_contrast() -> None:
+    s = {"link_distance_with_m_online": 0.0097, "link_distance_with_m_online_uncompensated": 0.0073,
+         "online_ripple_m": 0.0005, "online_ripple_m_uncompensated": 0.004, "strong_factor": 500.0,
+         "strong_factor_config": 1000.0, "link_distance_with_m": 0.0091, "model_link_distance_with_m": 0.01}
+    devs = deviations_from_paper(ROBOT, NODE, s)
+    assert all(set(d) >= {"what", "paper", "ours", "why", "effect", "where"} for d in devs)
+    by_what = {d["what"]: d for d in devs}
+    damping = next(d for w, d in by_what.items() if "damping" in w)
+    assert "link_damping = 10.0" in damping["ours"] and "no damping-only contrast" in damping["effect"]
+    loop = next(d for w, d in by_what.items() if "latency compensation" in w)
+    assert "+0.73 cm vs +0.97 cm" in loop["effect"] and "not separated" in loop["effect"]
+    s.pop("link_distance_with_m_online_uncompensated")
+    loop = next(d for d in deviations_from_paper(ROBOT, NODE, s) if "latency compensation" in d["what"])
+    assert "--no-contrast" in loop["effect"]
+
+
+def test_reach_by_construction_marks_the_set_up_numbers() -> None:
+    s = {"link_distance_without_m": -0.0137, "model_link_distance_without_m": -0.0052,
+         "link_distance_with_m_online": 0.0097, "link_distance_with_m_online_uncompensated": 0.0073,
+         "link_distance_with_m": 0.0091, "link_distance_min_with_m_live": 0.0006,
+         "strong_field_max_velocity_ratio": 1.0,
+         "strong_field_at_config_factor": {"dmp_reference_max_velocity_ratio": 31.9},
+         "strong_field_cdmp_violations": 0, "strong_field_dmp_violations": 1773, "online_points_outside_limits": 0}
+    bc = {b["key"]: b for b in by_construction(ROBOT, s)}
+    assert set(bc) == {"link_distance_without_m", "link_distance_with_m_online", "link_distance_with_m",
+                       "strong_field_max_velocity_ratio", "strong_field_cdmp_violations",
+                       "online_points_outside_limits"}
+    assert "link_influence_m = 0.01" in bc["link_distance_with_m_online"]["set_by"]
+    assert bc["link_distance_with_m_online"]["contrast"]["value"] == 0.0073
+    assert bc["strong_field_max_velocity_ratio"]["contrast"]["value"] == 31.9
+    assert bc["strong_field_cdmp_violations"]["contrast"] == {"key": "strong_field_dmp_violations", "value": 1773}
+    # --only online: no plan-mode keys, so none of theirs is marked
+    online = by_construction(ROBOT, {"link_distance_with_m_online": 0.0097})
+    assert [b["key"] for b in online] == ["link_distance_with_m_online"]

@@ -116,6 +116,8 @@ def summarize(runs: list[Skill], bounds: list[float], speedup: dict[str, Any] | 
         "final_update_rollout_success_rate": float(np.mean(last_update)) if last_update else 0.0,
         "final_cost_mean": float(np.mean(final_cost)) if final_cost else None,
         "final_cost_std": float(np.std(final_cost)) if final_cost else None,
+        "start_torso_pitch": float(runs[0]["start"][runs[0]["joint_names"].index("torso_pitch")])
+        if runs and "start" in runs[0] else None,
         "initial_policy_success": [bool(r["success"]) for r in init_miss],
         "initial_policy_cost_mean": float(np.mean([r["cost"] for r in init_miss])) if init_miss else None,
         "exploratory_rollouts": len(expl),
@@ -154,64 +156,81 @@ def fmt(v: float | None) -> str:
     return "-" if v is None else f"{v:.3f}"
 
 
-def min_jerk_via(t: np.ndarray, times: list[float], values: list[float]) -> np.ndarray:
-    """Piecewise minimum-jerk profile through (times, values), at rest at every via point."""
-    out = np.empty_like(t)
-    for k in range(len(times) - 1):
-        a, b = times[k], times[k + 1]
-        m = (t >= a) & (t <= b)
-        u = (t[m] - a) / (b - a)
-        out[m] = values[k] + (values[k + 1] - values[k]) * (10 * u**3 - 15 * u**4 + 6 * u**5)
-    return out
+def _fmt_any(x: Any) -> str:
+    """A contrast value: floats with 3 decimals."""
+    return fmt(x) if isinstance(x, float) else str(x)
+
+
+def _cell(x: Any) -> str:
+    """A markdown table cell: ``|`` escaped."""
+    return str(x).replace("|", "\\|")
 
 
 def table(summary: dict[str, Any]) -> str:
-    """table.md: the paper's figures next to ours."""
+    """table.md: the paper's figures next to ours; the numbers the set-up fixes (summary's
+    `by_construction`) are marked with a dagger and explained below the table."""
     f = summary["first_success_rollouts"]
-    rows = [
-        ("first successful rollout (per run)", "about 12", ", ".join("-" if v is None else str(v) for v in f)),
-        ("first successful rollout, mean / median", "about 12",
-         f"{summary['first_success_rollouts_mean']} / {summary['first_success_rollouts_median']}"),
+    rows: list[tuple[str, str, str, str | None]] = [
+        ("first successful rollout (per run)", "about 12", ", ".join("-" if v is None else str(v) for v in f),
+         None),
+        ("first successful rollout, median / mean", "about 12",
+         f"{summary['first_success_rollouts_median']} / {summary['first_success_rollouts_mean']}",
+         "first_success_rollouts_mean"),
         ("learned policy drops the ball in the cup", "yes (Fig. 4d)",
-         f"{summary['final_success_rate'] * 100:.0f} % of runs"),
+         f"{summary['final_success_rate'] * 100:.0f} % of runs", None),
         ("initial policy drops the ball in the cup", "no (Fig. 4c)",
-         f"{sum(summary['initial_policy_success'])} of {len(summary['initial_policy_success'])} runs"),
+         f"{sum(summary['initial_policy_success'])} of {len(summary['initial_policy_success'])} runs",
+         "initial_policy_success"),
         ("final cost (noise-free), mean +- std", "(Fig. 6)",
          f"{summary['final_cost_mean']:.2f} +- {summary['final_cost_std']:.2f}"
-         if summary["final_cost_mean"] is not None else "-"),
+         if summary["final_cost_mean"] is not None else "-", None),
         ("CDMP exploratory samples outside the limits (sent + measured)", "0 (bounded)",
-         f"{summary['exploratory_limit_violations']} in {summary['exploratory_rollouts']} rollouts"),
+         f"{summary['exploratory_limit_violations']} in {summary['exploratory_rollouts']} rollouts",
+         "exploratory_limit_violations"),
         ("torso pitch min / max of the learned trajectories [rad]", "-0.25 / 0.29",
-         f"{summary['torso_pitch_min']:.3f} / {summary['torso_pitch_max']:.3f}"),
+         f"{summary['torso_pitch_min']:.3f} / {summary['torso_pitch_max']:.3f}", None),
         ("torso pitch min / max of the exploratory rollouts [rad]", "-",
-         f"{fmt(summary.get('exploratory_torso_pitch_min'))} / {fmt(summary.get('exploratory_torso_pitch_max'))}"),
-        ("torso pitch bounds [rad]", "[-0.27, 0.32]", str(summary["torso_pitch_bounds"])),
+         f"{fmt(summary.get('exploratory_torso_pitch_min'))} / {fmt(summary.get('exploratory_torso_pitch_max'))}",
+         "exploratory_torso_pitch_min"),
+        ("torso pitch bounds [rad]", "[-0.27, 0.32]", str(summary["torso_pitch_bounds"]), None),
         ("runs x updates x rollouts", "10 x ? x 5",
-         f"{summary['runs']} x {summary['updates']} x {summary['rollouts_per_update']}"),
+         f"{summary['runs']} x {summary['updates']} x {summary['rollouts_per_update']}", None),
     ]
     if "dmp_control_rollouts" in summary:
         rows += [
             ("plain-DMP control: exploratory rollouts outside the limits", "(DMPs cannot bound)",
-             f"{summary['dmp_control_rollouts_outside']} of {summary['dmp_control_rollouts']}"),
+             f"{summary['dmp_control_rollouts_outside']} of {summary['dmp_control_rollouts']}", None),
             ("plain-DMP control: samples outside, largest excess [rad]", "-",
              f"{summary['dmp_control_samples_outside']}, {summary['dmp_control_max_excess_rad']:.3f}"
              f" (measured: {summary['dmp_control_measured_samples_outside']},"
-             f" {summary['dmp_control_measured_max_excess_rad']:.3f})"),
+             f" {summary['dmp_control_measured_max_excess_rad']:.3f})", None),
             ("plain-DMP control: exploratory torso pitch min / max [rad]", "-",
              f"{fmt(summary['dmp_control_exploratory_torso_pitch_min'])} /"
-             f" {fmt(summary['dmp_control_exploratory_torso_pitch_max'])}"),
+             f" {fmt(summary['dmp_control_exploratory_torso_pitch_max'])}", None),
         ]
-    if "paper_swing_check" in summary:
-        sw = summary["paper_swing_check"]
-        rows.append(("the learned motion with the paper's torso swing (-0.25 .. 0.29): cost, ball in cup", "-",
-                     f"{sw['paper_swing']['total_cost_without_theta']:.2f} vs "
-                     f"{sw['learned']['total_cost_without_theta']:.2f}"
-                     f" as learned; {'in' if sw['paper_swing']['ball_in_cup'] else 'misses'}"))
+    sv = summary.get("start_posture_variant")
+    if sv:
+        rows.append((f"start torso pitch held at {sv['start_torso_pitch']:+.2f} (hand at x0), {sv['runs']} runs: "
+                     "learned / exploratory torso pitch [rad]", "-0.25 .. 0.29 / -",
+                     f"{fmt(sv['torso_pitch_min'])} .. {fmt(sv['torso_pitch_max'])} / "
+                     f"{fmt(sv['exploratory_torso_pitch_min'])} .. {fmt(sv['exploratory_torso_pitch_max'])}"
+                     f" (in the cup: {round(sv['final_success_rate'] * sv['runs'])} of {sv['runs']})", None))
     if "speedup" in summary:
         sp = summary["speedup"]
         rows.append(("one learning run, 1 bridge vs 2 bridges", "-",
-                     f"{sp['wall_s_1']:.1f} s vs {sp['wall_s_n']:.1f} s: x{sp['speedup']:.2f}"))
+                     f"{sp['wall_s_1']:.1f} s vs {sp['wall_s_n']:.1f} s: x{sp['speedup']:.2f}", None))
+    marked = {b["key"]: b for b in summary.get("by_construction", [])}
     lines = ["# Ball drop with PI² (paper Sec. IV-C, Fig. 4c-d, 5, 6)", "",
              "| quantity | paper | ours |", "|---|---|---|"]
-    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    lines += [f"| {a} | {b} | {c}{' †' if k in marked else ''} |" for a, b, c, k in rows]
+    notes = [f"- † `{k}`: set by {b['set_by']}; {b['reason']}. Contrast: `{b['contrast']['key']}` = "
+             f"{_fmt_any(b['contrast']['value'])}." for k, b in marked.items() if any(k == r[3] for r in rows)]
+    if notes:
+        lines += ["", "† set by the set-up, not measured by the learning:", *notes]
+    devs = summary.get("deviations_from_paper", [])
+    if devs:
+        lines += ["", "## Deviations from the paper (summary.json `deviations_from_paper`)", "",
+                  "| what | paper | ours | why | effect |", "|---|---|---|---|---|"]
+        lines += ["| " + " | ".join(_cell(d[k]) for k in ("what", "paper", "ours", "why", "effect")) + " |"
+                  for d in devs]
     return "\n".join(lines) + "\n"

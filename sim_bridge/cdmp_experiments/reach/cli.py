@@ -32,7 +32,8 @@ one private ROS_DOMAIN_ID, then:
 7. With `--online`: the node restarted in online mode (link coupling from the bridge's live
    /cdmp/link_distances instead of the capsule model), same goal: keys `*_online`.
 
-Writes DIR/summary.json (keys `paper_<name>` next to `<name>` for launch_scripts/report.py),
+Writes DIR/summary.json (keys `paper_<name>` next to `<name>` for launch_scripts/report.py; the lists
+`deviations_from_paper` and `by_construction`, reach/deviations.py),
 DIR/reach_sim_link_distance.png, DIR/reach_sim_strong_field.png, DIR/snapshot_*.png (start, end
 without coupling = Fig. 4a, end with coupling = Fig. 4b), DIR/reach_model_distance_same_board.png
 (the capsule model's distances to the same board) and DIR/logs/ (process logs, node configs,
@@ -46,10 +47,12 @@ import argparse
 import json
 import os
 import signal
+import tomllib
 from pathlib import Path
 from types import FrameType
 
-from .common import PAPER, Failure, log
+from .common import PAPER, ROOT, Failure, log
+from .deviations import by_construction, deviations_from_paper
 from .run import Options, run
 
 
@@ -96,6 +99,12 @@ def main(argv: list[str] | None = None) -> int:
     except Failure as e:
         log(f"FAILED: {e}")
         return 1
+    robot = tomllib.loads((ROOT / "config" / "robot.toml").read_text())
+    node = tomllib.loads((ROOT / "config" / "node.toml").read_text())
+    node.setdefault("online", {}).update(parse_keys(a.online_keys))  # the headline run's values
+    if a.only != "latency":
+        s["deviations_from_paper"] = deviations_from_paper(robot, node, s)
+        s["by_construction"] = by_construction(robot, s)
     (out / "summary.json").write_text(json.dumps(s, indent=2) + "\n")
     shown = ("link_distance_without_m", "link_distance_with_m", "ee_final", "strong_field_cdmp_violations",
             "strong_field_dmp_violations") if a.only == "all" else ()

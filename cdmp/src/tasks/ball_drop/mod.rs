@@ -1,7 +1,9 @@
 //! The ball-drop task of the paper (Sec. IV-C, Fig. 4c-d, 5, 6) as pure task construction: no
 //! simulator, no ROS.
 //!
-//! * Start posture: `[ball_drop.start]` of `config/scenes.toml`.
+//! * Start posture: `[ball_drop.start]` of `config/scenes.toml`, or with
+//!   [`BallDropSettings::start_torso_pitch`] the IK posture that puts the hand at the scene's
+//!   `start_ee` (x0) with the torso pitch held at that value.
 //! * The cup is really at `[ball_drop.cup].position` (paper: (0.318, 0.113, 0.670) m) but the
 //!   initial policy aims at a **wrong estimate** of it, `cup + cup_estimate_offset`: its goal
 //!   posture is the IK solution (inside the limits) for the point `release_height` above the
@@ -86,6 +88,48 @@ fn joint_index(names: &[String], name: &str) -> Result<usize> {
         })
 }
 
+/// Half width of the band the torso pitch is held in by [`held_torso_start`] [rad].
+const HELD_BAND: f64 = 1e-4;
+
+/// The start posture with the torso pitch (index `tp`) held at `pitch` and the end effector at
+/// the scene's `start_ee` (x0 of Eq. 41): IK from `home` (the scene's start posture, its torso
+/// pitch replaced by `pitch`) within `limits`, the torso pitch narrowed to
+/// `pitch +- HELD_BAND`.
+fn held_torso_start(
+    chain: &Chain,
+    robot: &RobotConfig,
+    limits: &Limits,
+    scene: &BallDropScene,
+    tp: usize,
+    pitch: f64,
+    mut home: Vec<f64>,
+) -> Result<Vec<f64>> {
+    let (mut lower, mut upper) = (limits.lower().to_vec(), limits.upper().to_vec());
+    lower[tp] = pitch - HELD_BAND;
+    upper[tp] = pitch + HELD_BAND;
+    let held = Limits::new(lower, upper)?;
+    home[tp] = pitch;
+    let ee = chain.link(&robot.robot.end_effector)?;
+    let [x, y, z] = scene.start_ee;
+    let target = Point3::new(x, y, z);
+    let sol = solve_position(
+        chain,
+        &held,
+        ee,
+        &Point3::origin(),
+        &target,
+        &home,
+        &IkOptions::default(),
+    )?;
+    if sol.residual_m > 1e-4 {
+        return Err(CdmpError::Unreachable {
+            target: target.coords.into(),
+            residual_m: sol.residual_m,
+        });
+    }
+    Ok(sol.q)
+}
+
 impl BallDropTask {
     /// Builds the task for `robot` (its kinematic `chain`), `scene` and `settings`.
     ///
@@ -109,12 +153,19 @@ impl BallDropTask {
         for j in settings.start_offset.keys() {
             joint_index(&names, j)?;
         }
-        let mut start = Vec::with_capacity(names.len());
-        for (i, n) in names.iter().enumerate() {
-            let q = *scene.start.get(n).ok_or_else(|| CdmpError::InvalidModel {
+        let mut posture = Vec::with_capacity(names.len());
+        for n in &names {
+            posture.push(*scene.start.get(n).ok_or_else(|| CdmpError::InvalidModel {
                 source_name: "scenes.toml".into(),
                 reason: format!("[ball_drop.start] has no entry for joint '{n}'"),
-            })? + settings.start_offset.get(n).copied().unwrap_or(0.0);
+            })?);
+        }
+        if let Some(p) = settings.start_torso_pitch {
+            posture = held_torso_start(&chain, robot, &limits, scene, tp, p, posture)?;
+        }
+        let mut start = Vec::with_capacity(names.len());
+        for (i, n) in names.iter().enumerate() {
+            let q = posture[i] + settings.start_offset.get(n).copied().unwrap_or(0.0);
             if !limits.contains(i, q) {
                 return Err(CdmpError::OutsideLimits {
                     field: "ball_drop.start".into(),

@@ -95,6 +95,13 @@ pub struct BallDropSettings {
     pub policy: PolicyKind,
     /// Added to the scene's start posture, per joint [rad] (sensitivity studies).
     pub start_offset: BTreeMap<String, f64>,
+    /// Torso pitch of the start posture [rad] (`None`: the scene's `[ball_drop.start]`). When
+    /// set, the start is the IK solution for the scene's `start_ee` (x0 of Eq. 41) from
+    /// `[ball_drop.start]` with the torso pitch held at this value: the hand starts at x0
+    /// exactly, with another torso posture (the start-posture study; `start_offset` is added
+    /// after it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_torso_pitch: Option<f64>,
     /// Weights of Eq. 40-41.
     pub weights: BallDropWeights,
     /// PI² settings (K = `rollouts_per_update`, noise, decay, h, seed).
@@ -118,6 +125,7 @@ impl Default for BallDropSettings {
             parameter_cost: ParameterCost::ControlCost,
             policy: PolicyKind::Cdmp,
             start_offset: BTreeMap::new(),
+            start_torso_pitch: None,
             weights: BallDropWeights::default(),
             pi2: Pi2Config {
                 rollouts_per_update: 5,
@@ -186,6 +194,15 @@ impl BallDropSettings {
                     &format!("start_offset.{j}"),
                     *v,
                     "must be finite, |offset| <= 1 rad",
+                );
+            }
+        }
+        if let Some(p) = self.start_torso_pitch {
+            if !(p.is_finite() && lo < p && p < hi) {
+                return bad(
+                    "start_torso_pitch",
+                    p,
+                    "must be finite and strictly inside torso_pitch_bounds",
                 );
             }
         }
