@@ -2,7 +2,8 @@
 """Learning throughput of PI² on the sim bridges against what the bridges can do (bench_learning.sh):
 the command line of `cdmp_experiments.bench_learning` (its docstring defines the ratios).
 
-    python launch_scripts/bench_learning.py --cdmp BIN [--bridges 2] [--updates 6] [--rollouts 5] [--json F]
+    python launch_scripts/bench_learning.py --cdmp BIN [--bridges 2] [--updates 6] [--rollouts 5] [--chunks 3]
+        [--json F]
 """
 from __future__ import annotations
 

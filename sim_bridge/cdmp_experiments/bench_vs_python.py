@@ -3,12 +3,16 @@
 Work: imitate one 7-DoF demonstration (2 s, sampled at 1 kHz) with 50 basis functions per DoF, then
 roll out 2000 steps of 1 ms. Each library is timed over the same number of repetitions, the libraries
 taking turns in rounds (so that the machine's speed drifts hit them alike); medians over the rounds'
-medians are compared. The last line is `ratio_vs_movement_primitives: X` (their rollout time over ours: the first
-rollout of a freshly imitated DMP, as the peers do it), the one before
-`ratio_cdmp_vs_movement_primitives: X` (the bounded CDMP rolled out again on the same grid, as PI² and
-the cached planner do: its basis activations come from the primitive's phase table). Also printed:
-the DMP rolled out repeatedly (`rollout_repeated_vs_...`), the first rollout of a fresh CDMP
-(`rollout_cdmp_first_vs_...`) and the CDMP one `Integrator::step` at a time (`steps_cdmp_vs_...`).
+medians are compared. The last three lines, each movement_primitives' rollout time over ours:
+- `ratio_cdmp_cached_vs_movement_primitives: X`: the bounded CDMP rolled out again on the same grid,
+  as PI² and the cached planner do; its basis activations come from the primitive's phase table, so
+  it does less work per step than the peer, which computes its basis at every step;
+- `ratio_cdmp_fresh_vs_movement_primitives: X`: the first rollout of a freshly imitated bounded CDMP,
+  which computes its basis activations at every step as the peer does (the like-for-like figure);
+- `ratio_vs_movement_primitives: X`: the first rollout of a freshly imitated plain DMP (as the peers
+  do it).
+Also printed: the DMP rolled out repeatedly (`rollout_repeated_vs_...`) and the CDMP one
+`Integrator::step` at a time (`steps_cdmp_vs_...`).
 """
 from __future__ import annotations
 
@@ -121,8 +125,9 @@ def speed_ratios(res: dict[str, dict[str, float]]) -> dict[str, float]:
     return {
         "rollout_vs_movement_primitives": mp["rollout_s"] / ours["rollout_s"],
         "rollout_repeated_vs_movement_primitives": mp["rollout_s"] / ours["rollout_repeated_s"],
-        "rollout_cdmp_vs_movement_primitives": mp["rollout_s"] / ours["rollout_cdmp_s"],
-        "rollout_cdmp_first_vs_movement_primitives": mp["rollout_s"] / ours["rollout_cdmp_first_s"],
+        # the CDMP rolled out again on its phase table / the first rollout of a fresh CDMP
+        "rollout_cdmp_cached_vs_movement_primitives": mp["rollout_s"] / ours["rollout_cdmp_s"],
+        "rollout_cdmp_fresh_vs_movement_primitives": mp["rollout_s"] / ours["rollout_cdmp_first_s"],
         "steps_cdmp_vs_movement_primitives": mp["rollout_s"] / ours["steps_cdmp_s"],
         "rollout_vs_pydmps": pd["rollout_s"] / ours["rollout_s"],
         "imitate_vs_movement_primitives": mp["imitate_s"] / ours["imitate_s"],
@@ -162,8 +167,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:<22}{fig['imitate_s'] * 1e3:>14.3f}{fig['rollout_s'] * 1e3:>14.3f}{fig['final_error']:>20.2e}")
     ours = res["cdmp"]
     print(f"{'cdmp, DMP repeated':<22}{'':>14}{ours['rollout_repeated_s'] * 1e3:>14.3f}")
-    print(f"{'cdmp (bounded CDMP)':<22}{'':>14}{ours['rollout_cdmp_s'] * 1e3:>14.3f}")
-    print(f"{'cdmp, CDMP first':<22}{'':>14}{ours['rollout_cdmp_first_s'] * 1e3:>14.3f}")
+    print(f"{'cdmp, CDMP cached':<22}{'':>14}{ours['rollout_cdmp_s'] * 1e3:>14.3f}")
+    print(f"{'cdmp, CDMP fresh':<22}{'':>14}{ours['rollout_cdmp_first_s'] * 1e3:>14.3f}")
     print(f"{'cdmp (CDMP, step())':<22}{'':>14}{ours['steps_cdmp_s'] * 1e3:>14.3f}")
     ratios = speed_ratios(res)
     for k, v in ratios.items():
@@ -171,7 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"results": res, "ratios": ratios}, f, indent=2)
-    print(f"ratio_cdmp_vs_movement_primitives: {ratios['rollout_cdmp_vs_movement_primitives']:.1f}")
+    print(f"ratio_cdmp_cached_vs_movement_primitives: {ratios['rollout_cdmp_cached_vs_movement_primitives']:.1f}")
+    print(f"ratio_cdmp_fresh_vs_movement_primitives: {ratios['rollout_cdmp_fresh_vs_movement_primitives']:.1f}")
     print(f"ratio_vs_movement_primitives: {ratios['rollout_vs_movement_primitives']:.1f}")
     return 0
 

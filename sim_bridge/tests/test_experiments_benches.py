@@ -61,15 +61,17 @@ def _skill(n: int, wall: float) -> dict[str, Any]:
 
 def test_learning_summary() -> None:
     a = argparse.Namespace(bridges=2, live_bridges=False, updates=3, rollouts=3, json=None)
-    out = bench_learning.learning_summary(a, _skill(9, 4.0), 9.0, (3.0, 5.0), 2.5, (1.0, 0.5, 0.25))
+    out = bench_learning.learning_summary(a, _skill(9, 4.0), 9.0, (3.0, 5.0, 4.0), 2.5, (1.0, 0.5, 0.25))
     assert out["rollouts_executed"] == 10 and out["simulated_s"] == 25.0
     assert out["learning_wall_s"] == 4.0 and out["command_wall_s"] == 9.0
     assert out["bridge_rtf_during_learning"] == pytest.approx(5.0)  # 2.5 s simulated in 0.5 s
-    assert out["standalone_rtf"] == 4.0 and out["standalone_rtf_before_after"] == [3.0, 5.0]
+    assert out["standalone_rtf"] == 4.0 and out["standalone_rtf_samples"] == [3.0, 5.0, 4.0]
     assert out["bridge_rtf_over_standalone"] == pytest.approx(1.25)
     assert out["learning_throughput_sim_s_per_s"] == pytest.approx(6.25)
-    assert out["learning_throughput_ratio"] == pytest.approx(6.25 / 10.0)
-    assert out["learning_throughput_ratio_vs_standalone"] == pytest.approx(6.25 / 8.0)
+    # the headline against the standalone pace, the duty cycle against the bridges' own pace
+    assert out["learning_throughput_ratio"] == pytest.approx(6.25 / 8.0)
+    assert out["bridge_duty_cycle"] == pytest.approx(6.25 / 10.0)
+    assert "learning_throughput_ratio_vs_standalone" not in out
     assert out["load_average"] == (1.0, 0.5, 0.25)
     no_initial = dict(_skill(9, 4.0), initial_eval=None)
     assert bench_learning.learning_summary(a, no_initial, 9.0, (3.0, 5.0), 2.5, (0, 0, 0))["rollouts_executed"] == 9
@@ -79,8 +81,8 @@ def test_learning_report_prints_the_ratio_last(tmp_path: Path, capsys: pytest.Ca
     a = argparse.Namespace(bridges=2, live_bridges=True, updates=3, rollouts=3, json=tmp_path / "out.json")
     assert bench_learning.report(a, _skill(9, 4.0), 9.0, (3.0, 5.0), 2.5) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[-1] == "learning_throughput_ratio: 0.625"
-    assert lines[-2] == "learning_throughput_ratio_vs_standalone: 0.781"
+    assert lines[-1] == "learning_throughput_ratio: 0.781"
+    assert lines[-2] == "bridge_duty_cycle: 0.625"
     assert json.loads(a.json.read_text())["live_bridges"] is True
 
 
@@ -117,11 +119,12 @@ def test_combine_rounds_and_ratios() -> None:
     assert res["cdmp"]["reps"] == 30 and res["pydmps"]["reps"] == 30 and res["cdmp"]["points"] == 7
     ratios = bench_vs_python.speed_ratios(res)
     assert ratios["rollout_vs_movement_primitives"] == pytest.approx(250.0)
-    assert ratios["rollout_cdmp_vs_movement_primitives"] == pytest.approx(500.0)
+    assert ratios["rollout_cdmp_cached_vs_movement_primitives"] == pytest.approx(500.0)
+    assert ratios["rollout_cdmp_fresh_vs_movement_primitives"] == pytest.approx(500.0)
     assert ratios["rollout_vs_pydmps"] == pytest.approx(500.0)
     assert ratios["imitate_vs_movement_primitives"] == pytest.approx(50.0)
     assert ratios["total_vs_movement_primitives"] == pytest.approx((1e-2 + 5e-3) / (2e-4 + 2e-5))
-    assert set(ratios) >= {"rollout_repeated_vs_movement_primitives", "rollout_cdmp_first_vs_movement_primitives",
+    assert set(ratios) >= {"rollout_repeated_vs_movement_primitives", "rollout_cdmp_fresh_vs_movement_primitives",
                            "steps_cdmp_vs_movement_primitives", "imitate_vs_pydmps"}
 
 
