@@ -32,6 +32,7 @@
 pub mod bounded;
 pub mod config;
 pub mod coupling;
+pub mod demo;
 pub mod dmp;
 mod error;
 pub mod feasible;
