@@ -80,21 +80,30 @@ def activation_sum_range(s: Skill, duration: float, dt: float) -> tuple[float, f
     return float(tot.min()), float(tot.max())
 
 
-def rollouts_at_band(runs: list[Skill], band_lo: float) -> tuple[int, int]:
-    """(exploratory rollouts whose torso pitch reaches the braking band's lower edge ``band_lo``
-    within AT_BAND_RAD, exploratory rollouts with positions)."""
+def rollouts_at_band(runs: list[Skill], band_lo: float, within: float = AT_BAND_RAD) -> tuple[int, int]:
+    """(exploratory rollouts whose torso pitch comes within ``within`` of the braking band's lower
+    edge ``band_lo``, exploratory rollouts with positions)."""
     at, n = 0, 0
     for s in runs:
         for r in s["records"]:
             tp = record_torso_pitch(s, r) if r["exploratory"] else np.empty(0)
             if tp.size:
                 n += 1
-                at += int(tp.min() <= band_lo + AT_BAND_RAD)
+                at += int(tp.min() <= band_lo + within)
     return at, n
 
 
 def _f(x: float | None, d: int = 3) -> str:
     return "-" if x is None else f"{x:.{d}f}"
+
+
+def _span(v: list[float], d: int) -> str:
+    """'lo-hi' of ``v`` with ``d`` decimals (d < 0: scientific), '-' when empty."""
+    if not v:
+        return "-"
+    f = (lambda x: f"{x:.1e}") if d < 0 else (lambda x: f"{x:.{d}f}")
+    lo, hi = f(min(v)), f(max(v))
+    return lo if lo == hi else f"{lo}-{hi}"
 
 
 def deviations_from_paper(learn: dict[str, Any], robot: dict[str, Any], scene: dict[str, Any],
@@ -107,6 +116,8 @@ def deviations_from_paper(learn: dict[str, Any], robot: dict[str, Any], scene: d
     bounds = list(bd.get("torso_pitch_bounds", [-0.27, 0.32]))
     margin = float(kin.get("position_margin", 0.0))
     at, n = rollouts_at_band(runs, bounds[0] + margin)
+    near, _ = rollouts_at_band(runs, bounds[0] + margin, 0.01)
+    g_n = float(bd.get("weights", {}).get("gamma_n", 1e-2))
     e_lo, _ = exploratory_range(runs)
     scaling = bd.get("forcing_scaling", "fixed")
     units = pi2.get("parameter_units", "forcing")
@@ -124,10 +135,10 @@ def deviations_from_paper(learn: dict[str, Any], robot: dict[str, Any], scene: d
                  f"rad/s^2, braking towards [lower + m, upper - m], m = position_margin = {margin} rad; PI² "
                  "credits the noise as drawn, not the braked motion",
          "why": "the project's guarantee: every emitted sample inside the velocity and acceleration limits too",
-         "effect": f"{at} of {n} exploratory rollouts end their torso pitch at the braking band "
-                   f"{bounds[0] + margin:.3f} rad (lowest exploratory {_f(e_lo)}): near the lower bound the "
-                   "exploration is shaped by the braking, not by tanh; its effect on the learning is not "
-                   "measured (no option switches the braking off for PI² alone)",
+         "effect": f"{at} of {n} exploratory rollouts reach the braking band {bounds[0] + margin:.3f} rad "
+                   f"(within {AT_BAND_RAD} rad; {near} within 0.01 rad; lowest exploratory torso pitch {_f(e_lo)}): "
+                   "there the exploration is shaped by the braking, not by tanh; its effect on the learning "
+                   "is not measured (no option switches the braking off for PI² alone)",
          "where": "cdmp/src/tasks/ball_drop/mod.rs (with_kinematic_limits), cdmp/src/feasible.rs, "
                   "config/robot.toml [kinematic_limits]"},
         {"what": "forcing-term scaling without Eq. 24's (g_xi - xi_0)",
@@ -145,15 +156,15 @@ def deviations_from_paper(learn: dict[str, Any], robot: dict[str, Any], scene: d
          "paper": "Theta = the forcing-term weights; R a weight factor of Eq. 34; g_N Theta^T Theta in Eq. 40",
          "ours": f"parameter_units = \"{units}\": Theta_j = w_j c_j / (a_z b_z) (a legitimate choice of R, "
                  "w = S Theta), and g_N Theta^T Theta is charged on this Theta",
-         "why": "in forcing units the imitated straight line has |w|^2 ~ 1e8, so g_N |w|^2 would outweigh "
+         "why": "in forcing units the weights of these motions are huge (effect), so g_N |w|^2 would outweigh "
                 "every other cost term, and equal noise would act through the phase s and leave the end "
                 "of the movement unexplored",
-         "effect": ("learned policies: |Theta|^2 " + (f"{min(v for _, v in norms):.2f}-{max(v for _, v in norms):.2f}"
-                                                       if norms else "-")
-                    + " in state units against " + (f"{min(v for v, _ in norms):.2e}-{max(v for v, _ in norms):.2e}"
-                                                     if norms else "-")
-                    + " in forcing units: g_N Theta^T Theta is about 1e-2 of the cost here, it would be about "
-                    "1e6 in forcing units"),
+         "effect": ("the learned policies' |Theta|^2 is " + _span([v for _, v in norms], 2)
+                    + " in state units, |w|^2 " + _span([v for v, _ in norms], -1)
+                    + f" in forcing units: g_N Theta^T Theta over the {dur:g} s costs "
+                    + _span([g_n * dur * v for _, v in norms], 3) + " here, it would cost "
+                    + _span([g_n * dur * v for v, _ in norms], -1)
+                    + " in forcing units (a hit costs about 1.3-2.5 in all)"),
          "where": "cdmp/src/pi2/config.rs ParameterUnits, cdmp/src/pi2/mod.rs (scale), config/learn.toml "
                   "[ball_drop.pi2] parameter_units"},
         {"what": "Eq. 36's time average weighted by the normalised activations",
