@@ -3,8 +3,9 @@
 #   Rust: unit, property and integration tests of the workspace (cargo test --release), and the
 #   core's once more on the scalar path (CDMP_FORCE_SCALAR=1: the vector path is what a CPU with
 #   AVX2 runs by default; tests/simd_paths.rs compares the two bit for bit in one process).
-#   Python: ruff and mypy over sim_bridge/, launch_scripts/*.py and tests/; the sim bridge's and
-#   the experiments' tests and the end-to-end tests in tests/ (pytest).
+#   Python: ruff and mypy over sim_bridge/, launch_scripts/*.py, cdmp_py/ and tests/; the sim
+#   bridge's and the experiments' tests, the Python package's (cdmp_py/tests) and the end-to-end
+#   tests in tests/ (pytest).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 "$here/setup.sh"
@@ -19,12 +20,13 @@ echo "[tests] mypy"
 "$CDMP_VENV/bin/mypy" sim_bridge/sim_bridge sim_bridge/cdmp_experiments launch_scripts/*.py
 "$CDMP_VENV/bin/mypy" sim_bridge/tests
 "$CDMP_VENV/bin/mypy" tests
+"$CDMP_VENV/bin/mypy" cdmp_py/tests cdmp_py/python/cdmp
 echo "[tests] cargo test --release --workspace"
 cargo test --release --workspace
 echo "[tests] CDMP_FORCE_SCALAR=1 cargo test --release -p cdmp"
 CDMP_FORCE_SCALAR=1 cargo test --release -p cdmp
 py_dirs=()
-for d in sim_bridge/tests tests; do
+for d in sim_bridge/tests cdmp_py/tests tests; do
   if compgen -G "$d/test_*.py" >/dev/null; then py_dirs+=("$d"); fi
 done
 if [ ${#py_dirs[@]} -gt 0 ]; then

@@ -5,6 +5,7 @@
 #   3. the cdmp_msgs interface package built for Python  -- skipped when msgs_spec is unchanged
 #      3b. the robot URDFs of config/robots/*.toml          -- each skipped when its source is unchanged
 #   4. the Rust workspace in release mode (cargo is incremental)
+#   5. the Python package cdmp (cdmp_py) into the venv     -- skipped when its sources are unchanged
 # Each step prints one line; a failing step stops the script with its name.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -64,5 +65,26 @@ fi
 if [ "${CDMP_SKIP_CARGO:-0}" != 1 ]; then
   step "cargo build --release"
   cargo build --release --quiet --bins
+fi
+
+# 5. the Python package `cdmp` (cdmp_py: PyO3 + maturin) as a wheel installed into the venv --
+#    skipped when its sources and the core's are unchanged (sha256 stamp) and it imports; its own
+#    target dir (target/maturin) keeps maturin's PyO3 settings from rebuilding the workspace's
+if [ "${CDMP_SKIP_CARGO:-0}" != 1 ] && [ -f "$root/cdmp_py/pyproject.toml" ]; then
+  py_stamp="$venv/.cdmp-py.sha256"
+  py_want="$(find Cargo.toml Cargo.lock cdmp/Cargo.toml cdmp/src cdmp_py -type f ! -path 'cdmp_py/tests/*' \
+    ! -path '*/__pycache__/*' -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)"
+  if [ -f "$py_stamp" ] && [ "$(cat "$py_stamp")" = "$py_want" ] \
+    && (cd /tmp && "$venv/bin/python" -c "import cdmp") 2>/dev/null; then
+    step "python package cdmp up to date"
+  else
+    step "python package cdmp: maturin build, pip install"
+    "$venv/bin/python" -m pip install -q "maturin==1.16.0"
+    rm -rf "$build/wheels"
+    "$venv/bin/maturin" build --release --quiet -m cdmp_py/Cargo.toml --target-dir "$root/target/maturin" \
+      -i "$venv/bin/python" --out "$build/wheels" >/dev/null
+    "$venv/bin/python" -m pip install -q --force-reinstall --no-deps "$build/wheels"/cdmp-*.whl
+    echo "$py_want" > "$py_stamp"
+  fi
 fi
 step "done"

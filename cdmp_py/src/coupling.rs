@@ -246,8 +246,7 @@ fn parse_box(k: usize, item: &Bound<'_, PyAny>) -> PyResult<BoxObstacle> {
         0.0
     };
     let pose: Isometry3<f64> = base_pose(c, yaw);
-    BoxObstacle::new(pose, Vector3::from(h))
-        .map_err(|e| bad(format!("{field}: {}", value_error(e))))
+    BoxObstacle::new(pose, Vector3::from(h)).map_err(|e| bad(format!("{field}: {e}")))
 }
 
 #[pymethods]
@@ -271,7 +270,7 @@ impl PyBoxField {
                 .map(|(k, (link, from, to, r))| {
                     finite(&format!("capsules[{k}].radius"), *r, false)?;
                     LinkCapsule::between_frames(c, c.home(), link, from, to, r.max(0.0))
-                        .map_err(|e| bad(format!("capsules[{k}]: {}", value_error(e))))
+                        .map_err(|e| bad(format!("capsules[{k}]: {e}")))
                 })
                 .collect::<PyResult<Vec<_>>>()?;
             let obstacles = boxes

@@ -57,9 +57,10 @@ pub fn array(field: &str, obj: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, Vec<usi
         ))
     })?;
     let shape = a.shape().to_vec();
+    // as_slice also accepts Fortran order (its memory order): only C order is copied as a slice
     let data = match a.as_slice() {
-        Ok(s) => s.to_vec(),
-        Err(_) => a.as_array().iter().copied().collect(),
+        Ok(s) if a.is_c_contiguous() => s.to_vec(),
+        _ => a.as_array().iter().copied().collect(),
     };
     Ok((data, shape))
 }

@@ -70,6 +70,15 @@ impl PyPi2 {
                 *t += c;
             }
         }
+        // checked here, not by the core's apply (which consumes the batch): a refused call keeps
+        // the batch pending
+        for (i, row) in per_step.iter().enumerate() {
+            cdmp::check_finite(&format!("costs[{i}]"), row).map_err(value_error)?;
+        }
+        if shape.len() == 1 {
+            cdmp::check_finite("costs", &c).map_err(value_error)?;
+        }
+        cdmp::check_finite("terminal", &term).map_err(value_error)?;
         let success = success.unwrap_or_else(|| vec![false; k]);
         if success.len() != k {
             return Err(bad(format!(

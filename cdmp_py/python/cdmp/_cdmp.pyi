@@ -3,18 +3,19 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from typing import Any, Union
+from typing import Any, TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __version__: str
 
-FloatArray = NDArray[np.float64]
-Limits = tuple[ArrayLike, ArrayLike]
-CouplingFn = Callable[[float, FloatArray, FloatArray], ArrayLike]
-CouplingTerm = Union["ConstantCoupling", "SphereField", "BoxField", CouplingFn]
-CouplingArg = Union[CouplingTerm, Sequence[CouplingTerm], None]
+FloatArray: TypeAlias = NDArray[np.float64]
+Limits: TypeAlias = tuple[ArrayLike, ArrayLike]
+# a Python coupling: (t [s], y [rad], dy [rad/s]) -> joint accelerations [rad/s^2], one per DoF
+CouplingFn: TypeAlias = Callable[[float, FloatArray, FloatArray], ArrayLike]
+CouplingTerm: TypeAlias = ConstantCoupling | SphereField | BoxField | CouplingFn
+CouplingArg: TypeAlias = CouplingTerm | Sequence[CouplingTerm] | None
 
 class Trajectory:
     """A sampled joint-space trajectory."""
