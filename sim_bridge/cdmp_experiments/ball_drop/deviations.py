@@ -146,8 +146,7 @@ def deviations_from_paper(learn: dict[str, Any], robot: dict[str, Any], scene: d
          "ours": f"forcing_scaling = \"{scaling}\"" + (": k = 1, f = sum_j Psi_j w_j / sum_k Psi_k s"
                                                       if scaling == "fixed" else ""),
          "why": "the goal is learned (Eq. 38): with (g - xi_0) every goal update also rescales the learned "
-                "shape, and flips it where a joint's learned goal crosses its start (dmpbbo's default "
-                "is fixed too); the projection M_t is unchanged (the scalar factor cancels in "
+                "shape, and flips it where a joint's learned goal crosses its start; the projection M_t is unchanged (the scalar factor cancels in "
                 "g g^T / g^T g)",
          "effect": "measured by the variant forcing_goal_minus_start (ball_drop_variants.sh)",
          "variant": "forcing_goal_minus_start",
