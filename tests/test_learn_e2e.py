@@ -164,12 +164,14 @@ def test_node_service_learns_and_keeps_serving(processes, cdmp_bin, tmp_path, do
         r = fut.result()
         assert r.success, r.message
         assert len(r.rollout_costs) == 6 and len(r.eval_costs) == 2
-        # the reply fits one datagram (a decimated trajectory, first and last point kept) ...
-        assert 2 <= len(r.trajectory.points) <= 201 and len(r.trajectory.joint_names) == 7
-        # ... and the full learned trajectory is on /cdmp/learned_trajectory (latched)
+        # the reply carries the full learned trajectory (~36 KB: a fragmented reply), the same as
+        # the latched /cdmp/learned_trajectory
+        assert len(r.trajectory.points) == 201 and len(r.trajectory.joint_names) == 7
         c.spin_until(lambda: c.learned, 10.0, "the full learned trajectory")
         full = c.learned[-1]
-        assert len(full.points) == 201 and list(full.points[-1].positions) == list(r.trajectory.points[-1].positions)
+        assert len(full.points) == 201
+        assert [list(p.positions) + list(p.velocities) for p in full.points] == \
+            [list(p.positions) + list(p.velocities) for p in r.trajectory.points]
         assert Path(r.skill_file).exists()
         c.spin_until(lambda: len(c.progress) >= 2, 5.0, "two progress messages")
         assert [m.update for m in c.progress[:2]] == [1, 2] and c.progress[1].rollouts_done == 6

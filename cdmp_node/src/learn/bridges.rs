@@ -4,7 +4,7 @@
 use std::time::Duration;
 
 use anyhow::{anyhow, Context as _, Result};
-use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions};
+use ros2_client::{Context, Node, NodeName, NodeOptions};
 
 use super::transport::RosTransport;
 
@@ -24,8 +24,11 @@ impl RosBridges {
     /// # Errors
     /// DDS errors, bad names.
     pub fn new(domain: u16, name: &str, namespaces: &[String]) -> Result<Self> {
-        let context = Context::with_options(ContextOptions::new().domain_id(domain))
-            .map_err(|e| anyhow!("cannot create the DDS participant on domain {domain}: {e:?}"))?;
+        let (context, discovery) = crate::ros::discovery::context(domain)?;
+        log::info!(
+            "learner's DDS participant on ROS_DOMAIN_ID {domain}: {}",
+            discovery.describe()
+        );
         let mut node = context
             .new_node(
                 NodeName::new("/", name).map_err(|e| anyhow!("node name '{name}': {e:?}"))?,

@@ -24,116 +24,12 @@ use crate::ros::msgs::{
 };
 use cdmp::learning::{parse_noise_mode, LearnRequest, Skill, TaskKind};
 
-/// The full learned trajectory of the last run (latched: reliable, transient local), relative
-/// to the node's namespace (`state::Topics::learned_trajectory` is the resolved name).
-pub const LEARNED_TOPIC: &str = "learned_trajectory";
-
-/// Largest serialized LearnPI2 reply [bytes]. ros2-client 0.12 / RustDDS 0.15 service replies
-/// that need DATA_FRAG fragmentation (above ~1.4 KB) never reach rmw_fastrtps (rclpy) clients
-/// (measured here: a 2 KB reply is lost, 0.3 KB arrives), so the reply carries what fits in one
-/// datagram: the cost histories, and the learned trajectory decimated to as many points as fit
-/// (at least its first and last); the full trajectory goes out on [`LEARNED_TOPIC`] and into the
-/// skill file.
-pub const REPLY_BUDGET: usize = 1300;
-
-/// Conservative CDR size of a string.
-fn cdr_str(s: &str) -> usize {
-    8 + s.len()
-}
-
-/// Conservative CDR size of a sequence of `n` f64.
-fn cdr_f64s(n: usize) -> usize {
-    8 + 8 * n
-}
-
-/// Conservative CDR size of a reply.
-pub fn reply_size(r: &LearnPI2Response) -> usize {
-    let t = &r.trajectory;
-    let points: usize = t
-        .points
-        .iter()
-        .map(|p| {
-            cdr_f64s(p.positions.len())
-                + cdr_f64s(p.velocities.len())
-                + cdr_f64s(p.accelerations.len())
-                + cdr_f64s(p.effort.len())
-                + 8
-        })
-        .sum();
-    8 + cdr_str(&r.message)
-        + cdr_f64s(r.rollout_costs.len())
-        + cdr_f64s(r.eval_costs.len())
-        + 4
-        + 16
-        + cdr_str(&t.header.frame_id)
-        + 4
-        + t.joint_names.iter().map(|n| cdr_str(n)).sum::<usize>()
-        + 4
-        + points
-        + cdr_str(&r.skill_file)
-}
-
-/// Shrinks `r` to at most `budget` bytes: the trajectory keeps positions only, decimated to the
-/// points that fit (first and last always); when even the cost history does not fit, it keeps
-/// its latest entries and the message says so.
-pub fn fit_reply(r: &mut LearnPI2Response, budget: usize) {
-    if reply_size(r) <= budget {
-        return;
-    }
-    let full = std::mem::take(&mut r.trajectory.points);
-    let n = full.len();
-    r.message.push_str(&format!(
-        " (trajectory decimated from {n} points, positions only; full: {LEARNED_TOPIC})"
-    ));
-    let mut shrunk: Vec<_> = full
-        .into_iter()
-        .map(|mut p| {
-            p.velocities.clear();
-            p.accelerations.clear();
-            p.effort.clear();
-            p
-        })
-        .collect();
-    let per_point = shrunk
-        .first()
-        .map_or(0, |p| cdr_f64s(p.positions.len()) + 32);
-    let base = reply_size(r);
-    let room = budget.saturating_sub(base) / per_point.max(1);
-    if n > 0 {
-        let keep = room.clamp(2.min(n), n);
-        let idx: Vec<usize> = if keep >= n {
-            (0..n).collect()
-        } else {
-            (0..keep)
-                .map(|i| (i * (n - 1) + (keep - 1) / 2) / (keep - 1).max(1))
-                .collect()
-        };
-        let mut pts = Vec::with_capacity(idx.len());
-        for (j, &i) in idx.iter().enumerate() {
-            if j == 0 || i != idx[j - 1] {
-                pts.push(std::mem::take(&mut shrunk[i]));
-            }
-        }
-        r.trajectory.points = pts;
-    }
-    if reply_size(r) > budget && !r.rollout_costs.is_empty() {
-        r.message
-            .push_str(" (rollout_costs: the latest only; all in the skill file)");
-    }
-    while reply_size(r) > budget && !r.rollout_costs.is_empty() {
-        let drop = (reply_size(r) - budget)
-            .div_ceil(8)
-            .min(r.rollout_costs.len());
-        r.rollout_costs.drain(..drop);
-    }
-}
-
 /// What the learning thread tells the node.
 pub enum Event {
     /// After every update.
     Progress(LearningProgress),
-    /// The reply to the request `id` (fitted to [`REPLY_BUDGET`]) and the full learned
-    /// trajectory (for [`LEARNED_TOPIC`]).
+    /// The reply to the request `id` (with the full learned trajectory) and that trajectory
+    /// again for the latched `learned_trajectory` topic (`state::Topics::learned_trajectory`).
     Done(
         RmwRequestId,
         Box<LearnPI2Response>,
@@ -324,14 +220,13 @@ impl LearnService {
         let spawned = std::thread::Builder::new()
             .name("cdmp-learn".into())
             .spawn(move || {
-                let (mut resp, full) = match run_job(&cfg, &root, domain, &req, &stop, &tx) {
+                let (resp, full) = match run_job(&cfg, &root, domain, &req, &stop, &tx) {
                     Ok(r) => {
                         let full = r.trajectory.clone();
                         (r, Some(Box::new(full)))
                     }
                     Err(e) => (failure(format!("{e:#}")), None),
                 };
-                fit_reply(&mut resp, REPLY_BUDGET);
                 busy.store(false, Ordering::SeqCst);
                 let _ = tx.send(Event::Done(id, Box::new(resp), full));
             });
@@ -435,60 +330,4 @@ fn run_job(
     let skill = super::learn(&task, &mut eval, req, &path, resume, stop, &mut on_update)?;
     let r = response_of(&skill, &path);
     Ok(r)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::ros::msgs::JointTrajectoryPoint;
-
-    fn reply(n_points: usize, n_costs: usize) -> LearnPI2Response {
-        let names: Vec<String> = (0..7).map(|i| format!("joint_number_{i}")).collect();
-        LearnPI2Response {
-            success: true,
-            message: "12 updates of 5 rollouts; final policy drops the ball in the cup".into(),
-            rollout_costs: (0..n_costs).map(|i| i as f64).collect(),
-            eval_costs: vec![1.0; 12],
-            first_success_rollout: 3,
-            trajectory: JointTrajectory {
-                joint_names: names,
-                points: (0..n_points)
-                    .map(|k| JointTrajectoryPoint {
-                        positions: vec![k as f64; 7],
-                        velocities: vec![0.0; 7],
-                        accelerations: vec![0.0; 7],
-                        ..Default::default()
-                    })
-                    .collect(),
-                ..Default::default()
-            },
-            skill_file: "/work/results/ball_drop/skills/skill_ball_drop_seed1.json".into(),
-        }
-    }
-
-    #[test]
-    fn replies_fit_one_datagram_keeping_the_ends() {
-        let mut r = reply(201, 60);
-        assert!(reply_size(&r) > 10_000);
-        fit_reply(&mut r, REPLY_BUDGET);
-        assert!(reply_size(&r) <= REPLY_BUDGET, "{}", reply_size(&r));
-        assert_eq!(r.rollout_costs.len(), 60);
-        let p = &r.trajectory.points;
-        assert!(p.len() >= 2);
-        assert_eq!(p[0].positions[0], 0.0);
-        assert_eq!(p[p.len() - 1].positions[0], 200.0);
-        assert!(p.iter().all(|q| q.velocities.is_empty()));
-        assert!(r.message.contains("from 201 points"));
-        // a long history keeps its latest entries
-        let mut r = reply(201, 1000);
-        fit_reply(&mut r, REPLY_BUDGET);
-        assert!(reply_size(&r) <= REPLY_BUDGET);
-        assert_eq!(r.rollout_costs.last(), Some(&999.0));
-        assert!(r.message.contains("the latest only"));
-        // a small reply is untouched
-        let mut r = reply(3, 6);
-        let before = r.clone();
-        fit_reply(&mut r, 100_000);
-        assert_eq!(r, before);
-    }
 }

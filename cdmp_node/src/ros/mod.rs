@@ -3,6 +3,7 @@
 
 pub mod args;
 pub mod convert;
+pub mod discovery;
 pub mod msgs;
 pub mod names;
 
