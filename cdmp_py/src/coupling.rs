@@ -18,7 +18,7 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
 
-use crate::{bad, guard, type_name, value_error, vector};
+use crate::{bad, guard, type_name, value_error, vector, ArrayPair};
 
 /// A kinematic chain read from a URDF: the active joints in the order of the joint vector, the
 /// other joints held at `home`, the base link placed at `base_position` [m] turned by `base_yaw`
@@ -105,10 +105,7 @@ impl PyChain {
     }
 
     /// The URDF's limits of the active joints as `(lower, upper)` arrays [rad].
-    fn urdf_limits<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    fn urdf_limits<'py>(&self, py: Python<'py>) -> PyResult<ArrayPair<'py>> {
         let l = self.chain.urdf_limits().map_err(value_error)?;
         Ok((
             PyArray1::from_slice(py, l.lower()),
@@ -220,7 +217,7 @@ pub struct PyBoxField {
 
 fn parse_box(k: usize, item: &Bound<'_, PyAny>) -> PyResult<BoxObstacle> {
     let field = format!("boxes[{k}]");
-    let t = item.cast::<PyTuple>().map(|t| t.clone()).or_else(|_| {
+    let t = item.cast::<PyTuple>().cloned().or_else(|_| {
         item.cast::<PyList>().map(|l| l.to_tuple()).map_err(|_| {
             bad(format!(
                 "{field}: expected (centre, half_extents[, yaw]), got {}",

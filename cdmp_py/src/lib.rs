@@ -19,6 +19,12 @@ pub mod coupling;
 pub mod pi2;
 pub mod primitive;
 
+/// Two arrays, e.g. `(lower, upper)` limits.
+pub type ArrayPair<'py> = (
+    Bound<'py, numpy::PyArray1<f64>>,
+    Bound<'py, numpy::PyArray1<f64>>,
+);
+
 /// The core's error as a Python `ValueError` carrying the core's message.
 pub fn value_error(e: cdmp::CdmpError) -> PyErr {
     PyValueError::new_err(e.to_string())

@@ -14,7 +14,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
 
 use crate::coupling::Couplings;
-use crate::{bad, guard, matrix, type_name, value_error, vector};
+use crate::{bad, guard, matrix, type_name, value_error, vector, ArrayPair};
 
 /// A movement primitive: a DMP or, with limits, a CDMP whose positions (and, with velocity and
 /// acceleration limits, velocities and accelerations) stay inside the limits whatever the
@@ -32,7 +32,7 @@ pub(crate) fn parse_limits(obj: Option<&Bound<'_, PyAny>>, n: usize) -> PyResult
     };
     let pair = obj
         .cast::<PyTuple>()
-        .map(|t| t.clone())
+        .cloned()
         .or_else(|_| obj.cast::<PyList>().map(|l| l.to_tuple()));
     let pair = match pair {
         Ok(t) if t.len() == 2 => t,
@@ -393,10 +393,7 @@ impl PyPrimitive {
 
     /// `(lower, upper)` [rad] of a CDMP, `None` for a plain DMP.
     #[getter]
-    fn limits<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> Option<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    fn limits<'py>(&self, py: Python<'py>) -> Option<ArrayPair<'py>> {
         self.inner
             .limits()
             .map(|l| (array1(py, l.lower()), array1(py, l.upper())))
