@@ -2,7 +2,7 @@
 
 * config/robots/panda.toml and iiwa.toml: a stamped 7-joint trajectory is tracked (joint_states
   reach its end within 1e-3 rad, stay inside the limits, small tracking rms against the
-  reference at the samples' stamps); link distances of the monitored links to an obstacle sent on
+  reference the controller followed, in simulated time from the bridge's reference log); link distances of the monitored links to an obstacle sent on
   cdmp/obstacles are published.
 * config/robots/icub_two_arms.toml: two trajectories on one bridge, the left arm's then the right
   arm's 0.2 s later (two cdmp nodes, one per arm); both arms reach their targets and the left arm
@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from sim_bridge.config import load_robot
+from sim_bridge.reflog import load_reference_log
 from sim_bridge.testing import BridgeProcess, RosClient, private_domain_id
 
 pytest.importorskip("rclpy")
@@ -39,14 +40,14 @@ ROOT = Path(__file__).resolve().parents[2]
 class Rig:
     """A bridge on `config` in namespace `ns` and a client recording joint_states / link distances."""
 
-    def __init__(self, config: str, ns: str) -> None:
+    def __init__(self, config: str, ns: str, bridge_args: list[str] | None = None) -> None:
         self.dom = private_domain_id()
         self.ns = "/" + ns
         self.cfg = load_robot(ROOT / config)
         # marker rules of their own (the default ones), independent of config/node.toml
         rules = Path(tempfile.mkstemp(prefix="marker_rules_", suffix=".toml")[1])
         rules.write_text('[inputs]\nframes = ["world"]\n')
-        self.bridge = BridgeProcess(self.dom, namespace=ns, config=config, extra_args=["--node-config", str(rules)])
+        self.bridge = BridgeProcess(self.dom, namespace=ns, config=config, extra_args=["--node-config", str(rules), *(bridge_args or [])])
         self.c = RosClient(self.dom, f"{ns}_client")
         n = self.c.node
         self.js: list[JointState] = []
@@ -122,32 +123,43 @@ def arm(request):
         rig.close()
 
 
-def test_arm_tracks_a_stamped_trajectory_inside_the_limits(arm) -> None:
-    name, rig = arm
-    cfg = rig.cfg
-    active = list(cfg.active_joints)
-    m = rig.js[-1]
-    assert set(active) <= set(m.name)
-    q0 = rig.q(active)
-    np.testing.assert_allclose(q0, [cfg.home_of(j) for j in active], atol=1e-3)   # the empty scene: home
-    lo = np.array([cfg.limits[j][0] for j in active])
-    hi = np.array([cfg.limits[j][1] for j in active])
-    q1 = np.clip(q0 + np.array([0.4, -0.3, 0.3, 0.35, -0.4, 0.3, 0.5]), lo + 0.05, hi - 0.05)
-    T = 1.5
-    start_ns = time.time_ns() + 500_000_000          # starts 0.5 s from now (the bridge holds until then)
-    rig.pub_traj.publish(_traj(active, q0, q1, T, 31, start_ns))
-    rig.c.wait_for(lambda: np.abs(rig.q(active) - q1).max() < 1e-3
-                   and _t_of(rig.js[-1], start_ns) > T, 15.0, f"{name} joint_states reaching the goal")
-    rig.c.spin_for(0.3)
-    samples = _since(rig.js, start_ns - 300_000_000)
-    assert len(samples) >= 100, len(samples)      # 100 Hz over > 1.8 s
-    Q = np.array([rig.q(active, s) for s in samples])
+@pytest.mark.parametrize("name", ["panda", "iiwa"])
+def test_arm_tracks_a_stamped_trajectory_inside_the_limits(name: str, tmp_path: Path) -> None:
+    """Tracking judged in simulated time, from the bridge's own reference log: what its controller
+    followed at every physics step and the measured joints at that step. Stamps and the wall clock
+    only place the start; a simulation that drops time under load shifts them, not this."""
+    log = tmp_path / "reference.npz"
+    rig = Rig(f"config/robots/{name}.toml", f"rt_{name}", ["--reference-log", str(log)])
+    try:
+        cfg = rig.cfg
+        active = list(cfg.active_joints)
+        assert set(active) <= set(rig.js[-1].name)
+        q0 = rig.q(active)
+        np.testing.assert_allclose(q0, [cfg.home_of(j) for j in active], atol=1e-3)   # the empty scene: home
+        lo = np.array([cfg.limits[j][0] for j in active])
+        hi = np.array([cfg.limits[j][1] for j in active])
+        q1 = np.clip(q0 + np.array([0.4, -0.3, 0.3, 0.35, -0.4, 0.3, 0.5]), lo + 0.05, hi - 0.05)
+        T = 1.5
+        start_ns = time.time_ns() + 500_000_000          # starts 0.5 s from now (the bridge holds until then)
+        rig.pub_traj.publish(_traj(active, q0, q1, T, 31, start_ns))
+        rig.c.wait_for(lambda: np.abs(rig.q(active) - q1).max() < 1e-3
+                       and _t_of(rig.js[-1], start_ns) > T + 0.2, 60.0, f"{name} joint_states reaching the goal")
+    finally:
+        rig.close()
+    ref = load_reference_log(log)
+    [ev] = [e for e in ref.events if e.stamp_ns == start_ns]
+    assert ev.accepted, ev.message
+    # the motion and 0.2 s after it, in simulated time
+    k = (ref.t >= ev.t_start) & (ref.t <= ev.t_start + T + 0.2)
+    assert k.sum() >= 1000 * (T + 0.2) * 0.99, int(k.sum())       # every 1 kHz physics step
+    t = ref.t[k] - ev.t_start
+    # the controller followed the trajectory's own motion (a quintic through min-jerk samples)
+    np.testing.assert_allclose(ref.q_ref[k], _min_jerk(q0, q1, T, t)[0], atol=1e-5)
+    Q = ref.q[k]
     assert (Q >= lo).all() and (Q <= hi).all(), "a joint left its limits"
-    t = np.array([_t_of(s, start_ns) for s in samples])
-    ref = _min_jerk(q0, q1, T, t)[0]
-    err = Q - ref
+    err = Q - ref.q_ref[k]
     rms = float(np.sqrt(np.mean(err ** 2)))
-    print(f"{name}: tracking rms {rms:.2e} rad, max {np.abs(err).max():.2e} rad over {len(samples)} samples")
+    print(f"{name}: tracking rms {rms:.2e} rad, max {np.abs(err).max():.2e} rad over {len(t)} steps")
     assert rms < 2e-4, rms                          # measured ~2e-5 (computed torque at 1 kHz)
     assert float(np.abs(err).max()) < 1e-3
     np.testing.assert_allclose(Q[-1], q1, atol=1e-3)
