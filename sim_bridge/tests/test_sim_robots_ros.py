@@ -2,8 +2,8 @@
 
 * config/robots/panda.toml and iiwa.toml: a stamped 7-joint trajectory is tracked (joint_states
   reach its end within 1e-3 rad, stay inside the limits, small tracking rms against the
-  reference the controller followed, in simulated time from the bridge's reference log); link distances of the monitored links to an obstacle sent on
-  cdmp/obstacles are published.
+  reference the controller followed, in simulated time: the bridge's reference log); link
+  distances of the monitored links to an obstacle sent on cdmp/obstacles are published.
 * config/robots/icub_two_arms.toml: two trajectories on one bridge, the left arm's then the right
   arm's 0.2 s later (two cdmp nodes, one per arm); both arms reach their targets and the left arm
   moves as it does alone (max deviation < 1e-3 rad).
@@ -47,7 +47,8 @@ class Rig:
         # marker rules of their own (the default ones), independent of config/node.toml
         rules = Path(tempfile.mkstemp(prefix="marker_rules_", suffix=".toml")[1])
         rules.write_text('[inputs]\nframes = ["world"]\n')
-        self.bridge = BridgeProcess(self.dom, namespace=ns, config=config, extra_args=["--node-config", str(rules), *(bridge_args or [])])
+        args = ["--node-config", str(rules), *(bridge_args or [])]
+        self.bridge = BridgeProcess(self.dom, namespace=ns, config=config, extra_args=args)
         self.c = RosClient(self.dom, f"{ns}_client")
         n = self.c.node
         self.js: list[JointState] = []
