@@ -60,9 +60,13 @@ def add_paper_comparison(summary: dict[str, Any], runs: list[Skill], learn: dict
     devs = deviations_from_paper(learn, robot, scene, runs, summary)
     if a.variants is not None and a.variants.exists():
         rows = {r["variant"]: r for r in json.loads(a.variants.read_text())}
+        # without a default row in the file, this run's own figures (compare only equal seeds)
+        own = {"variant": "this run", "seeds": summary["seeds"], **{k: summary.get(k) for k in (
+            "runs", "first_success_rollouts", "first_success_rollouts_median", "final_success_rate",
+            "final_cost_mean", "torso_pitch_min", "torso_pitch_max")}}
         for d in devs:
             if d.get("variant") in rows:
-                d["variant_result"] = {"default": rows.get("default"), d["variant"]: rows[d["variant"]]}
+                d["variant_result"] = {"default": rows.get("default", own), d["variant"]: rows[d["variant"]]}
     summary["deviations_from_paper"] = devs
 
 

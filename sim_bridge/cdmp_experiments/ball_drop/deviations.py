@@ -146,9 +146,10 @@ def deviations_from_paper(learn: dict[str, Any], robot: dict[str, Any], scene: d
          "ours": f"forcing_scaling = \"{scaling}\"" + (": k = 1, f = sum_j Psi_j w_j / sum_k Psi_k s"
                                                       if scaling == "fixed" else ""),
          "why": "the goal is learned (Eq. 38): with (g - xi_0) every goal update also rescales the learned "
-                "shape, and flips it where a joint's learned goal crosses its start; the projection M_t is unchanged (the scalar factor cancels in "
-                "g g^T / g^T g)",
-         "effect": "measured by the variant forcing_goal_minus_start (ball_drop_variants.sh)",
+                "shape, and flips it where a joint's learned goal crosses its start; the projection M_t is "
+                "unchanged (the scalar factor cancels in g g^T / g^T g)",
+         "effect": "measured by the variant forcing_goal_minus_start of ball_drop_variants.sh (attached as "
+                   "variant_result with --variants)",
          "variant": "forcing_goal_minus_start",
          "where": "cdmp/src/dmp/mod.rs ForcingScaling, config/learn.toml [ball_drop] forcing_scaling"},
         {"what": "PI²'s parameters in state units, which also reweights Eq. 40's g_N Theta^T Theta",
