@@ -82,7 +82,8 @@ if [ "${CDMP_SKIP_CARGO:-0}" != 1 ] && [ -f "$root/cdmp_py/pyproject.toml" ]; th
     "$venv/bin/python" -m pip install -q "maturin==1.16.0"
     rm -rf "$build/wheels"
     "$venv/bin/maturin" build --release --quiet -m cdmp_py/Cargo.toml --target-dir "$root/target/maturin" \
-      -i "$venv/bin/python" --out "$build/wheels" >/dev/null
+      -i "$venv/bin/python" --out "$build/wheels" >"$build/maturin.log" 2>&1 \
+      || { cat "$build/maturin.log" >&2; echo "[setup] maturin build of cdmp_py failed" >&2; exit 1; }
     "$venv/bin/python" -m pip install -q --force-reinstall --no-deps "$build/wheels"/cdmp-*.whl
     echo "$py_want" > "$py_stamp"
   fi
