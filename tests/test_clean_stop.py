@@ -9,23 +9,25 @@ from __future__ import annotations
 
 import os
 import signal
+from typing import Any
 
 import pytest
 
-from node_helpers import start_node
 from sim_bridge.testing import wait_for
+
+from node_helpers import start_node
 
 cdmp_client = pytest.importorskip("sim_bridge.client", reason="rclpy missing: source launch_scripts/env.sh")
 
 CYCLES = int(os.environ.get("CDMP_CLEAN_STOP_CYCLES", "10"))
 
 
-def node_in_graph(client: cdmp_client.CdmpClient) -> bool:
+def node_in_graph(client: Any) -> bool:
     """Whether the client's graph holds the node /cdmp/cdmp (config/node.toml)."""
     return ("cdmp", "/cdmp") in client.node.get_node_names_and_namespaces()
 
 
-def answered(client: cdmp_client.CdmpClient) -> bool:
+def answered(client: Any) -> bool:
     """Whether the node answers a goal now (a refusal is an answer): it has matched the client."""
     st = client.wait_status(client.publish_goal(["no_such_joint"], [0.0]), timeout=1.0)
     return st is not None

@@ -13,18 +13,19 @@ from typing import Any
 
 import pytest
 
-from node_helpers import check_trajectory, node_config, ready_client, start_node
 from sim_bridge.testing import wait_for
+
+from node_helpers import check_trajectory, node_config, ready_client, start_node
 
 rclpy = pytest.importorskip("rclpy", reason="rclpy missing: source launch_scripts/env.sh")
 pytest.importorskip("cdmp_msgs")
 
+from cdmp_msgs.srv import LearnPI2  # noqa: E402
 from rcl_interfaces.srv import GetParameters, ListParameters  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
-
-from cdmp_msgs.srv import LearnPI2  # noqa: E402
-from sim_bridge.client import CdmpClient  # noqa: E402
 from test_learn_e2e import learn_config, start_bridge, wait_bridge_up  # noqa: E402
+
+from sim_bridge.client import CdmpClient  # noqa: E402
 
 NODE = "/cdmp/cdmp"  # the node's name in config/node.toml
 
@@ -87,7 +88,7 @@ def test_fragmented_parameter_replies_reach_rclpy(processes, cdmp_bin, tmp_path,
         size = len(serialize_message(reply))
         assert size > (64 * 1024 if n == 2000 else 1500), size
         # a repeated name has the same value every time (no fragment lost or misplaced)
-        first = {}
+        first: dict[str, Any] = {}
         for name, value in zip(req.names, reply.values):
             assert first.setdefault(name, value) == value, name
         assert all(v.type != 0 for v in first.values()), "a declared parameter came back NOT_SET"

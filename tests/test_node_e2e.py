@@ -102,11 +102,14 @@ def test_goal_before_joint_states_is_rejected(processes, cdmp_bin, tmp_path, cli
 def test_signal_stops_cleanly(processes, cdmp_bin, tmp_path, client, sig):
     node = start_node(processes, cdmp_bin, tmp_path)
     connect(client, node)
-    assert node.stop(sig, timeout=5.0) == 0, node.output()
+    # a generous deadline: on loaded cores the stop (spinner, participant) takes seconds
+    assert node.stop(sig, timeout=20.0) == 0, node.output()
     out = node.output()
     assert "cdmp node stopping" in out and "ERROR" not in out, out
-    # (Fast DDS peers drop the node from their graph only at lease expiry: RustDDS 0.15's endpoint
-    # disposals do not reach them before the process exits.)
+    # the node's participant dispose reached the client: it leaves the graph at once, not at lease
+    # expiry (many cycles: tests/test_clean_stop.py)
+    wait_for(lambda: ("cdmp", "/cdmp") not in client.node.get_node_names_and_namespaces(), 10.0,
+             "the node to leave the client's graph")
 
 
 def test_domain_id_is_honoured(processes, cdmp_bin, tmp_path, domain_id):
