@@ -5,17 +5,19 @@
 # an obstacle and the paper's Cartesian reaching goal, printing the node's answer to each.
 # Usage: launch_scripts/node_demo.sh [--online]   (needs launch_scripts/setup.sh done)
 #        launch_scripts/node_demo.sh --robot panda|iiwa --out DIR [--mode online|plan]
-#          another URDF arm (config/robots/<robot>.toml, config/nodes/<robot>.toml): a joint goal, a
-#          Cartesian goal, an obstacle (with the link field off, then on) and new limits, every
-#          trajectory checked; writes DIR/summary.json (ee_error_m, ...) and DIR/snapshot.png
-#          (launch_scripts/robot_demo.py)
+#        launch_scripts/node_demo.sh --robot-config PATH --node-config PATH --out DIR [--mode ...]
+#          any URDF arm: a shipped one (config/robots/<robot>.toml, config/nodes/<robot>.toml) or
+#          yours (the two files of docs/robots.md): a joint goal, a Cartesian goal, an obstacle
+#          (with the link field off, then on) and new limits, every trajectory checked; writes
+#          DIR/summary.json (ee_error_m, ...) and DIR/snapshot.png (launch_scripts/robot_demo.py);
+#          a config mistake: one line naming its key, exit code 2
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 # shellcheck source=/dev/null
 source "$here/env.sh"
 cd "$CDMP_ROOT"
 for a in "$@"; do
-  if [ "$a" = "--robot" ]; then
+  if [ "$a" = "--robot" ] || [ "$a" = "--robot-config" ] || [ "$a" = "--node-config" ]; then
     "$here/setup.sh" >/dev/null
     exec "$CDMP_VENV/bin/python" "$here/robot_demo.py" "$@"
   fi

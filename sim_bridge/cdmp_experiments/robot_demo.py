@@ -1,22 +1,27 @@
-"""The cdmp node on another URDF arm, end to end in the simulator (`node_demo.sh --robot panda|iiwa`).
+"""The cdmp node on any URDF arm, end to end in the simulator:
+`node_demo.sh --robot NAME` (a shipped robot: config/robots/NAME.toml, config/nodes/NAME.toml) or
+`node_demo.sh --robot-config PATH --node-config PATH` (your own arm, docs/robots.md).
 
-Starts the sim bridge with `config/robots/<robot>.toml` (scene "empty") and the node with
-`config/nodes/<robot>.toml` on a private ROS_DOMAIN_ID, then, as a ROS user would:
+Checks both configs first (each mistake one line naming its key), then starts the sim bridge with
+the robot config (scene "empty") and the node with the node config on a private ROS_DOMAIN_ID,
+and, as a ROS user would:
 
-1. a joint goal (all 7 joints);
+1. a joint goal (every active joint);
 2. a Cartesian goal on /cdmp/goal_point (solved by the node's IK inside the limits); the measured
    end-effector error is `ee_error_m`;
-3. an obstacle (/cdmp/obstacles, also taken by the bridge): a box placed where the plain plan of the
-   next goal passes `--obstacle-clearance` from it (computed here in a kinematic copy of the scene),
-   the goal planned once with the link field off (`kinematics.link_field_factor` = 0, set over the
-   parameter service: the contrast) and once with it on;
-4. new limits narrowing joint 1, a goal outside them (refused) and one inside.
+3. an obstacle (/cdmp/obstacles, also taken by the bridge): a box beside the monitored link with
+   the most null-space mobility (or `[demo] obstacle_link` of the robot config; the rule:
+   cdmp_experiments.robot_demo_scene), placed where the plain plan of the next goal passes
+   `--obstacle-clearance` from it (computed here in a kinematic copy of the scene); the goal planned
+   once with the link field off (`kinematics.link_field_factor` = 0, set over the parameter
+   service: the contrast) and once with it on;
+4. new limits narrowing the first joint, a goal outside them (refused) and one inside.
 
 Every trajectory received is checked (joint names, finite values, inside the URDF limits and the
 active ones, velocity limits between points, the joint_trajectory_controller rules) and the
 measured joint states and link distances are recorded. Writes `DIR/summary.json`,
-`DIR/trajectories.json` and `DIR/snapshot.png` (pybullet's renderer, at the Cartesian goal, with
-the obstacle).
+`DIR/trajectories.json` and `DIR/snapshot.png` (pybullet's renderer, the camera framed on the
+bounding box of the arm's postures, the box and the Cartesian goal).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import argparse
 import json
 import math
 import os
+import sys
 import threading
 import time
 import tomllib
@@ -35,15 +41,13 @@ from typing import Any
 
 import numpy as np
 
-from sim_bridge.config import ObstacleSpec, RobotConfig, load_robot, repo_root
+from cdmp_experiments.robot_demo_scene import CARTESIAN_STEP, JOINT_GOAL_STEP, place_box, posture
+from sim_bridge.config import ConfigError, ObstacleSpec, RobotConfig, load_robot, repo_root
 from sim_bridge.robots import urdf_limits
 from sim_bridge.testing import Processes, bridge_argv, new_domain_id, ros_env_for, wait_for
 from sim_bridge.trajchecks import trajectory_violations
 
 ROOT = repo_root()
-CAMERA: dict[str, dict[str, Any]] = {
-    "panda": dict(target=(0.35, 0.0, 0.35), distance=1.6, yaw=50.0, pitch=-25.0),
-    "iiwa": dict(target=(0.35, 0.0, 0.5), distance=1.9, yaw=50.0, pitch=-25.0)}
 
 
 def log(msg: str) -> None:
@@ -91,11 +95,11 @@ class Recorder:
 def planning_limits(robot_toml: Path, cfg: RobotConfig, joints: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The URDF's position limits of `joints` and the velocity limits the node plans with
     (`[kinematic_limits]`: velocity.<joint>, else the URDF's below the placeholder, else the default)."""
-    kin = tomllib.loads(robot_toml.read_text())["kinematic_limits"]
+    kin = tomllib.loads(robot_toml.read_text()).get("kinematic_limits", {})   # none: positions only
     lo, hi, urdf_v = urdf_limits(cfg.urdf, joints)
     v = []
     for j, uv in zip(joints, urdf_v):
-        dflt = uv if uv < kin.get("urdf_velocity_placeholder", 1000.0) else kin["default_velocity"]
+        dflt = uv if uv < kin.get("urdf_velocity_placeholder", 1000.0) else kin.get("default_velocity", math.inf)
         v.append(float(kin.get("velocity", {}).get(j, dflt)))
     return lo, hi, np.array(v)
 
@@ -109,43 +113,6 @@ def last_status_float(statuses: list[Any], key: str) -> float | None:
             except ValueError:
                 return None
     return None
-
-
-def place_box(sim: Any, cfg: RobotConfig, q_start: np.ndarray, q_goal: np.ndarray, clearance: float) -> ObstacleSpec:
-    """A 6 cm box whose nearest face is `clearance` from the monitored links along the plain plan
-    (the straight joint-space line the planner imitates, checked every 2 %), beside the link that
-    comes closest to a point 10 cm off the path's midpoint posture."""
-    pl = sim.plant
-    q_mid = 0.5 * (q_start + q_goal)
-    pl.reset(pl.full_from_active(q_mid))
-    # the forearm-ish monitored link at mid path, pushed sideways (horizontally, away from the base)
-    link = cfg.monitored_links[len(cfg.monitored_links) // 2]
-    p = np.asarray(pl.link_pose(pl.link_index[link])[0])
-    d = np.array([p[0], p[1], 0.0])
-    d = d / (np.linalg.norm(d) + 1e-12)
-    size = (0.06, 0.06, 0.06)
-
-    def clearance_at(offset: float) -> float:
-        sim.scene.delete_all()
-        spec = ObstacleSpec(id="demo/1", shape="box", size=size, position=tuple((p + offset * d).tolist()))
-        sim.scene.add_obstacle(spec)
-        best = math.inf
-        for s in np.linspace(0.0, 1.0, 51):
-            sm = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
-            pl.reset(pl.full_from_active(q_start + sm * (q_goal - q_start)))
-            best = min(best, sim.scene.min_link_distance([pl.link_index[l] for l in cfg.monitored_links], 1.0))
-        return best
-
-    lo, hi = 0.0, 0.5
-    for _ in range(30):  # bisection on the offset: clearance grows with it
-        mid = 0.5 * (lo + hi)
-        if clearance_at(mid) < clearance:
-            lo = mid
-        else:
-            hi = mid
-    clearance_at(hi)
-    sim.scene.delete_all()
-    return ObstacleSpec(id="demo/1", shape="box", size=size, position=tuple((p + hi * d).tolist()))
 
 
 @dataclass
@@ -277,17 +244,78 @@ def new_limits(demo: Demo, summary: dict[str, Any]) -> None:
     demo.goal("goal inside the new limits", lambda: client.publish_goal([j1], [hi - 0.05]))
 
 
-def run(robot: str, out: Path, mode: str, clearance: float) -> int:
-    """The demo on ``robot`` ("panda" | "iiwa"); writes ``out``/summary.json, trajectories.json,
-    snapshot.png; 0 when the end effector, the checks and the refusal came out right."""
+def capsule_links(node_toml: Path) -> list[str]:
+    """The links of the node config's `[[kinematics.capsules]]`: in plan mode the link field acts on
+    these only."""
+    kin = tomllib.loads(node_toml.read_text()).get("kinematics", {})
+    return [str(c.get("link")) for c in kin.get("capsules", [])]
+
+
+def shipped_robots() -> list[str]:
+    """Robots with both config/robots/NAME.toml and config/nodes/NAME.toml."""
+    return sorted(p.stem for p in (ROOT / "config" / "robots").glob("*.toml")
+                  if (ROOT / "config" / "nodes" / p.name).is_file())
+
+
+def resolve_configs(robot: str | None, robot_config: Path | None, node_config: Path | None) -> tuple[Path, Path]:
+    """The robot and node configs of the command line: a shipped robot's pair, or the user's; the
+    node config's `kinematics.robot` must be the robot config (ConfigError naming the key)."""
+    if robot is not None:
+        if robot_config is not None or node_config is not None:
+            raise ConfigError("--robot NAME takes no --robot-config/--node-config (give those two instead)")
+        if robot not in shipped_robots():
+            raise ConfigError(f"--robot {robot!r}: not a shipped robot ({', '.join(shipped_robots())}); for your own "
+                              "arm give --robot-config PATH --node-config PATH (docs/robots.md)")
+        return ROOT / "config" / "robots" / f"{robot}.toml", ROOT / "config" / "nodes" / f"{robot}.toml"
+    if node_config is None:
+        raise ConfigError("give --robot NAME, or --node-config PATH (with --robot-config PATH)")
+    node_config = node_config.resolve()
+    try:
+        kin = tomllib.loads(node_config.read_text()).get("kinematics")
+    except FileNotFoundError:
+        raise ConfigError(f"--node-config {node_config}: no such file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"--node-config {node_config}: not valid TOML: {e}") from None
+    if not isinstance(kin, dict) or not isinstance(kin.get("robot"), str):
+        raise ConfigError(f"{node_config}: kinematics.robot must name the robot config (the demo needs the "
+                          "node's kinematics: Cartesian goals, the link field)")
+    named = Path(kin["robot"])
+    named = (named if named.is_absolute() else node_config.parent / named).resolve()
+    if robot_config is None:
+        return named, node_config
+    if robot_config.resolve() != named:
+        raise ConfigError(f"{node_config}: kinematics.robot = {kin['robot']!r} is {named}, not --robot-config "
+                          f"{robot_config.resolve()}: the node and the bridge must run the same robot")
+    return named, node_config
+
+
+def snapshot_png(sim: Any, path: Path, box: ObstacleSpec, target: np.ndarray, shown: np.ndarray) -> dict[str, Any]:
+    """The kinematic copy at posture ``shown`` with the box and the Cartesian goal (green) to
+    ``path``; the camera framed on the bounding box of the arm (its link AABBs), the box and the
+    goal. Returns the camera."""
+    from sim_bridge.snapshot import bounding_box, framing, render, write_png
+
+    pl = sim.plant
+    sim.scene.add_obstacle(box)
+    t = target.tolist()
+    sim.scene.add_obstacle(ObstacleSpec(id="demo/goal", shape="sphere", size=(0.03, 0.03, 0.03),
+                                        position=(t[0], t[1], t[2]), color=(0.1, 0.8, 0.2, 1.0)))
+    pl.reset(pl.full_from_active(shown))
+    lo, hi = bounding_box(pl.cid, [pl.robot, *sim.scene.obstacles.values()])
+    cam = framing(lo, hi)
+    write_png(path, render(pl.cid, **cam))
+    return {**cam, "bounding_box_m": [lo.round(4).tolist(), hi.round(4).tolist()]}
+
+
+def run(robot_toml: Path, node_toml: Path, out: Path, mode: str, clearance: float) -> int:
+    """The demo on the robot of ``robot_toml`` planned by the node of ``node_toml``; writes
+    ``out``/summary.json, trajectories.json, snapshot.png; 0 when the end effector, the checks and
+    the refusal came out right."""
     from sim_bridge.client import CdmpClient, Params
     from sim_bridge.rollout import Simulation
-    from sim_bridge.snapshot import render, write_png
 
     out.mkdir(parents=True, exist_ok=True)
-    robot_toml = ROOT / "config" / "robots" / f"{robot}.toml"
-    node_toml = ROOT / "config" / "nodes" / f"{robot}.toml"
-    cfg = load_robot(robot_toml)
+    cfg = load_robot(robot_toml)   # prepares a generated URDF; ConfigError names the key
     joints = list(cfg.active_joints)
     lower = np.array([cfg.limits[j][0] for j in joints])
     upper = np.array([cfg.limits[j][1] for j in joints])
@@ -297,7 +325,9 @@ def run(robot: str, out: Path, mode: str, clearance: float) -> int:
     domain = int(os.environ.get("ROS_DOMAIN_ID", new_domain_id()))
     env = ros_env_for(domain)
     procs = Processes(out, env)
-    summary: dict[str, Any] = {"robot": robot, "mode": mode, "ros_domain_id": domain, "joints": joints}
+    summary: dict[str, Any] = {"robot": cfg.model, "robot_config": str(robot_toml), "node_config": str(node_toml),
+                               "mode": mode, "ros_domain_id": domain, "joints": joints,
+                               "robot_config_notes": list(cfg.notes)}
     demo: Demo | None = None
     kin_sim = Simulation(cfg)  # a kinematic copy: FK, obstacle placement, the snapshot
     pl = kin_sim.plant
@@ -308,39 +338,46 @@ def run(robot: str, out: Path, mode: str, clearance: float) -> int:
     cbin = os.environ.get("CDMP_BIN", str(ROOT / "target" / "release" / "cdmp"))
     client = None
     try:
-        log(f"ROS_DOMAIN_ID={domain}; bridge {robot_toml.name}, node {node_toml.name}; logs in {out}")
+        log(f"ROS_DOMAIN_ID={domain}; bridge {robot_toml}, node {node_toml}; logs in {out}")
         bridge = procs.start("bridge", bridge_argv(config=str(robot_toml)))
         node = procs.start("node", [cbin, "node", "--config", str(node_toml), "--ros-args", "-p", f"node.mode:={mode}"])
         rec = Recorder(joints)
         client = CdmpClient(domain_id=domain, name="robot_demo", setup=rec.subscribe)
-        if not client.wait_connected(timeout=60.0) or not client.wait_ready(timeout=60.0):
-            raise RuntimeError("the node or the bridge did not come up\n" + node.output() + bridge.output())
+        deadline = time.monotonic() + 90.0
+        while not client.wait_connected(timeout=1.0):
+            for p in (node, bridge):
+                if not p.alive():
+                    raise RuntimeError(f"the {p.name} stopped: {p.output().strip().splitlines()[-1:]}")
+            if time.monotonic() > deadline:
+                raise RuntimeError("the node or the bridge did not come up\n" + node.output() + bridge.output())
+        if not client.wait_ready(timeout=60.0):
+            raise RuntimeError("the node did not get the bridge's /joint_states\n" + node.output() + bridge.output())
         wait_for(lambda: rec.q is not None, 30.0, "/joint_states of the bridge")
         params = Params(client, "/cdmp/cdmp")
         demo = Demo(client, rec, joints, mode, Limits(lower.copy(), upper.copy(), vmax, urdf_lower, urdf_upper))
         # 1. a joint goal
-        qj = np.clip(home + np.array([0.6, 0.3, -0.4, 0.35, 0.3, -0.3, 0.5]), lower + 0.05, upper - 0.05)
+        qj = posture(home, lower, upper, JOINT_GOAL_STEP)
         demo.goal("joint goal", lambda: client.publish_goal(joints, qj.tolist()))
         # 2. a Cartesian goal: a point the arm reaches at a posture inside the limits
-        qc = np.clip(home + np.array([-0.5, 0.25, 0.3, 0.3, -0.2, -0.2, 0.0]), lower + 0.05, upper - 0.05)
+        qc = posture(home, lower, upper, CARTESIAN_STEP)
         target = fk(qc)
         cartesian_goal(demo, target, fk, summary)
         # 3. an obstacle near the plain path of the next goal, and the contrast without the field
         q_start = rec.positions()
         q_goal = qj
-        box = place_box(kin_sim, cfg, q_start, q_goal, clearance)
+        influence = float(tomllib.loads(robot_toml.read_text()).get("coupling", {}).get("link_influence_m", 0.01))
+        placed = place_box(kin_sim, cfg, q_start, q_goal, clearance,
+                           capsule_links(node_toml) if mode == "plan" else None, influence)
+        box = placed.box
+        log(f"obstacle beside {placed.link} ({placed.rule}); closest link on the plain path: {placed.closest_link}")
         summary["obstacle"] = {"centre_m": box.position, "size_m": box.size,
-                               "plain_path_clearance_m_in_kinematic_copy": clearance}
+                               "plain_path_clearance_m_in_kinematic_copy": clearance, **placed.summary()}
         res, closest = obstacle_contrast(demo, params, box, q_start, q_goal)
         summary["obstacle"].update(res)
         # the snapshot: the coupled pass at its closest approach to the box; the Cartesian goal in green
-        kin_sim.scene.add_obstacle(box)
-        t = target.tolist()
-        kin_sim.scene.add_obstacle(ObstacleSpec(id="demo/goal", shape="sphere", size=(0.03, 0.03, 0.03),
-                                                position=(t[0], t[1], t[2]), color=(0.1, 0.8, 0.2, 1.0)))
         q_snap = closest.get("coupled")
-        pl.reset(pl.full_from_active(q_goal if q_snap is None else q_snap))
-        write_png(out / "snapshot.png", render(pl.cid, **CAMERA[robot]))
+        summary["snapshot_camera"] = snapshot_png(kin_sim, out / "snapshot.png", box, target,
+                                                  q_goal if q_snap is None else q_snap)
         # 4. new limits on joint 1
         new_limits(demo, summary)
         summary["trajectories_checked"] = sum(r.get("trajectories", 0) for r in demo.records)
@@ -366,13 +403,22 @@ def run(robot: str, out: Path, mode: str, clearance: float) -> int:
 def main(argv: list[str] | None = None) -> int:
     """robot_demo.py's command line."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--robot", choices=["panda", "iiwa"], required=True)
+    ap.add_argument("--robot", default=None, help=f"a shipped robot: {', '.join(shipped_robots())}")
+    ap.add_argument("--robot-config", type=Path, default=None,
+                    help="your robot config (default: the node config's kinematics.robot)")
+    ap.add_argument("--node-config", type=Path, default=None, help="your node config ([kinematics] robot = ...)")
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--mode", choices=["online", "plan"], default="online",
                     help="online (default): the link coupling from the bridge's measured link distances; "
-                         "plan: from the capsule model of config/nodes/<robot>.toml")
+                         "plan: from the capsule model of the node config ([[kinematics.capsules]])")
     ap.add_argument("--obstacle-clearance", type=float, default=-0.01,
                     help="signed distance [m] of the closest link from the box along the straight joint-space "
                          "line of the plain plan, in the kinematic copy (default -0.01: 1 cm inside it)")
     a = ap.parse_args(argv)
-    return run(a.robot, a.out, a.mode, a.obstacle_clearance)
+    try:
+        robot_toml, node_toml = resolve_configs(a.robot, a.robot_config, a.node_config)
+        load_robot(robot_toml)   # the robot config's mistakes before anything starts
+        return run(robot_toml, node_toml, a.out, a.mode, a.obstacle_clearance)
+    except ConfigError as e:
+        print(f"robot_demo: {e}", file=sys.stderr)
+        return 2

@@ -8,9 +8,10 @@ root), else the parent of the folder holding the file (the rule of the Rust node
 
 from __future__ import annotations
 
+import logging
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +66,8 @@ class RobotConfig:
     distance_max: float = 0.5          # [m] getClosestPoints search radius for published distances
     root: Path = field(default_factory=repo_root)
     base_link: str = "root_link"       # the link placed at base_position / base_yaw
+    demo_obstacle_link: str | None = None  # [demo] obstacle_link: where node_demo.sh puts its box
+    notes: tuple[str, ...] = ()        # what the checks against the URDF clipped (check_robot)
 
     def home_of(self, joint: str) -> float:
         return float(self.home.get(joint, 0.0))
@@ -75,21 +78,21 @@ class RobotConfig:
 
 
 def urdf_joint_limits(urdf: Path, names: tuple[str, ...] | list[str]) -> dict[str, tuple[float, float]]:
-    """`<limit lower upper>` of the joints `names` in `urdf` (those it has), exactly as written."""
-    import xml.etree.ElementTree as ET
+    """`<limit lower upper>` of the revolute and prismatic joints `names` in `urdf` (those it has),
+    exactly as written (only the `<joint>` children of `<robot>`: not a `<transmission>`'s)."""
+    from .urdf import read_urdf
 
-    out: dict[str, tuple[float, float]] = {}
-    for j in ET.parse(urdf).getroot().iter("joint"):
-        lim, name = j.find("limit"), j.get("name")
-        if name is not None and name in names and lim is not None and "lower" in lim.attrib and "upper" in lim.attrib:
-            out[name] = (float(lim.attrib["lower"]), float(lim.attrib["upper"]))
-    return out
+    return {j.name: (j.lower, j.upper) for j in read_urdf(urdf).joints.values()
+            if j.name in names and j.type in ("revolute", "prismatic")}
 
 
 def active_limits(urdf: Path, active: tuple[str, ...] | list[str],
-                  configured: dict[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+                  configured: dict[str, tuple[float, float]],
+                  notes: list[str] | None = None) -> dict[str, tuple[float, float]]:
     """The CDMP limits of the active joints: the URDF's, which `configured` ([limits] of
-    robot.toml) may only narrow (the rule of the Rust core's `RobotConfig::active_limits`)."""
+    robot.toml) may only narrow (the rule of the Rust node's `paths::load_chain`): a configured
+    limit wider than the URDF's is clipped to it, with a note in `notes` naming the key, the joint
+    and both values."""
     urdf_lim = urdf_joint_limits(urdf, active) if urdf.exists() else {}
     out = dict(configured)
     for j in active:
@@ -99,18 +102,98 @@ def active_limits(urdf: Path, active: tuple[str, ...] | list[str],
             continue
         out[j] = u if c is None else (max(c[0], u[0]), min(c[1], u[1]))
         if not out[j][0] < out[j][1]:
-            raise ConfigError(f"limits.{j} = {c} lies outside the URDF limits {u}")
+            raise ConfigError(f"limits.{j} = {list(c or ())} lies outside the URDF's limits {list(u)} of {j}")
+        if c is not None and (c[0] < u[0] or c[1] > u[1]) and notes is not None:
+            notes.append(f"limits.{j} = {list(c)} is wider than the URDF's limits {list(u)} of {j}: "
+                         f"clipped to {list(out[j])}")
     return out
+
+
+def check_robot(cfg: RobotConfig, doc: dict[str, Any]) -> list[str]:
+    """Every name of the robot config `cfg` (raw TOML `doc`) checked against its URDF, the rules
+    of the Rust node's `paths::load_chain`: raise ConfigError naming the key and the value of the
+    first mistake; return the notes (limits wider than the URDF's, clipped).
+
+    The URDF must load; `robot.base_link`, `robot.end_effector`, `robot.monitored_links[i]` are
+    links of it; `robot.active_joints[i]` revolute or prismatic joints (not fixed, not mimic, not
+    continuous: the CDMP needs finite position limits) with limits that are an interval;
+    `robot.end_effector` is moved by at least one active joint and `robot.base_link` by none;
+    `home.<joint>` names joints of the URDF; `limits.<joint>`, `kinematic_limits.velocity.<joint>`
+    and `kinematic_limits.acceleration.<joint>` active joints."""
+    from .urdf import MOVABLE, UrdfError, read_urdf
+
+    try:
+        u = read_urdf(cfg.urdf)
+    except FileNotFoundError:
+        raise ConfigError(f"robot.urdf = {cfg.urdf}: no such file") from None
+    except UrdfError as e:
+        raise ConfigError(f"robot.urdf = {cfg.urdf}: not a URDF that loads: {e}") from None
+    src = cfg.urdf
+    links = set(u.links)
+    if cfg.base_link not in links:
+        raise ConfigError(f"robot.base_link = {cfg.base_link!r}: no such link in {src}")
+    for i, j in enumerate(cfg.active_joints):
+        key = f"robot.active_joints[{i}] = {j!r}"
+        jt = u.joints.get(j)
+        if jt is None:
+            raise ConfigError(f"{key}: no such joint in {src} (its movable joints: {', '.join(u.movable())})")
+        if jt.type not in MOVABLE:
+            raise ConfigError(f"{key} is a {jt.type} joint in {src}: only revolute and prismatic joints can be active")
+        if jt.type == "continuous":
+            raise ConfigError(f"{key} is a continuous joint in {src} (no position limits): the CDMP bounds every "
+                              "active joint; leave it out of robot.active_joints (held at its [home] value) or "
+                              "give it limits in the URDF (type=\"revolute\" with <limit lower upper>)")
+        if jt.mimic is not None:
+            raise ConfigError(f"{key} mimics joint {jt.mimic!r} in {src}: make {jt.mimic!r} active instead")
+        if not jt.lower < jt.upper:
+            raise ConfigError(f"{key}: its URDF limits [{jt.lower}, {jt.upper}] in {src} are not an interval")
+    active = set(cfg.active_joints)
+    moving = [j for j in u.joints_above(cfg.base_link) if j in active]
+    if moving:
+        raise ConfigError(f"robot.base_link = {cfg.base_link!r} is moved by active joint {moving[0]!r}")
+    if cfg.end_effector not in links:
+        raise ConfigError(f"robot.end_effector = {cfg.end_effector!r}: no such link in {src}")
+    above = u.joints_above(cfg.end_effector)
+    if not active & set(above):
+        raise ConfigError(f"robot.end_effector = {cfg.end_effector!r} is not moved by any of robot.active_joints "
+                          f"(the joints between it and the root: {', '.join(above) or 'none'})")
+    for i, link in enumerate(cfg.monitored_links):
+        if link not in links:
+            raise ConfigError(f"robot.monitored_links[{i}] = {link!r}: no such link in {src}")
+    for j in doc.get("home", {}):
+        if j not in u.joints:
+            raise ConfigError(f"home.{j}: no such joint in {src}")
+    kin = doc.get("kinematic_limits", {})
+    tables = [("limits", doc.get("limits", {}))]
+    tables += [(f"kinematic_limits.{t}", kin.get(t, {})) for t in ("velocity", "acceleration")]
+    for table, d in tables:
+        for j in d if isinstance(d, dict) else ():
+            if j not in u.joints:
+                raise ConfigError(f"{table}.{j}: no such joint in {src}")
+            if j not in active:
+                raise ConfigError(f"{table}.{j}: {j!r} is not one of robot.active_joints")
+    notes: list[str] = []
+    active_limits(cfg.urdf, cfg.active_joints, cfg.limits, notes)
+    return notes
 
 
 ROBOT_KEYS = frozenset({"model", "urdf", "base_link", "base_position", "base_yaw", "active_joints",
                         "end_effector", "monitored_links"})
 
 
-def load_robot(path: str | Path) -> RobotConfig:
+def load_robot(path: str | Path, prepare: bool = True) -> RobotConfig:
+    """The robot config at `path`, checked against its URDF (`check_robot`; the notes are in
+    `RobotConfig.notes` and logged once as warnings). With `prepare` a generated URDF (the cleaned
+    iCub, a prepared pybullet_data copy: `sim_bridge.robots.ensure_urdf`) is written first when it
+    is missing or out of date; without, a missing URDF skips the checks against it."""
     path = Path(path).resolve()
-    with open(path, "rb") as f:
-        d = tomllib.load(f)
+    try:
+        with open(path, "rb") as f:
+            d = tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such robot config") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML: {e}") from None
     root = repo_root_of(path)
     r = d.get("robot")
     if not isinstance(r, dict):
@@ -133,7 +216,17 @@ def load_robot(path: str | Path) -> RobotConfig:
     monitored = r.get("monitored_links", [])
     if not isinstance(monitored, list) or not all(isinstance(l, str) and l for l in monitored):
         raise ConfigError(f"robot.monitored_links must be a list of link names, got {monitored!r}")
-    home = {str(k): float(v) for k, v in d.get("home", {}).items()}
+    home: dict[str, float] = {}
+    for k, v in d.get("home", {}).items():
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+            raise ConfigError(f"home.{k} must be a finite number, got {v!r}")
+        home[str(k)] = float(v)
+    demo = d.get("demo", {})
+    if not isinstance(demo, dict) or set(demo) - {"obstacle_link"}:
+        raise ConfigError(f"{path}: [demo] takes obstacle_link only, got {demo!r}")
+    obstacle_link = demo.get("obstacle_link")
+    if obstacle_link is not None and obstacle_link not in monitored:
+        raise ConfigError(f"demo.obstacle_link = {obstacle_link!r} is not one of robot.monitored_links {monitored}")
     limits: dict[str, tuple[float, float]] = {}
     for j in d.get("limits", {}):
         lo, hi = _vec(d["limits"], j, 2, "limits")
@@ -143,7 +236,6 @@ def load_robot(path: str | Path) -> RobotConfig:
     c = d.get("control", {})
     b = d.get("bridge", {})
     urdf = Path(r["urdf"])
-    limits = active_limits(urdf if urdf.is_absolute() else root / urdf, active, limits)
     cfg = RobotConfig(
         model=r["model"],
         urdf=urdf if urdf.is_absolute() else root / urdf,
@@ -163,6 +255,7 @@ def load_robot(path: str | Path) -> RobotConfig:
         distance_max=float(b.get("distance_max", 0.5)),
         root=root,
         base_link=base_link,
+        demo_obstacle_link=obstacle_link,
     )
     for name, val in (("control.kp", cfg.kp), ("control.kd", cfg.kd), ("control.physics_hz", cfg.physics_hz),
                       ("bridge.joint_state_hz", cfg.joint_state_hz),
@@ -171,7 +264,22 @@ def load_robot(path: str | Path) -> RobotConfig:
             raise ConfigError(f"{name} must be finite and > 0, got {val}")
     if not (math.isfinite(cfg.joint_stop_margin) and cfg.joint_stop_margin >= 0):
         raise ConfigError(f"control.joint_stop_margin must be >= 0, got {cfg.joint_stop_margin}")
+    if prepare:
+        from .robots import ensure_urdf  # robots builds on this module: imported here
+
+        ensure_urdf(cfg)
+    elif not cfg.urdf.exists():
+        return cfg
+    notes = check_robot(cfg, d)
+    cfg = replace(cfg, limits=active_limits(cfg.urdf, cfg.active_joints, cfg.limits), notes=tuple(notes))
+    for n in notes:
+        if (path, n) not in _WARNED:
+            _WARNED.add((path, n))
+            logging.getLogger("sim_bridge.config").warning(f"robot config {path}: warning: {n}")
     return cfg
+
+
+_WARNED: set[tuple[Path, str]] = set()   # each note of a config is logged once per process
 
 
 @dataclass(frozen=True)

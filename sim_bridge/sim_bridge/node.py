@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .config import MarkerRules, ObstacleSpec, load_marker_rules, load_robot, load_scenes, repo_root
+from .config import ConfigError, MarkerRules, ObstacleSpec, load_marker_rules, load_robot, load_scenes, repo_root
 from .control import JointTrajectoryData, TrajectoryError, validate_trajectory
 from .live import LiveLoop, LiveSample, SampleQueue
 from .reflog import ReferenceLog, TrajectoryEvent
@@ -510,6 +510,9 @@ def main(argv: list[str] | None = None) -> int:
                 break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except ConfigError as e:   # a config mistake: one line naming the key, no traceback
+        print(f"sim_bridge: {e}", file=sys.stderr, flush=True)
+        rc = 2
     finally:
         for ex in executors:
             ex.shutdown(timeout_sec=5.0)

@@ -19,8 +19,11 @@ Three kinds of robot config (``robot.urdf`` relative to the repository root):
 
 Idempotent: a copy is rewritten only when its source, the source's location or this module's
 VERSION changed (sha256 stamp next to it); several processes may race safely (atomic renames).
+``sim_bridge.config.load_robot`` (the bridge, the demos) calls ``ensure_urdf`` itself; by hand:
 
     python -m sim_bridge.robots [CONFIG ...] [--force]    (default: every config/robots/*.toml)
+        (after `source launch_scripts/env.sh`, which puts the package on PYTHONPATH; without it:
+         .venv/bin/python launch_scripts/prepare_robot.py [CONFIG ...] [--force])
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import argparse
 import hashlib
 import math
 import os
+import sys
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from pathlib import Path
@@ -38,6 +42,7 @@ import numpy as np
 from .config import ConfigError, RobotConfig, load_robot, repo_root
 from .model import add_world_link, ensure_clean_urdf
 from .model import is_icub_model as is_icub_model  # re-exported: the robot kinds are told apart here
+from .urdf import read_urdf
 
 VERSION = "1"  # bump when the preparation changes (invalidates the copies)
 PREPARED_PREFIX = ("build", "robots", "pybullet_data")
@@ -131,7 +136,10 @@ def ensure_urdf(cfg: RobotConfig, force: bool = False) -> Path:
         if not src.is_file():
             raise ConfigError(f"robot.urdf = {cfg.urdf}: a prepared copy of pybullet_data's "
                               f"{src.relative_to(pybullet_data_dir())}, which does not exist ({src})")
-        return ensure_prepared_urdf(src, cfg.urdf, force)
+        try:
+            return ensure_prepared_urdf(src, cfg.urdf, force)
+        except (ValueError, FileNotFoundError, ET.ParseError) as e:
+            raise ConfigError(f"robot.urdf = {cfg.urdf}: cannot prepare the copy of {src}: {e}") from None
     if not cfg.urdf.is_file():
         raise ConfigError(f"robot.urdf = {cfg.urdf} does not exist (robot.model = {cfg.model!r} is not an "
                           "icub-models model and the path is not under build/robots/pybullet_data/)")
@@ -149,17 +157,16 @@ def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
 
 def urdf_limits(urdf: Path | str, joints: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ``<limit>`` of each joint of ``joints`` in ``urdf``: (lower, upper, velocity) arrays in
-    the order of ``joints`` (velocity inf when the URDF gives none); KeyError for a joint the URDF
-    does not have."""
-    lim = {j.get("name"): j.find("limit") for j in ET.parse(urdf).getroot().iter("joint")}
+    the order of ``joints`` (velocity inf when the URDF gives none; position limits -inf/inf for a
+    continuous joint); KeyError for a joint the URDF does not have."""
+    tree = read_urdf(urdf).joints   # the <joint> children of <robot> (not a <transmission>'s)
     lo, hi, v = [], [], []
     for j in joints:
-        el = lim[j]
-        if el is None:
-            raise KeyError(f"joint {j!r} of {urdf} has no <limit>")
-        lo.append(float(el.get("lower", "nan")))
-        hi.append(float(el.get("upper", "nan")))
-        v.append(float(el.get("velocity", "inf")))
+        if j not in tree:
+            raise KeyError(f"joint {j!r} is not a joint of {urdf}")
+        lo.append(tree[j].lower)
+        hi.append(tree[j].upper)
+        v.append(tree[j].velocity)
     return np.array(lo), np.array(hi), np.array(v)
 
 
@@ -223,8 +230,12 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     paths = [Path(p) for p in a.configs] or robot_configs()
     for p in paths:
-        cfg = load_robot(p)
-        out = ensure_urdf(cfg, a.force)
+        try:
+            cfg = load_robot(p)   # writes the copy when missing or out of date, checks the config against it
+            out = ensure_urdf(cfg, a.force)
+        except ConfigError as e:
+            print(f"{p}: {e}", file=sys.stderr)
+            return 2
         try:
             shown = out.relative_to(cfg.root)
         except ValueError:

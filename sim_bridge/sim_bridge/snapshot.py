@@ -11,6 +11,7 @@ config/scenes.toml (e.g. "goal" of the reaching scene).
 from __future__ import annotations
 
 import argparse
+import math
 import struct
 import zlib
 from pathlib import Path
@@ -46,6 +47,38 @@ def render(cid: int, width: int = 800, height: int = 600, target: tuple[float, f
     _, _, rgba, _, _ = pb.getCameraImage(width, height, view, proj, renderer=pb.ER_TINY_RENDERER,
                                          lightDirection=(1.0, 1.0, 2.0), shadow=0, physicsClientId=cid)
     return np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))[..., :3]
+
+
+def bounding_box(cid: int, bodies: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """World axis-aligned bounding box (lower, upper corners) of every link of ``bodies`` as posed
+    now (pybullet's link AABBs, from the collision shapes)."""
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for b in bodies:
+        for link in range(-1, pb.getNumJoints(b, physicsClientId=cid)):
+            a, c = pb.getAABB(b, link, physicsClientId=cid)
+            if all(np.isfinite(a)) and all(np.isfinite(c)):
+                lo, hi = np.minimum(lo, a), np.maximum(hi, c)
+    return lo, hi
+
+
+def framing(lower: np.ndarray, upper: np.ndarray, width: int = 800, height: int = 600, yaw: float = 50.0,
+            pitch: float = -25.0, fov_deg: float = 45.0, margin: float = 1.08) -> dict[str, Any]:
+    """Keyword arguments of ``render`` for an orbit camera (``yaw``, ``pitch`` [deg]) that sees the
+    whole box [lower, upper]: aimed at its centre, at the smallest distance where all 8 corners are
+    inside the field of view (``fov_deg`` vertical, as ``render``'s projection), shrunk by
+    ``margin``."""
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    centre = 0.5 * (lower + upper)
+    view = np.asarray(pb.computeViewMatrixFromYawPitchRoll(centre.tolist(), 1.0, yaw, pitch, 0.0, 2)).reshape(4, 4).T
+    tan_v = math.tan(math.radians(fov_deg) / 2) / margin
+    tan_h = tan_v * width / height
+    distance = 0.1
+    for corner in np.array(np.meshgrid(*zip(lower, upper))).T.reshape(-1, 3):
+        x, y, z = (view @ np.append(corner, 1.0))[:3]   # camera frame at distance 1 (it looks along -z)
+        # at distance D the depth of the corner is -z + D - 1; it must see |x| and |y| inside the field
+        distance = max(distance, abs(x) / tan_h + z + 1.0, abs(y) / tan_v + z + 1.0)
+    return dict(target=tuple(float(v) for v in centre), distance=float(distance), yaw=yaw, pitch=pitch,
+                width=width, height=height)
 
 
 def snapshot(sim: Any, path: str | Path, **camera: Any) -> Path:
