@@ -57,8 +57,8 @@ class Urdf:
         return out
 
     def movable(self) -> list[str]:
-        """Names of the joints that can be active (revolute, continuous, prismatic, not mimic)."""
-        return [j.name for j in self.joints.values() if j.type in MOVABLE and j.mimic is None]
+        """Names of the joints that can be active joints of a CDMP (revolute or prismatic, not mimic)."""
+        return [j.name for j in self.joints.values() if j.type in ("revolute", "prismatic") and j.mimic is None]
 
 
 def _float(el: ET.Element, attr: str, default: float, where: str) -> float:
