@@ -10,14 +10,17 @@ rounds; the figures are medians over the rounds' medians. Printed last:
     ratio_py_vs_movement_primitives: X   (movement_primitives' imitate + rollout time over ours)
 
 both for the plain DMP (the peers bound nothing); `ratio_py_cdmp_vs_movement_primitives` above
-them is the same with our bounded CDMP (limits 0.5 rad around the demonstration's range).
+them is the same with our bounded CDMP (limits 0.5 rad around the demonstration's range), and
+`ratio_rust_vs_movement_primitives` the same work through the Rust binary (`cdmp bench-rollout`,
+as bench_vs_python.sh runs it) in the same rounds: what the bindings cost is the gap between the two.
 
-    python launch_scripts/bench_python_api.py [--reps 30] [--rounds 6] [--json FILE]
+    python launch_scripts/bench_python_api.py [--cdmp BIN] [--reps 30] [--rounds 6] [--json FILE]
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -38,6 +41,7 @@ from cdmp_experiments.bench_vs_python import (  # noqa: E402
     bench_pydmps,
     demonstration,
 )
+from cdmp_experiments.bench_vs_python import bench_cdmp as bench_rust  # noqa: E402
 
 
 def bench_cdmp(t: np.ndarray, y: np.ndarray, reps: int, bounded: bool) -> dict[str, float]:
@@ -68,6 +72,8 @@ def combine(rounds: list[dict[str, float]]) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     """The command line (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cdmp", default=os.environ.get("CDMP_BIN", "target/release/cdmp"),
+                    help="the Rust binary timed alongside (skipped when absent)")
     ap.add_argument("--reps", type=int, default=30, help="repetitions per library (median reported)")
     ap.add_argument("--rounds", type=int, default=6, help="the libraries take turns this many times")
     ap.add_argument("--json", help="also write the results to this file")
@@ -82,7 +88,13 @@ def main(argv: list[str] | None = None) -> int:
           flush=True)
     runs: dict[str, list[dict[str, float]]] = {"cdmp": [], "cdmp (CDMP)": [], "movement_primitives": [],
                                                "pydmps": []}
+    rust = os.path.exists(a.cdmp)
+    if rust:
+        runs["cdmp (Rust binary)"] = []
     for r in range(rounds):
+        if rust:
+            cli = bench_rust(a.cdmp, t, y, per_round)
+            runs["cdmp (Rust binary)"].append({k: cli[k] for k in ("imitate_s", "rollout_s", "final_error")})
         runs["cdmp"].append(bench_cdmp(t, y, per_round, bounded=False))
         runs["cdmp (CDMP)"].append(bench_cdmp(t, y, per_round, bounded=True))
         mp = bench_movement_primitives(t, y, per_round)
@@ -101,7 +113,9 @@ def main(argv: list[str] | None = None) -> int:
     def total(name: str) -> float:
         return res[name]["imitate_s"] + res[name]["rollout_s"]
 
-    ratios: dict[str, Any] = {
+    ratios: dict[str, Any] = {} if not rust else {
+        "ratio_rust_vs_movement_primitives": total("movement_primitives") / total("cdmp (Rust binary)")}
+    ratios |= {
         "imitate_py_vs_movement_primitives": res["movement_primitives"]["imitate_s"] / res["cdmp"]["imitate_s"],
         "rollout_py_vs_movement_primitives": res["movement_primitives"]["rollout_s"] / res["cdmp"]["rollout_s"],
         "ratio_py_cdmp_vs_movement_primitives": total("movement_primitives") / total("cdmp (CDMP)"),

@@ -88,17 +88,33 @@ pub fn vector(field: &str, obj: &Bound<'_, PyAny>, n: Option<usize>) -> PyResult
     }
 }
 
-/// A 2-D array-like `(rows, cols)`; a 1-D one counts as one column (`(n,)` -> `(n, 1)`).
-/// Returns the row-major data and `(rows, cols)`.
-pub fn matrix(field: &str, obj: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, usize, usize)> {
-    let (data, shape) = array(field, obj)?;
-    match shape.len() {
-        1 => Ok((data, shape[0], 1)),
-        2 => Ok((data, shape[0], shape[1])),
-        _ => Err(bad(format!(
-            "{field} must be 2-D (samples x DoFs), got shape {shape:?}"
-        ))),
-    }
+/// A 2-D array-like `(rows, cols)` as its rows (a 1-D one counts as one column), copied once.
+pub fn matrix_rows(field: &str, obj: &Bound<'_, PyAny>) -> PyResult<(Vec<Vec<f64>>, usize)> {
+    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj.extract().map_err(|e| {
+        bad(format!(
+            "{field}: expected an array of numbers, got {}: {e}",
+            type_name(obj)
+        ))
+    })?;
+    let shape = a.shape().to_vec();
+    let cols = match shape.len() {
+        1 => 1,
+        2 if shape[1] > 0 => shape[1],
+        2 => return Err(bad(format!("{field} has no DoFs: shape {shape:?}"))),
+        _ => {
+            return Err(bad(format!(
+                "{field} must be 2-D (samples x DoFs), got shape {shape:?}"
+            )))
+        }
+    };
+    let rows = match a.as_slice() {
+        Ok(s) if a.is_c_contiguous() => s.chunks_exact(cols).map(<[f64]>::to_vec).collect(),
+        _ => {
+            let flat: Vec<f64> = a.as_array().iter().copied().collect();
+            flat.chunks_exact(cols).map(<[f64]>::to_vec).collect()
+        }
+    };
+    Ok((rows, cols))
 }
 
 /// The Python type name of `obj` (for error messages).

@@ -14,7 +14,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
 
 use crate::coupling::Couplings;
-use crate::{bad, guard, matrix, type_name, value_error, vector, ArrayPair};
+use crate::{bad, guard, matrix_rows, type_name, value_error, vector, ArrayPair};
 
 /// A movement primitive: a DMP or, with limits, a CDMP whose positions (and, with velocity and
 /// acceleration limits, velocities and accelerations) stay inside the limits whatever the
@@ -75,13 +75,14 @@ fn parse_kinematic(
 
 /// Rows of a `(samples, n_dofs)` array as the core's `Vec<Vec<f64>>`.
 fn rows(field: &str, obj: &Bound<'_, PyAny>, samples: usize) -> PyResult<Vec<Vec<f64>>> {
-    let (data, r, c) = matrix(field, obj)?;
-    if r != samples {
+    let (rows, _) = matrix_rows(field, obj)?;
+    if rows.len() != samples {
         return Err(bad(format!(
-            "{field} has {r} samples (rows), times has {samples}"
+            "{field} has {} samples (rows), times has {samples}",
+            rows.len()
         )));
     }
-    Ok(data.chunks_exact(c.max(1)).map(<[f64]>::to_vec).collect())
+    Ok(rows)
 }
 
 fn config(n_basis: usize, boundary_margin: Option<f64>) -> DmpConfig {
