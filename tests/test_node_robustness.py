@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+from sim_bridge.client import stamp_text
 from sim_bridge.testing import Processes, new_domain_id, ros_env_for, wait_for
 
 from node_helpers import HOME, JOINTS, LOWER, UPPER, check_trajectory, ready_client, start_node
@@ -161,9 +162,15 @@ def test_burst_of_1000_goals_is_coalesced(rig):
                          for _, t in client.trajectories[n0:]), 10.0, "the trajectory of the last goal")
     n_traj = len(client.trajectories) - n0
     assert n_traj <= 1000
-    superseded = sum(1 for s in client.statuses if s.values.get("superseded"))
-    # most goals are answered (planned or superseded); DDS KeepLast histories may drop some
-    assert n_traj + superseded >= 500, (n_traj, superseded)
+    # every goal is answered: planned, or superseded by a later one before it was planned
+    keys = {stamp_text(s) for s in stamps}
+    assert len(keys) == 1000
+
+    def unanswered() -> set[str]:
+        return keys - {st.values.get("stamp", "") for st in client.statuses}
+    client.wait_until(lambda: not unanswered(), 30.0)
+    left = unanswered()
+    assert not left, f"{len(left)} of 1000 goals never answered"
     for _, t in client.trajectories[n0:]:
         check_trajectory(t)
     assert node.alive()

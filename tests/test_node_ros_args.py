@@ -95,10 +95,10 @@ def test_parameters_list_get_set_with_ros_args_and_params_file(processes, cdmp_b
         assert p.get("plan.duration_s", "plan.planner") == [3.0, "cdmp_cached"]
         traj = plan(c, node, ["l_elbow"], [0.9])
         # 3 s of plan; when it preempts the first plan still moving, the first plan's points of
-        # up to 0.1 s before the planning instant and up to plan.lead_s (0.03 s) after come first
-        # (the handover, docs/guarantee.md)
+        # up to 0.1 s before the planning instant and up to the lead after come first (the
+        # handover, docs/guarantee.md; the lead is at most plan.lead_max_s = 0.15 s)
         prefix = len(traj.points) - 151
-        assert 0 <= prefix <= 7, len(traj.points)
+        assert 0 <= prefix <= 14, len(traj.points)
         assert seconds(traj.points[-1].time_from_start) == pytest.approx(3.0 + 0.02 * prefix)
         assert p.set("kinematics.link_field_factor", 2.0).successful
         # refused: invalid values, read-only parameters, wrong types; the old values stay

@@ -179,6 +179,10 @@ pub struct PlanSection {
     /// this lead).
     #[serde(default = "default_lead")]
     pub lead_s: f64,
+    /// Longest lead [s]: the lead grows from `lead_s` with the delivery delays measured on
+    /// `/joint_states` (twice the recent peak), up to this (`lead_s` or less: a fixed lead).
+    #[serde(default = "default_lead_max")]
+    pub lead_max_s: f64,
     /// Largest distance between the measured position and the reference for a motion to
     /// continue the reference [rad]; beyond it (a refused or late segment, a blocked arm) the
     /// node plans from the measured position at rest and says so.
@@ -199,6 +203,9 @@ pub enum StartVelocity {
 
 fn default_lead() -> f64 {
     0.03
+}
+fn default_lead_max() -> f64 {
+    0.15
 }
 fn default_departure() -> f64 {
     0.05
@@ -434,6 +441,10 @@ impl NodeConfig {
         non_negative("plan.lead_s", p.lead_s)?;
         if p.lead_s > 1.0 {
             bail!("plan.lead_s = {} must be <= 1 s", p.lead_s);
+        }
+        non_negative("plan.lead_max_s", p.lead_max_s)?;
+        if p.lead_max_s > 1.0 {
+            bail!("plan.lead_max_s = {} must be <= 1 s", p.lead_max_s);
         }
         positive("plan.departure_tolerance_rad", p.departure_tolerance_rad)?;
         let points = (p.duration_s / p.dt_s).ceil() + 1.0;

@@ -20,7 +20,10 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, bail, Context as _, Result};
 use futures::StreamExt;
 use log::{info, warn};
-use ros2_client::{Node, NodeName, NodeOptions, Publisher, QosProfile, Server, Subscription};
+use ros2_client::{
+    Context, ContextOptions, Node, NodeName, NodeOptions, Publisher, QosProfile, Server,
+    Subscription,
+};
 
 use crate::ros::args::RosArgs;
 use crate::ros::names::{Names, Remap};
@@ -235,7 +238,10 @@ fn publisher<M: serde::Serialize>(
 
 /// Creates every topic, subscription, publisher and the learning server of the node.
 fn open(node: &mut Node, node_name: &str, t: Topics) -> Result<Io> {
+    // commands and their answers keep up to 1000 samples: every goal of a flood reaches the
+    // node (which coalesces them, each with its answer) and every answer a slow client
     let (in_qos, sensor_qos, out_qos) = (reliable(10), best_effort(1), reliable(10));
+    let (commands, answers) = (reliable(1000), reliable(1000));
     let latched = reliable(1).durability(ros2_client::qos::Durability::TransientLocal);
     let learn_server = node
         .create_server::<msgs::LearnPI2Request, msgs::LearnPI2Response>(
@@ -247,10 +253,10 @@ fn open(node: &mut Node, node_name: &str, t: Topics) -> Result<Io> {
         )
         .map_err(dds)?;
     Ok(Io {
-        goal: subscribe(node, t.goal, type_names::joint_state(), &in_qos)?,
-        point: subscribe(node, t.goal_point, type_names::point_stamped(), &in_qos)?,
+        goal: subscribe(node, t.goal, type_names::joint_state(), &commands)?,
+        point: subscribe(node, t.goal_point, type_names::point_stamped(), &commands)?,
         obstacles: subscribe(node, t.obstacles, type_names::marker_array(), &in_qos)?,
-        limits: subscribe(node, t.limits, type_names::joint_limits(), &in_qos)?,
+        limits: subscribe(node, t.limits, type_names::joint_limits(), &commands)?,
         joint_states: subscribe(node, t.joint_states, type_names::joint_state(), &sensor_qos)?,
         distances: subscribe(
             node,
@@ -258,7 +264,7 @@ fn open(node: &mut Node, node_name: &str, t: Topics) -> Result<Io> {
             type_names::link_distance_array(),
             &sensor_qos,
         )?,
-        cancel: subscribe(node, t.cancel, type_names::empty(), &in_qos)?,
+        cancel: subscribe(node, t.cancel, type_names::empty(), &commands)?,
         learn_server,
         progress: publisher(
             node,
@@ -276,7 +282,7 @@ fn open(node: &mut Node, node_name: &str, t: Topics) -> Result<Io> {
             node_name: node_name.to_string(),
             topics: t,
             trajectory: publisher(node, t.trajectory, type_names::joint_trajectory(), &out_qos)?,
-            status: publisher(node, t.status, type_names::diagnostic_array(), &out_qos)?,
+            status: publisher(node, t.status, type_names::diagnostic_array(), &answers)?,
         },
     })
 }
@@ -621,11 +627,8 @@ async fn run_async(args: &NodeArgs, ros: &RosArgs) -> Result<()> {
     let (mut state, arm) = build_state(cfg.clone())?;
     state.set_topics(topics);
     let (options, mut param_changes) = ParamChanges::serve(state.config(), arm);
-    let (context, discovery) = crate::ros::discovery::context(domain)?;
-    info!(
-        "DDS participant on ROS_DOMAIN_ID {domain}: {}",
-        discovery.describe()
-    );
+    let context = Context::with_options(ContextOptions::new().domain_id(domain))
+        .map_err(|e| anyhow!("cannot create the DDS participant on domain {domain}: {e:?}"))?;
     let mut node = context
         .new_node(
             NodeName::new(&cfg.node.namespace, &cfg.node.name)

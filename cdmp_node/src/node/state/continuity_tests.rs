@@ -98,6 +98,45 @@ fn a_plan_that_preempts_a_moving_arm_continues_its_reference() {
 }
 
 #[test]
+fn the_handover_moves_later_when_joint_states_arrive_late() {
+    let mut n = plan_node("");
+    let t0 = Instant::now();
+    n.on_joint_state(&js(&[0.0, 1.0]), t0);
+    let first = trajs(&n.on_goal(&js(&[0.9, 1.9]), t0));
+    let t1 = t0 + Duration::from_millis(400);
+    let measured = t1 - Duration::from_millis(40);
+    let on_ref = n.published().unwrap().position_at(measured).to_vec();
+    assert!((n.lead_s(t1) - 0.03).abs() < 1e-12, "no delay seen: plan.lead_s");
+    // measured 40 ms before the node handled it: trajectories take as long the other way, so
+    // the lead becomes 0.03 + 2 x 0.04 = 0.11 s
+    let stale = js_at(&n, &on_ref, measured);
+    n.on_joint_state(&stale, t1);
+    assert!((n.lead_s(t1) - 0.11).abs() < 1e-9, "{}", n.lead_s(t1));
+    let second = trajs(&n.on_goal(&js(&[-0.5, 1.2]), t1));
+    assert_eq!(second.len(), 1);
+    // the first reference's points from t1 - 0.1 s (0.30 s) up to the handover at 0.51 s come
+    // first, unchanged: a trajectory arriving up to 0.11 s late finds the same reference
+    for k in 0..=21 {
+        let want = point_at(&first[0], 0.30 + 0.01 * k as f64);
+        let got = &second[0].points[k];
+        for j in 0..2 {
+            assert!((got.positions[j] - want.positions[j]).abs() < 1e-12, "point {k}");
+            assert!((got.velocities[j] - want.velocities[j]).abs() < 1e-9, "point {k}");
+        }
+    }
+    // the new plan differs from the old reference after the handover
+    let after = |t: &JointTrajectory, k: usize| t.points[k].velocities.clone();
+    assert_ne!(after(&second[0], 30), point_at(&first[0], 0.60).velocities);
+    // a delay beyond plan.lead_max_s caps the lead; one over a second (another clock) is ignored
+    let t2 = t1 + Duration::from_millis(10);
+    n.on_joint_state(&js_at(&n, &on_ref, t2 - Duration::from_millis(500)), t2);
+    assert!((n.lead_s(t2) - 0.15).abs() < 1e-12, "{}", n.lead_s(t2));
+    let mut m = plan_node("");
+    m.on_joint_state(&js_at(&m, &on_ref, t2 - Duration::from_millis(1500)), t2);
+    assert!((m.lead_s(t2) - 0.03).abs() < 1e-12, "{}", m.lead_s(t2));
+}
+
+#[test]
 fn a_departed_arm_is_planned_from_its_measured_position_at_rest() {
     let mut n = plan_node("");
     let t0 = Instant::now();
@@ -203,6 +242,53 @@ fn online_segments_splice_exactly_while_the_coupling_changes() {
         }
     }
     assert!(compared >= 25, "{compared}");
+}
+
+#[test]
+fn online_segments_splice_exactly_while_the_lead_grows() {
+    let cfg = NodeConfig::parse(&SMALL.replace(
+        "name = \"cdmp_test\"",
+        "name = \"cdmp_test\"\nmode = \"online\"",
+    ))
+    .expect("valid");
+    let mut n = NodeState::new(cfg, Box::new(CdmpPlanner::new(10)), Box::new(NoKinematics));
+    n.set_link_coupling(Box::new(Changing(0)));
+    let t0 = Instant::now();
+    n.on_joint_state(&js(&[0.0, 1.0]), t0);
+    let mut segs: Vec<(JointTrajectory, Instant, Instant)> = Vec::new();
+    let out = n.on_goal(&js(&[0.9, 1.9]), t0);
+    let first = n.published().unwrap().start_instant();
+    segs.extend(trajs(&out).into_iter().map(|t| (t, first, t0)));
+    for k in 1..=40u64 {
+        let now = t0 + Duration::from_millis(20 * k);
+        if k == 10 {
+            // a joint state that took 60 ms to arrive: the lead grows to 0.03 + 0.12 = 0.15 s
+            let at = now - Duration::from_millis(60);
+            let q = n.reference_at(at).unwrap().to_vec();
+            n.on_joint_state(&js_at(&n, &q, at), now);
+        }
+        let mut out = n.on_link_distances(&LinkDistanceArray::default(), now);
+        out.extend(n.on_tick(now));
+        for t in trajs(&out) {
+            segs.push((t, n.published().unwrap().start_instant(), now));
+        }
+    }
+    let mut max_ahead: f64 = 0.0;
+    for w in segs.windows(2) {
+        let ((a, ta, _), (b, tb, tick)) = (&w[0], &w[1]);
+        max_ahead = max_ahead.max(tb.duration_since(*tick).as_secs_f64());
+        // b starts inside a, at a's state there (positions and velocities as published)
+        let offset = tb.duration_since(*ta).as_secs_f64();
+        let p = point_at(a, (offset * 100.0).round() / 100.0);
+        let q = &b.points[0];
+        for j in 0..2 {
+            assert!((p.positions[j] - q.positions[j]).abs() < 1e-12, "at +{offset} s");
+            assert!((p.velocities[j] - q.velocities[j]).abs() < 1e-12, "at +{offset} s");
+        }
+    }
+    // the splice moved from 0.03 s to 0.15 s ahead of the tick (on the 10 ms grid)
+    assert!(max_ahead > 0.13, "{max_ahead}");
+    assert!(segs.len() >= 30, "{}", segs.len());
 }
 
 #[test]

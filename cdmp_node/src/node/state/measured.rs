@@ -34,6 +34,7 @@ impl NodeState {
                         d < Duration::from_secs(1)
                     })
                     .unwrap_or(now);
+                self.observe_delay(at, now);
                 self.state = Some((q, now));
                 self.state_measured_at = Some(at);
                 self.last_state_error = None;

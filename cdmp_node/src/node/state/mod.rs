@@ -13,6 +13,7 @@
 
 mod constraints;
 mod goals;
+mod lead;
 mod measured;
 mod online;
 mod plan;
@@ -71,6 +72,8 @@ struct OnlineMotion {
     stale_events: u64,
     /// Segments computed from distances matched to the joint state of their instant.
     matched_segments: u64,
+    /// The integrator time at the end of the last streamed segment (0 before the first).
+    preview_end: f64,
 }
 
 /// The latest valid `/cdmp/link_distances` sample.
@@ -128,6 +131,8 @@ pub struct NodeState {
     pub trajectories: u64,
     /// The resolved topic names (statuses name their input by them).
     topics: Topics,
+    /// The largest recent delivery delay of `/joint_states` (the splice lead, [`lead`]).
+    delay: lead::DelayPeak,
 }
 
 impl NodeState {
@@ -162,6 +167,7 @@ impl NodeState {
             kinematic: None,
             trajectories: 0,
             topics: Topics::default(),
+            delay: lead::DelayPeak::default(),
         }
     }
 

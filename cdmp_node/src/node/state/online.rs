@@ -3,7 +3,7 @@
 //!
 //! Segments splice exactly: each segment is a preview of the integrator over the horizon, and
 //! the couplings the preview used are recorded; the next call advances the integrator to the
-//! splice instant (`plan.lead_s` ahead of now, inside the last segment) by replaying them, so
+//! splice instant (the lead ahead of now, [`super::lead`], inside the last segment) by replaying them, so
 //! that the integrator's state there *is* the last segment's, bit for bit. The next segment
 //! starts from that state: a new coupling or goal changes only the future. Only when the
 //! splice lies beyond the last segment (a late tick) does the integrator step with the live
@@ -89,12 +89,13 @@ impl NodeState {
             // a running motion is retargeted at the splice instant (what was streamed stays):
             // the goal system moves the goal smoothly from there
             let (mut coupling, _) = self.online_coupling();
-            let lead = self.cfg.plan.lead_s;
+            let lead = self.lead_s(now);
+            let base = self.cfg.plan.lead_s;
             let dt = self.cfg.plan.dt_s;
             let Some(m) = &mut self.online else {
                 return Vec::new();
             };
-            advance(m, now, lead, dt, coupling.as_mut());
+            advance(m, now, lead, base, dt, coupling.as_mut());
             if let Err(e) = m.it.set_goal(&goal.positions) {
                 return reject(Rejected {
                     field: "position".into(),
@@ -125,11 +126,7 @@ impl NodeState {
                 Some(h.dq.as_slice()),
                 h.at,
             ),
-            None => (
-                start.to_vec(),
-                None,
-                now + Duration::from_secs_f64(self.cfg.plan.lead_s),
-            ),
+            None => (start.to_vec(), None, now + self.lead(now)),
         };
         let it = match self.plan_with(&start, velocity, &goal.positions, |p, req| {
             p.integrator(req)
@@ -158,6 +155,7 @@ impl NodeState {
             last_segment: None,
             stale_events: 0,
             matched_segments: 0,
+            preview_end: 0.0,
         });
         let level = if !adjusted { Level::Ok } else { Level::Warn };
         let st = Status::accepted(
@@ -170,6 +168,7 @@ impl NodeState {
             Some(&goal.stamp),
         )
         .with("online", "start")
+        .with("lead_s", format!("{:.3}", self.lead_s(now)))
         .with("link_coupling", if self.coupling_on { "on" } else { "off" });
         let mut out = vec![Output::Status(st)];
         out.extend(self.step_online(now));
@@ -206,10 +205,11 @@ impl NodeState {
             Ok(it) => {
                 let replans = m.replans + 1;
                 // time 0 at the splice instant: the first segment starts where the arm is
-                let lead = Duration::from_secs_f64(self.cfg.plan.lead_s);
+                let lead = self.lead(now);
                 self.online = Some(OnlineMotion {
                     it,
                     started: now + lead,
+                    preview_end: 0.0,
                     duration: self.cfg.plan.duration_s,
                     replay: VecDeque::new(),
                     late_steps: m.late_steps,
@@ -258,11 +258,12 @@ impl NodeState {
         let names = self.cfg.joints.names.clone();
         let dt = self.cfg.plan.dt_s;
         let horizon = self.cfg.online.horizon_s;
-        let lead = self.cfg.plan.lead_s;
+        let lead = self.lead_s(now);
+        let base = self.cfg.plan.lead_s;
         let Some(m) = &mut self.online else {
             return Vec::new();
         };
-        advance(m, now, lead, dt, coupling.as_mut());
+        advance(m, now, lead, base, dt, coupling.as_mut());
         let mut preview = m.it.clone();
         let remaining = (m.duration - preview.time()).max(0.0);
         let last = remaining <= horizon + 0.5 * dt;
@@ -292,6 +293,7 @@ impl NodeState {
             acc.extend_from_slice(o.ddy);
         }
         m.replay = rec.values;
+        m.preview_end = preview.time();
         let mut tr = cdmp::Trajectory {
             n_dofs: n,
             times,
@@ -380,12 +382,27 @@ impl NodeState {
 
 /// Advances `m`'s integrator to the splice instant `now + lead` (at most its duration) by
 /// replaying the couplings its last segment was computed with; steps beyond that segment (a late
-/// call) take the live coupling.
-fn advance(m: &mut OnlineMotion, now: Instant, lead: f64, dt: f64, live: &mut dyn Coupling) {
-    let target = (now + Duration::from_secs_f64(lead))
-        .saturating_duration_since(m.started)
-        .as_secs_f64()
-        .min(m.duration);
+/// call) take the live coupling. A lead that has grown since the last segment splices at that
+/// segment's last point at most (never beyond it: the controller would interpolate the gap),
+/// and never less than `base` ahead of now.
+fn advance(
+    m: &mut OnlineMotion,
+    now: Instant,
+    lead: f64,
+    base: f64,
+    dt: f64,
+    live: &mut dyn Coupling,
+) {
+    let ahead = |s: f64| {
+        (now + Duration::from_secs_f64(s))
+            .saturating_duration_since(m.started)
+            .as_secs_f64()
+    };
+    let mut target = ahead(lead);
+    if m.preview_end > 0.0 {
+        target = target.min(m.preview_end - dt).max(ahead(base));
+    }
+    let target = target.min(m.duration);
     while m.it.time() + 0.5 * dt < target {
         if m.replay.is_empty() {
             m.it.step(dt, live);

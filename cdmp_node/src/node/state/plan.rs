@@ -188,7 +188,7 @@ impl NodeState {
     }
 
     /// The state a motion planned at `now` starts from: the running reference's point at or
-    /// after `now + plan.lead_s` (position and velocity), unless `plan.start_velocity = "rest"`,
+    /// after `now + lead` ([`Self::lead_s`]: position and velocity), unless `plan.start_velocity = "rest"`,
     /// the reference is over or at rest, or the measured position has departed from the
     /// reference by more than `plan.departure_tolerance_rad` (then `None`: the measured position
     /// at rest, and `note` says why).
@@ -202,7 +202,7 @@ impl NodeState {
             return None;
         }
         let p = self.published()?;
-        let h = p.handover(now + Duration::from_secs_f64(self.cfg.plan.lead_s))?;
+        let h = p.handover(now + self.lead(now))?;
         let tol = self.cfg.plan.departure_tolerance_rad;
         // compared with where the reference was when the measured sample came (unknown while no
         // trajectory had started)

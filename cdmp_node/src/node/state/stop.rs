@@ -26,7 +26,7 @@ impl NodeState {
     pub fn stop_motion(&mut self, now: Instant, input: &'static str, why: &str) -> Vec<Output> {
         self.online = None;
         self.pending = None;
-        let lead = std::time::Duration::from_secs_f64(self.cfg.plan.lead_s);
+        let lead = self.lead(now);
         let Some(h) = self.published().and_then(|p| p.handover(now + lead)) else {
             return Vec::new();
         };
