@@ -20,7 +20,7 @@ echo "[tests] mypy"
 "$CDMP_VENV/bin/mypy" sim_bridge/sim_bridge sim_bridge/cdmp_experiments launch_scripts/*.py
 "$CDMP_VENV/bin/mypy" sim_bridge/tests
 "$CDMP_VENV/bin/mypy" tests
-"$CDMP_VENV/bin/mypy" cdmp_py/tests cdmp_py/python/cdmp
+"$CDMP_VENV/bin/mypy" cdmp_py/tests cdmp_py/python/cdmp cdmp_py/examples
 echo "[tests] cargo test --release --workspace"
 cargo test --release --workspace
 echo "[tests] CDMP_FORCE_SCALAR=1 cargo test --release -p cdmp"

@@ -20,10 +20,7 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, bail, Context as _, Result};
 use futures::StreamExt;
 use log::{info, warn};
-use ros2_client::{
-    Context, ContextOptions, Node, NodeName, NodeOptions, Publisher, QosProfile, Server,
-    Subscription,
-};
+use ros2_client::{Node, NodeName, NodeOptions, Publisher, QosProfile, Server, Subscription};
 
 use crate::ros::args::RosArgs;
 use crate::ros::names::{Names, Remap};
@@ -627,8 +624,11 @@ async fn run_async(args: &NodeArgs, ros: &RosArgs) -> Result<()> {
     let (mut state, arm) = build_state(cfg.clone())?;
     state.set_topics(topics);
     let (options, mut param_changes) = ParamChanges::serve(state.config(), arm);
-    let context = Context::with_options(ContextOptions::new().domain_id(domain))
-        .map_err(|e| anyhow!("cannot create the DDS participant on domain {domain}: {e:?}"))?;
+    let (context, discovery) = crate::ros::discovery::context(domain)?;
+    info!(
+        "DDS participant on ROS_DOMAIN_ID {domain}: {}",
+        discovery.describe()
+    );
     let mut node = context
         .new_node(
             NodeName::new(&cfg.node.namespace, &cfg.node.name)
