@@ -1,5 +1,7 @@
-//! The ball drop's start posture with the torso pitch held (`ball_drop.start_torso_pitch`): the
-//! hand at x0 exactly for any torso pitch in the paper's learned range, the default unchanged.
+//! The ball drop's options for deviation studies: the start posture with the torso pitch held
+//! (`ball_drop.start_torso_pitch`: the hand at x0 exactly for any torso pitch in the paper's
+//! learned range, the default unchanged) and exploration through the tanh bound alone
+//! (`ball_drop.kinematic_limits = false`).
 
 mod common;
 
@@ -91,4 +93,18 @@ fn a_held_pitch_outside_the_bounds_is_named() {
         e.contains("ball_drop.start_torso_pitch") && e.contains("0.4"),
         "{e}"
     );
+}
+
+#[test]
+fn exploration_through_tanh_alone_is_an_option() {
+    let s = setup();
+    let braked = build(&s, None).unwrap();
+    assert!(braked.primitive.kinematic_limits().is_some());
+    let settings = BallDropSettings {
+        kinematic_limits: false,
+        ..Default::default()
+    };
+    let t = BallDropTask::build(&s.cfg, s.chain.clone(), &s.scene, &settings).unwrap();
+    assert!(t.primitive.kinematic_limits().is_none());
+    assert!(t.primitive.limits().is_some(), "still a CDMP");
 }

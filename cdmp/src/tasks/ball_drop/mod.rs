@@ -208,12 +208,13 @@ impl BallDropTask {
         let goal = sol.q;
         let primitive = learner::initial_policy(settings, &start, &goal, &limits)?;
         // every rollout of the CDMP (exploratory ones included) inside the robot's velocity and
-        // acceleration limits too, when the robot config has them; the control has no bound
+        // acceleration limits too, when the robot config has them and `kinematic_limits` is on;
+        // the control has no bound
         let primitive = match settings.policy {
-            PolicyKind::Cdmp => {
+            PolicyKind::Cdmp if settings.kinematic_limits => {
                 primitive.with_kinematic_limits(robot.active_kinematic_limits(&chain)?)?
             }
-            PolicyKind::Dmp => primitive,
+            PolicyKind::Cdmp | PolicyKind::Dmp => primitive,
         };
         let board = match (settings.board_coupling, scene.board()) {
             (true, Some(b)) => {

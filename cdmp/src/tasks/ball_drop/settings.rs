@@ -93,6 +93,10 @@ pub struct BallDropSettings {
     pub parameter_cost: ParameterCost,
     /// CDMP, or the plain-DMP control.
     pub policy: PolicyKind,
+    /// Every CDMP rollout (exploratory ones too) also within the robot's velocity and
+    /// acceleration limits (`cdmp::feasible`, when the robot config gives them); `false`: the
+    /// tanh bound alone, as the paper explores (a deviation study).
+    pub kinematic_limits: bool,
     /// Added to the scene's start posture, per joint [rad] (sensitivity studies).
     pub start_offset: BTreeMap<String, f64>,
     /// Torso pitch of the start posture [rad] (`None`: the scene's `[ball_drop.start]`). When
@@ -124,6 +128,7 @@ impl Default for BallDropSettings {
             forcing_scaling: ForcingScaling::Fixed,
             parameter_cost: ParameterCost::ControlCost,
             policy: PolicyKind::Cdmp,
+            kinematic_limits: true,
             start_offset: BTreeMap::new(),
             start_torso_pitch: None,
             weights: BallDropWeights::default(),
