@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Variants of the ball-drop experiment, each a full `ball_drop.sh` (own bridges, own domain) with
 # fewer runs, for docs/experiments.md's variants table: the deviations from the paper that an option
-# restores (Eq. 24's (g - x0) forcing scaling), how `g_N Theta^T Theta` is charged, and how sensitive
+# restores (Eq. 24's (g - x0) forcing scaling, exploration through the tanh bound alone), how `g_N Theta^T Theta` is charged, and how sensitive
 # the result is to the noise magnitude, h, the noise mode and the start posture (an offset of the
 # torso pitch, and the torso pitch held with the hand at x0).
 #
@@ -42,6 +42,7 @@ variants=(
   "per_rollout|sens|ball_drop.pi2.noise_mode=per_rollout"
   "start_torso_pitch_+0.05|sens|ball_drop.start_offset.torso_pitch=0.05"
   "forcing_goal_minus_start|dev|ball_drop.forcing_scaling=goal_minus_start"
+  "tanh_only|dev|ball_drop.kinematic_limits=false"
   "start_held_torso_+0.25|sens|ball_drop.start_torso_pitch=0.25"
 )
 for v in "${variants[@]}"; do

@@ -137,8 +137,9 @@ def deviations_from_paper(learn: dict[str, Any], robot: dict[str, Any], scene: d
          "why": "the project's guarantee: every emitted sample inside the velocity and acceleration limits too",
          "effect": f"{at} of {n} exploratory rollouts reach the braking band {bounds[0] + margin:.3f} rad "
                    f"(within {AT_BAND_RAD} rad; {near} within 0.01 rad; lowest exploratory torso pitch {_f(e_lo)}): "
-                   "there the exploration is shaped by the braking, not by tanh; its effect on the learning "
-                   "is not measured (no option switches the braking off for PI² alone)",
+                   "there the exploration is shaped by the braking, not by tanh; the variant tanh_only "
+                   "(ball_drop.kinematic_limits = false) explores through the tanh bound alone",
+         "variant": "tanh_only",
          "where": "cdmp/src/tasks/ball_drop/mod.rs (with_kinematic_limits), cdmp/src/feasible.rs, "
                   "config/robot.toml [kinematic_limits]"},
         {"what": "forcing-term scaling without Eq. 24's (g_xi - xi_0)",
