@@ -8,7 +8,7 @@
 #[non_exhaustive]
 pub enum CdmpError {
     /// A value is NaN or infinite.
-    #[error("{field}[{index}] is not finite: {value}")]
+    #[error("{field}[{index}] is not finite: {}", Num(*value))]
     NotFinite {
         /// Name of the input (e.g. `goal`, `demonstration.positions`).
         field: String,
@@ -28,7 +28,7 @@ pub enum CdmpError {
         expected: usize,
     },
     /// A scalar parameter is outside its admissible range.
-    #[error("{field} = {value} is invalid: {reason}")]
+    #[error("{field} = {} is invalid: {reason}", Num(*value))]
     InvalidParameter {
         /// Name of the parameter.
         field: String,
@@ -39,8 +39,10 @@ pub enum CdmpError {
     },
     /// Joint limits with `lower >= upper`.
     #[error(
-        "limits of DoF {dof}{}: lower {lower} must be < upper {upper}",
-        joint_label(name)
+        "limits of DoF {dof}{}: lower {} must be < upper {}",
+        joint_label(name),
+        Num(*lower),
+        Num(*upper)
     )]
     InvalidLimits {
         /// Index of the DoF.
@@ -54,8 +56,11 @@ pub enum CdmpError {
     },
     /// A position (goal, start, demonstration sample) on or outside the limits of a CDMP.
     #[error(
-        "{field} of DoF {dof}{} = {value} is not strictly inside the limits [{lower}, {upper}]",
-        joint_label(name)
+        "{field} of DoF {dof}{} = {} is not strictly inside the limits [{}, {}]",
+        joint_label(name),
+        Num(*value),
+        Num(*lower),
+        Num(*upper)
     )]
     OutsideLimits {
         /// Name of the input (e.g. `goal`, `start`, `demonstration.positions[17]`).
@@ -95,7 +100,8 @@ pub enum CdmpError {
     },
     /// A Cartesian goal that the inverse kinematics could not reach inside the limits.
     #[error(
-        "target {target:?} m is not reachable inside the limits: best residual {residual_m} m"
+        "target {target:?} m is not reachable inside the limits: best residual {} m",
+        Num(*residual_m)
     )]
     Unreachable {
         /// The target point [m, world].
@@ -120,6 +126,22 @@ pub enum CdmpError {
         /// What went wrong.
         reason: String,
     },
+}
+
+/// A number as error messages print it: compact at the extremes (`-1e308`, `1e-9`, no 309
+/// digits), as Rust prints it otherwise (the shortest form that reads back to the same value).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let a = self.0.abs();
+        if self.0.is_finite() && (a >= 1e9 || (a != 0.0 && a < 1e-6)) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
 }
 
 /// ` (joint_name)` when a name is known, nothing otherwise.
@@ -179,5 +201,33 @@ pub(crate) fn parse_name<T: Copy>(
                 name: name.to_string(),
             })
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_print_extreme_numbers_compactly() {
+        let e = CdmpError::InvalidLimits {
+            dof: 0,
+            name: "a".into(),
+            lower: -1e308,
+            upper: -1e308,
+        };
+        assert_eq!(
+            e.to_string(),
+            "limits of DoF 0 (a): lower -1e308 must be < upper -1e308"
+        );
+        let e = CdmpError::InvalidParameter {
+            field: "dt".into(),
+            value: 1e-9,
+            reason: "too small".into(),
+        };
+        assert_eq!(e.to_string(), "dt = 1e-9 is invalid: too small");
+        assert_eq!(Num(0.25).to_string(), "0.25");
+        assert_eq!(Num(f64::NAN).to_string(), "NaN");
+        assert_eq!(Num(-123456.5).to_string(), "-123456.5");
     }
 }

@@ -50,7 +50,7 @@ pub use dmp::{
     Demonstration, DmpConfig, ForcingScaling, Integrator, Primitive, Regression, RolloutOptions,
     Space, StepOutput, Trajectory,
 };
-pub use error::{check_finite, check_len, CdmpError, Result};
+pub use error::{check_finite, check_len, CdmpError, Num, Result};
 pub use feasible::{braking_trajectory, BoundActivity, KinematicLimits};
 pub use kinematics::{Chain, ChainSpec, LinkId, RobotModel};
 

@@ -106,11 +106,19 @@ fn parameters_are_the_weights_in_the_chosen_units() {
 }
 
 fn norms_and_costs(theta_norm: ThetaNorm, control_cost: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    norms_and_costs_with(theta_norm, control_cost, 0.2)
+}
+
+fn norms_and_costs_with(
+    theta_norm: ThetaNorm,
+    control_cost: f64,
+    shape_noise_std: f64,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let mut p = zero_policy(8);
     p.set_weights(&[50.0; 8]).unwrap();
     let cfg = Pi2Config {
         rollouts_per_update: 4,
-        shape_noise_std: 0.2,
+        shape_noise_std,
         goal_noise_std: 0.0,
         noise_mode: NoiseMode::PerStep,
         parameter_units: ParameterUnits::State,
@@ -153,16 +161,27 @@ fn theta_norm_modes_and_the_control_cost() {
         "{seen:?} vs {before:?}"
     );
     // omitted, charged as the control cost: the evaluator sees 0, the reported cost S_0 carries
-    // 1/2 R |Theta + M eps|^2 over the steps after the first (about R/2 |Theta|^2 (N - 1))
+    // 1/2 R |Theta + M eps|^2 over the steps after the first. Without noise that is exactly
+    // R/2 |Theta|^2 (N - 1)
     let r = 2e-4;
-    let (seen, costs, before) = norms_and_costs(ThetaNorm::Omitted, r);
+    let (seen, costs, before) = norms_and_costs_with(ThetaNorm::Omitted, r, 0.0);
     assert!(seen.iter().all(|v| *v == 0.0));
+    let nominal = 0.5 * r * before[0] * (n - 1.0);
     for c in &costs {
         let control = c - n;
-        let nominal = 0.5 * r * before[0] * (n - 1.0);
         assert!(
-            control > 0.0 && (control / nominal - 1.0).abs() < 0.5,
+            (control / nominal - 1.0).abs() < 1e-9,
             "{control} vs {nominal}"
+        );
+    }
+    // with noise: linear in R (same seed, same noise) and different between rollouts
+    let (_, costs, _) = norms_and_costs(ThetaNorm::Omitted, r);
+    let (_, costs2, _) = norms_and_costs(ThetaNorm::Omitted, 2.0 * r);
+    for (c, c2) in costs.iter().zip(&costs2) {
+        let (control, control2) = (c - n, c2 - n);
+        assert!(
+            (control2 / control - 2.0).abs() < 1e-9,
+            "{control2} vs 2 x {control}"
         );
     }
     assert!(

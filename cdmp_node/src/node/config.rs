@@ -183,6 +183,11 @@ pub struct PlanSection {
     /// `/joint_states` (twice the recent peak), up to this (`lead_s` or less: a fixed lead).
     #[serde(default = "default_lead_max")]
     pub lead_max_s: f64,
+    /// Largest distance from the goal at a plan's end for it to count as reaching the goal
+    /// [rad]; a plan ending further away (the limits or the coupling held it back) is published
+    /// with a warning that says so (`reached = false`), never as a plain success.
+    #[serde(default = "default_goal_tolerance")]
+    pub goal_tolerance_rad: f64,
     /// Largest distance between the measured position and the reference for a motion to
     /// continue the reference [rad]; beyond it (a refused or late segment, a blocked arm) the
     /// node plans from the measured position at rest and says so.
@@ -206,6 +211,9 @@ fn default_lead() -> f64 {
 }
 fn default_lead_max() -> f64 {
     0.15
+}
+fn default_goal_tolerance() -> f64 {
+    0.01
 }
 fn default_departure() -> f64 {
     0.05
@@ -443,6 +451,7 @@ impl NodeConfig {
             bail!("plan.lead_s = {} must be <= 1 s", p.lead_s);
         }
         non_negative("plan.lead_max_s", p.lead_max_s)?;
+        positive("plan.goal_tolerance_rad", p.goal_tolerance_rad)?;
         if p.lead_max_s > 1.0 {
             bail!("plan.lead_max_s = {} must be <= 1 s", p.lead_max_s);
         }

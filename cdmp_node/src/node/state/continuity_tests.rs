@@ -106,7 +106,10 @@ fn the_handover_moves_later_when_joint_states_arrive_late() {
     let t1 = t0 + Duration::from_millis(400);
     let measured = t1 - Duration::from_millis(40);
     let on_ref = n.published().unwrap().position_at(measured).to_vec();
-    assert!((n.lead_s(t1) - 0.03).abs() < 1e-12, "no delay seen: plan.lead_s");
+    assert!(
+        (n.lead_s(t1) - 0.03).abs() < 1e-12,
+        "no delay seen: plan.lead_s"
+    );
     // measured 40 ms before the node handled it: trajectories take as long the other way, so
     // the lead becomes 0.03 + 2 x 0.04 = 0.11 s
     let stale = js_at(&n, &on_ref, measured);
@@ -120,8 +123,14 @@ fn the_handover_moves_later_when_joint_states_arrive_late() {
         let want = point_at(&first[0], 0.30 + 0.01 * k as f64);
         let got = &second[0].points[k];
         for j in 0..2 {
-            assert!((got.positions[j] - want.positions[j]).abs() < 1e-12, "point {k}");
-            assert!((got.velocities[j] - want.velocities[j]).abs() < 1e-9, "point {k}");
+            assert!(
+                (got.positions[j] - want.positions[j]).abs() < 1e-12,
+                "point {k}"
+            );
+            assert!(
+                (got.velocities[j] - want.velocities[j]).abs() < 1e-9,
+                "point {k}"
+            );
         }
     }
     // the new plan differs from the old reference after the handover
@@ -282,8 +291,14 @@ fn online_segments_splice_exactly_while_the_lead_grows() {
         let p = point_at(a, (offset * 100.0).round() / 100.0);
         let q = &b.points[0];
         for j in 0..2 {
-            assert!((p.positions[j] - q.positions[j]).abs() < 1e-12, "at +{offset} s");
-            assert!((p.velocities[j] - q.velocities[j]).abs() < 1e-12, "at +{offset} s");
+            assert!(
+                (p.positions[j] - q.positions[j]).abs() < 1e-12,
+                "at +{offset} s"
+            );
+            assert!(
+                (p.velocities[j] - q.velocities[j]).abs() < 1e-12,
+                "at +{offset} s"
+            );
         }
     }
     // the splice moved from 0.03 s to 0.15 s ahead of the tick (on the 10 ms grid)
@@ -460,4 +475,46 @@ fn a_motion_ending_in_slow_motion_is_braked_not_zeroed() {
     for w in tr.velocities.windows(2) {
         assert!((w[1] - w[0]).abs() <= 0.25 + 1e-12, "{:?}", tr.velocities);
     }
+}
+
+#[test]
+fn a_plan_held_back_by_the_limits_is_not_reported_as_reaching_its_goal() {
+    let mut n = NodeState::new(
+        NodeConfig::parse(&SMALL).expect("valid"),
+        Box::new(CdmpPlanner::new(10)),
+        Box::new(NoKinematics),
+    );
+    let t0 = Instant::now();
+    n.on_joint_state(&js(&[0.0, 1.0]), t0);
+    let status_of = |out: &[Output]| {
+        out.iter()
+            .find_map(|o| match o {
+                Output::Status(s) if s.get("reached").is_some() => Some(s.clone()),
+                _ => None,
+            })
+            .expect("a plan status")
+    };
+    // reachable: a plain success
+    let s = status_of(&n.on_goal(&js(&[0.5, 1.2]), t0));
+    assert_eq!(
+        (s.get("reached"), s.level),
+        (Some("true"), Level::Ok),
+        "{s:?}"
+    );
+    // 0.05 rad/s cannot cover 0.9 rad even over 4x the plan's duration
+    let slow = cdmp::KinematicLimits::new(vec![0.05, 0.05], vec![8.0, 8.0]).unwrap();
+    n.set_kinematic_limits(Some(slow));
+    let t1 = t0 + Duration::from_secs(30);
+    n.on_joint_state(&js(&[0.0, 1.0]), t1);
+    let s = status_of(&n.on_goal(&js(&[0.9, 1.0]), t1));
+    assert_eq!(
+        (s.get("reached"), s.level),
+        (Some("false"), Level::Warn),
+        "{s:?}"
+    );
+    assert!(
+        s.message.contains("plan.goal_tolerance_rad") && s.message.contains("from the goal at a"),
+        "{}",
+        s.message
+    );
 }

@@ -269,7 +269,19 @@ impl NodeState {
             .zip(&goal.positions)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
-        let level = if adjusted { Level::Warn } else { Level::Ok };
+        let (worst, _) = end
+            .iter()
+            .zip(&goal.positions)
+            .map(|(a, b)| (a - b).abs())
+            .enumerate()
+            .fold((0, 0.0), |b, (j, d)| if d > b.1 { (j, d) } else { b });
+        let tol = self.cfg.plan.goal_tolerance_rad;
+        let reached = final_error <= tol;
+        let level = if adjusted || !reached {
+            Level::Warn
+        } else {
+            Level::Ok
+        };
         let scaling = cdmp::planning::time_scaling(plan, self.cfg.plan.duration_s);
         let limited = plan.bound_activity.limited_steps;
         let mut what = format!(
@@ -283,7 +295,18 @@ impl NodeState {
                 "; the velocity/acceleration limits slowed {limited} steps, time scaling x{scaling:.2}"
             ));
         }
+        if !reached {
+            // never a plain success: the limits or the coupling held the motion back
+            what.push_str(&format!(
+                "; it ends {} rad from the goal at {} (more than plan.goal_tolerance_rad = {}): \
+                 the goal is not reached",
+                F(final_error),
+                self.names()[worst],
+                F(tol)
+            ));
+        }
         let mut status = Status::accepted(goal.input, level, what, Some(&goal.stamp))
+            .with("reached", reached)
             .with("points", traj.points.len())
             .with("final_error", format!("{final_error:.3e}"))
             .with("plan_us", format!("{plan_us:.0}"))
