@@ -336,11 +336,21 @@ impl NodeConfig {
 
     /// As [`Self::load`], with ROS parameter `overrides` applied to the file's values (and
     /// defaults) before the checks: see [`super::params`] for which wins.
+    /// Every error is one line (the chain of contexts joined): the node prints it and stops.
     pub fn load_with(path: &Path, overrides: &[super::params::Override]) -> Result<Self> {
+        Self::load_checked(path, overrides).map_err(|e| anyhow::anyhow!("{e:#}"))
+    }
+
+    fn load_checked(path: &Path, overrides: &[super::params::Override]) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read node config {}", path.display()))?;
-        let cfg: NodeConfig = toml::from_str(&text)
-            .with_context(|| format!("invalid node config {}", path.display()))?;
+        let cfg: NodeConfig = toml::from_str(&text).map_err(|e| {
+            anyhow::anyhow!(
+                "invalid node config {}: {}",
+                path.display(),
+                crate::paths::toml_error_line(&text, &e)
+            )
+        })?;
         let mut cfg = super::params::apply(&cfg, overrides)
             .with_context(|| format!("node config {} with ROS parameters", path.display()))?;
         if let Some(k) = &mut cfg.kinematics {
@@ -355,27 +365,30 @@ impl NodeConfig {
         Ok(cfg)
     }
 
-    /// Fills what `[joints]` leaves out from the robot config of `[kinematics]`.
+    /// Checks the robot config of `[kinematics]` against its URDF (every mistake named by its
+    /// key, [`crate::paths::load_chain`]) and fills what `[joints]` leaves out from it.
     fn joints_from_robot(&mut self) -> Result<()> {
         let j = &self.joints;
-        if !(j.names.is_empty() || j.lower.is_empty() || j.upper.is_empty()) {
-            return Ok(());
-        }
+        let complete = !(j.names.is_empty() || j.lower.is_empty() || j.upper.is_empty());
         let Some(k) = &self.kinematics else {
+            if complete {
+                return Ok(());
+            }
             bail!("joints.names, joints.lower and joints.upper are required without [kinematics]");
         };
-        let robot = crate::paths::load(&k.robot, cdmp::RobotConfig::from_toml_str)
+        let robot = crate::paths::load_robot_config(&k.robot)
             .with_context(|| format!("kinematics.robot = {}", k.robot.display()))?;
         let (_, chain) = crate::paths::load_chain(&robot, &crate::paths::repo_root_of(&k.robot))
-            .with_context(|| format!("loading the URDF of {}", k.robot.display()))?;
-        let limits = robot.active_limits(&chain)?;
+            .with_context(|| format!("kinematics.robot = {}", k.robot.display()))?;
+        let limits = robot
+            .active_limits(&chain)
+            .with_context(|| format!("kinematics.robot = {}", k.robot.display()))?;
         let j = &mut self.joints;
         if j.names.is_empty() {
             j.names = robot.robot.active_joints.clone();
         } else if j.names != robot.robot.active_joints {
             bail!(
-                "joints.names {:?} differ from the active joints {:?} of {}: give joints.lower and \
-                 joints.upper too, or leave joints.names out",
+                "joints.names {:?} differ from robot.active_joints {:?} of kinematics.robot = {}",
                 j.names,
                 robot.robot.active_joints,
                 k.robot.display()
@@ -512,13 +525,23 @@ impl NodeConfig {
     }
 
     /// Clips the `[joints]` limits to the URDF's `urdf` (same joints, same order): the config
-    /// may only narrow them. Returns one note per joint the config narrows (by more than 1e-9).
+    /// may only narrow them. Returns one note per joint the config narrows (by more than 1e-9);
+    /// a joint whose configured limits are wider than the URDF's is clipped to them with a
+    /// warning in the log naming the joint and both values.
     pub fn clip_to_urdf(&mut self, urdf: &Limits) -> Vec<String> {
         let mut notes = Vec::new();
         let j = &mut self.joints;
         for i in 0..j.names.len().min(urdf.n_dofs()) {
             let (ul, uu) = (urdf.lower()[i], urdf.upper()[i]);
-            let (l, u) = (j.lower[i].max(ul), j.upper[i].min(uu));
+            let (cl, cu) = (j.lower[i], j.upper[i]);
+            let (l, u) = (cl.max(ul), cu.min(uu));
+            if cl < ul || cu > uu {
+                log::warn!(
+                    "joints.lower/upper [{cl}, {cu}] of {} are wider than the URDF limits [{ul}, {uu}]: \
+                     clipped to [{l}, {u}]",
+                    j.names[i]
+                );
+            }
             if l - ul > 1e-9 || uu - u > 1e-9 {
                 notes.push(format!(
                     "joints.lower/upper narrow the URDF limits of {} [{ul}, {uu}] to [{l}, {u}]",
@@ -560,6 +583,48 @@ dt_s = 0.01
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/node.toml");
         let cfg = NodeConfig::load(&path).expect("config/node.toml loads");
         assert_eq!(cfg.joints.names.len(), 7);
+    }
+
+    #[test]
+    fn a_robot_config_mistake_is_one_line_naming_its_key() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let urdf = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/data/arm3_transmission_mimic.urdf")
+            .canonicalize()
+            .expect("test URDF");
+        let robot = format!(
+            "[robot]\nmodel = 'arm3'\nurdf = '{}'\nbase_link = 'base'\nbase_position = [0.0, 0.0, 0.0]\n\
+             base_yaw = 0.0\nactive_joints = ['j1', 'j2', 'j7']\nend_effector = 'tool'\n",
+            urdf.display()
+        );
+        std::fs::write(dir.path().join("arm3.toml"), robot).expect("write");
+        let node = dir.path().join("node.toml");
+        std::fs::write(
+            &node,
+            "[node]\nname = 'n'\n[plan]\nduration_s = 1.0\ndt_s = 0.01\n[kinematics]\nrobot = 'arm3.toml'\n",
+        )
+        .expect("write");
+        let err = NodeConfig::load(&node).expect_err("unknown joint");
+        assert_eq!(err.chain().count(), 1, "no causes: main prints one line");
+        let e = err.to_string();
+        assert!(e.contains("kinematics.robot = "), "{e}");
+        assert!(
+            e.contains("robot.active_joints[2] = 'j7': no such joint in "),
+            "{e}"
+        );
+        assert!(!e.contains('\n'), "one line: {e}");
+        std::fs::write(
+            &node,
+            "[node]\nname = 'n'\n[plan]\nduration_s = 1.0\nbogus = 2\n",
+        )
+        .expect("write");
+        let e = NodeConfig::load(&node)
+            .expect_err("unknown key")
+            .to_string();
+        assert!(
+            e.contains("line 5: unknown field `bogus`") && !e.contains('\n'),
+            "{e}"
+        );
     }
 
     #[test]
