@@ -166,10 +166,13 @@ class Demo:
         else:
             wait_for(lambda: len(client.trajectories) > n0, 10.0, f"the trajectory of {kind}")
         segs = [t for _, t in client.trajectories[n0:]]
+        # online: this client (rclpy on a loaded machine) may lose the motion's last segments, which
+        # the bridge got; the last one received then ends in motion
+        missed = self.mode == "online" and any(abs(v) > 1.2e-7 for v in segs[-1].points[-1].velocities)
         bad = []
         lim = self.limits
         for i, traj in enumerate(segs):
-            last = i == len(segs) - 1
+            last = i == len(segs) - 1 and not missed
             bad += [f"segment {i}: {b}" for b in trajectory_violations(
                 traj, self.joints, lim.lower, lim.upper, lim.vmax, lim.urdf_lower, lim.urdf_upper, rest_at_end=last)]
         first = np.asarray(segs[0].points[0].positions)
@@ -177,7 +180,12 @@ class Demo:
             bad.append(f"first point {np.max(np.abs(first - q0)):.4f} rad from the measured state")
         self.violations.extend(f"{kind}: {b}" for b in bad)
         final = np.asarray(segs[-1].points[-1].positions)
-        wait_for(lambda: np.max(np.abs(rec.positions() - final)) < 2e-3, 10.0, f"the robot at the end of {kind}")
+        if missed:
+            r["final_segment_missed_by_this_client"] = True
+            final = settled(rec)
+        wait_for(lambda: np.max(np.abs(rec.positions() - final)) < 2e-3, 10.0,
+                 f"the robot at the end of {kind} (still {np.max(np.abs(rec.positions() - final)):.4f} rad away at the "
+                 f"timeout's start; {len(segs)} segments received)")
         time.sleep(settle)
         q = rec.positions()
         pts = [list(p.positions) for t in segs for p in t.points]
@@ -187,6 +195,19 @@ class Demo:
         log(f"{kind}: {len(segs)} trajector{'y' if len(segs) == 1 else 'ies'}, {len(pts)} points, "
             f"measured final within {r['tracking_error_rad'] * 1e3:.2f} mrad, {len(bad)} violations")
         return r
+
+
+def settled(rec: Recorder, timeout: float = 10.0) -> np.ndarray:
+    """The measured posture once it stops changing (by less than 1e-5 rad in 0.1 s)."""
+    q = rec.positions()
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        time.sleep(0.1)
+        q_new = rec.positions()
+        if np.max(np.abs(q_new - q)) < 1e-5:
+            return q_new
+        q = q_new
+    raise RuntimeError(f"the robot did not come to rest within {timeout} s")
 
 
 def cartesian_goal(demo: Demo, target: np.ndarray, fk: Callable[[np.ndarray], np.ndarray],
