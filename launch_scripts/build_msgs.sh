@@ -79,7 +79,9 @@ site="$(ls -d "$prefix"/lib/python3*/site-packages 2>/dev/null | head -1)"
 LD_LIBRARY_PATH="$prefix/lib:$LD_LIBRARY_PATH" PYTHONPATH="$site:$PYTHONPATH" \
   AMENT_PREFIX_PATH="$prefix:$AMENT_PREFIX_PATH" "$py" -c \
   'from cdmp_msgs.msg import JointLimits, LinkDistance, LinkDistanceArray, LearningProgress
-from cdmp_msgs.srv import LearnPI2, ExecuteRollout' \
+from cdmp_msgs.msg import SkillGoal
+from cdmp_msgs.srv import LearnPI2, ExecuteRollout, TeachSkill, ListSkills, DeleteSkill
+from cdmp_msgs.action import ExecuteSkill' \
   || { echo "[build_msgs] built, but cdmp_msgs does not import" >&2; exit 1; }
 echo "$want" > "$stamp"
 step "$pkg built and importable"

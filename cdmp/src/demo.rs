@@ -443,6 +443,12 @@ pub fn imitation_rmse(p: &Primitive, d: &Demonstration) -> crate::Result<Vec<f64
     Ok(ss.into_iter().map(|s| (s / ns as f64).sqrt()).collect())
 }
 
+/// A skill plan has arrived when every joint is this close to its goal [rad].
+pub const SETTLE_RAD: f64 = 1e-3;
+
+/// Durations tried, as multiples of the requested one, until a skill plan has arrived.
+pub const SETTLE_SCALINGS: [f64; 5] = [1.25, 1.5, 2.0, 3.0, 4.0];
+
 /// A planner that rolls out a taught skill: its weights in the active limits' exogenous space
 /// (the same parameters under other limits, [`Primitive::with_space`]), with the request's
 /// kinematic limits, start (in motion or at rest), goal and duration (`tau` = the duration).
@@ -473,12 +479,44 @@ impl Planner for SkillPlanner {
         "skill"
     }
 
+    /// Rolls the skill out over the request's duration; a skill whose new goal asks more of it
+    /// than the demonstration (a larger amplitude, a goal near a limit) may still be on its way
+    /// at `t = tau`: the rollout is then continued (same `tau`, longer duration,
+    /// [`SETTLE_SCALINGS`]) until every joint is within [`SETTLE_RAD`] of its goal.
     fn plan(
         &mut self,
         req: &PlanRequest<'_>,
         coupling: &mut dyn Coupling,
     ) -> crate::Result<crate::Trajectory> {
-        roll_out(&self.shaped(req)?, req, coupling)
+        let prim = self.shaped(req)?;
+        let mut tr = roll_out(&prim, req, coupling)?;
+        let off = |tr: &crate::Trajectory| {
+            let end = tr.position(tr.len() - 1);
+            end.iter()
+                .zip(req.goal)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        };
+        let done = tr.times.last().copied().unwrap_or(0.0) / req.duration_s;
+        for m in SETTLE_SCALINGS.iter().filter(|m| **m > done) {
+            if off(&tr) <= SETTLE_RAD {
+                break;
+            }
+            let opts = RolloutOptions {
+                dt: req.dt_s,
+                duration: Some(req.duration_s * m),
+                tau: Some(req.duration_s),
+            };
+            tr = prim.rollout_from(
+                req.start,
+                req.start_velocity,
+                req.goal,
+                &opts,
+                req.substeps(),
+                coupling,
+            )?;
+        }
+        Ok(tr)
     }
 
     fn integrator(&mut self, req: &PlanRequest<'_>) -> crate::Result<Integrator> {

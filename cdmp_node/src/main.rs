@@ -11,6 +11,7 @@ mod learn;
 mod node;
 mod paths;
 mod ros;
+mod skills;
 
 #[derive(Parser)]
 #[command(

@@ -3,7 +3,7 @@
 <package format="3">
   <name>cdmp_msgs</name>
   <version>0.1.0</version>
-  <description>Messages and services of cdmp: joint limits, link-obstacle distances, PI2 learning, simulated rollouts.</description>
+  <description>Messages and services of cdmp: joint limits, link-obstacle distances, PI2 learning, simulated rollouts, skills taught by demonstration and executed as an action.</description>
   <maintainer email="dev@cdmp.example.com">cdmp developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,6 +12,8 @@
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>trajectory_msgs</depend>
+  <depend>sensor_msgs</depend>
+  <depend>action_msgs</depend>
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>
 

@@ -208,7 +208,12 @@ fn the_skill_planner_adapts_goal_duration_and_coupling_inside_the_limits() {
         };
         let tr = planner.plan(&req, &mut NoCoupling).unwrap();
         assert_eq!(tr.limit_violations(&l), 0);
-        assert!((tr.times.last().unwrap() - duration).abs() < 1e-9);
+        // the requested duration, extended until arrived (at most 4x)
+        let t_end = *tr.times.last().unwrap();
+        assert!(
+            t_end >= duration - 1e-9 && t_end <= 4.0 * duration + 1e-9,
+            "{t_end}"
+        );
         assert!(tr
             .position(0)
             .iter()
@@ -221,7 +226,7 @@ fn the_skill_planner_adapts_goal_duration_and_coupling_inside_the_limits() {
             .zip(&goal)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
-        assert!(err < 0.02, "duration {duration}: {end:?}");
+        assert!(err <= SETTLE_RAD, "duration {duration}: {end:?}");
         // the demonstrated shape: d rises towards its upper limit on the way
         assert!(tr.dof_range(3).1 > 1.5, "{:?}", tr.dof_range(3));
         // an absurd coupling pushes against the limits and stays inside

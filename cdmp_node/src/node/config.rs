@@ -41,6 +41,9 @@ pub struct NodeConfig {
     /// What the published trajectories carry.
     #[serde(default)]
     pub output: OutputSection,
+    /// The skill library and its executions ([`crate::skills`]).
+    #[serde(default)]
+    pub skills: crate::skills::SkillsSection,
     /// The kinematic model (IK of Cartesian goals); absent = Cartesian goals are refused.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kinematics: Option<KinematicsSection>,

@@ -10,6 +10,7 @@
 
 pub mod checks;
 pub mod config;
+mod param_changes;
 pub mod params;
 pub mod state;
 pub mod validate;
@@ -20,7 +21,7 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, bail, Context as _, Result};
 use futures::StreamExt;
 use log::{info, warn};
-use ros2_client::{Node, NodeName, NodeOptions, Publisher, QosProfile, Server, Subscription};
+use ros2_client::{Node, NodeName, Publisher, QosProfile, Server, Subscription};
 
 use crate::ros::args::RosArgs;
 use crate::ros::names::{Names, Remap};
@@ -29,6 +30,7 @@ use crate::ros::{best_effort, domain_id, reliable, topic_name};
 use crate::ros::msgs::{self as msgs, type_names, DiagnosticArray, DiagnosticStatus, KeyValue};
 use cdmp::planning::{ArmModel, GoalSolver};
 use config::{Mode, NodeConfig};
+use param_changes::ParamChanges;
 use state::{Level, NodeState, Output, Status, Topics};
 
 /// Arguments of `cdmp node`; the standard ROS 2 arguments follow `--ros-args` (see
@@ -362,6 +364,7 @@ async fn main_loop(
     tick_period: Duration,
     mut skill: Option<msgs::JointTrajectory>,
     params: &mut ParamChanges,
+    skills: &mut crate::skills::Skills,
 ) -> Result<()> {
     let t = io.outputs.topics;
     let mut goals = std::pin::pin!(io.goal.async_stream());
@@ -429,6 +432,7 @@ async fn main_loop(
                 Vec::new()
             }
             Some(change) = params.rx.recv() => params.apply(state, change),
+            ev = skills.next() => skills.handle(ev, state, Instant::now()).await,
             _ = &mut skill_due => {
                 skill_due.set(sleep_until(None));
                 skill.take().map(Output::Trajectory).into_iter().collect()
@@ -445,6 +449,7 @@ async fn main_loop(
                 break;
             }
         };
+        skills.observe(&out);
         io.outputs.publish(out);
     }
     Ok(())
@@ -519,97 +524,6 @@ pub fn configure(args: &NodeArgs, ros: &RosArgs) -> Result<(NodeConfig, Names)> 
     Ok((cfg, names))
 }
 
-/// Run-time parameter changes: checked by the parameter services' validator against the
-/// config as it stands, and applied by the main loop.
-struct ParamChanges {
-    rx: tokio::sync::mpsc::UnboundedReceiver<NodeConfig>,
-    arm: Option<ArmModel>,
-}
-
-impl ParamChanges {
-    /// The ROS parameters of `cfg` and the options serving them: every value declared, the
-    /// validator refusing read-only names and invalid values, the set action passing accepted
-    /// configs to the main loop.
-    fn serve(cfg: &NodeConfig, arm: Option<ArmModel>) -> (NodeOptions, Self) {
-        use ros2_client::ParameterValue;
-        let current = std::sync::Arc::new(std::sync::Mutex::new(cfg.clone()));
-        let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
-        // unchanged values pass (the store checks every declared value at start)
-        let unchanged = |c: &NodeConfig, name: &str, value: &ParameterValue| {
-            params::to_parameters(c)
-                .iter()
-                .any(|(n, v)| n == name && v == value)
-        };
-        let mut opts = NodeOptions::new().enable_rosout(true);
-        for (name, value) in params::to_parameters(cfg) {
-            opts = opts.declare_parameter(&name, value);
-        }
-        let (c1, c2) = (current.clone(), current);
-        let opts = opts
-            .parameter_validator(Box::new(move |name, value| {
-                let c = c1
-                    .lock()
-                    .map_err(|_| "node config lock poisoned".to_string())?;
-                if unchanged(&c, name, value) {
-                    return Ok(());
-                }
-                params::with_change(&c, name, value)
-                    .map(|_| ())
-                    .map_err(|e| format!("{e:#}"))
-            }))
-            .parameter_set_action(Box::new(move |name, value| {
-                let mut c = c2
-                    .lock()
-                    .map_err(|_| "node config lock poisoned".to_string())?;
-                if unchanged(&c, name, value) {
-                    return Ok(());
-                }
-                let new = params::with_change(&c, name, value).map_err(|e| format!("{e:#}"))?;
-                *c = new.clone();
-                tx.send(new).map_err(|_| "the node is stopping".to_string())
-            }));
-        (opts, Self { rx, arm })
-    }
-
-    /// Applies an accepted config to the node; says what changed on the status topic.
-    fn apply(&mut self, state: &mut NodeState, new: NodeConfig) -> Vec<Output> {
-        let old = state.config().clone();
-        let mut changed = Vec::new();
-        let (op, np) = (params::to_parameters(&old), params::to_parameters(&new));
-        for ((n, a), (_, b)) in op.iter().zip(&np) {
-            if a != b {
-                changed.push(format!("{n} = {}", param_text(b)));
-            }
-        }
-        let factor = |c: &NodeConfig| c.kinematics.as_ref().map(|k| k.link_field_factor);
-        if let (Some(f), Some(arm)) = (factor(&new), &self.arm) {
-            if factor(&old) != Some(f) {
-                match arm.clone().with_field_factor(f) {
-                    Ok(a) => state.set_link_field_factor(f, Box::new(a)),
-                    Err(e) => warn!("kinematics.link_field_factor: {e}"),
-                }
-            }
-        }
-        let planner = new.plan.planner.build(new.plan.n_basis);
-        state.set_plan(new.plan.clone(), planner);
-        vec![Output::Status(Status::parameters(format!(
-            "parameters set: {} (from the next goal)",
-            changed.join(", ")
-        )))]
-    }
-}
-
-fn param_text(v: &ros2_client::ParameterValue) -> String {
-    use ros2_client::ParameterValue as P;
-    match v {
-        P::Double(x) => x.to_string(),
-        P::Integer(x) => x.to_string(),
-        P::Boolean(x) => x.to_string(),
-        P::String(x) => x.clone(),
-        other => format!("{other:?}"),
-    }
-}
-
 async fn run_async(args: &NodeArgs, ros: &RosArgs) -> Result<()> {
     let (cfg, names) = configure(args, ros)?;
     let topics = Topics::resolve(&names)?;
@@ -623,7 +537,7 @@ async fn run_async(args: &NodeArgs, ros: &RosArgs) -> Result<()> {
     let skill = load_skill(args, &cfg)?;
     let (mut state, arm) = build_state(cfg.clone())?;
     state.set_topics(topics);
-    let (options, mut param_changes) = ParamChanges::serve(state.config(), arm);
+    let (options, mut param_changes) = ParamChanges::serve(state.config(), arm.clone());
     let (context, discovery) = crate::ros::discovery::context(domain)?;
     info!(
         "DDS participant on ROS_DOMAIN_ID {domain}: {}",
@@ -637,6 +551,8 @@ async fn run_async(args: &NodeArgs, ros: &RosArgs) -> Result<()> {
         )
         .map_err(|e| anyhow!("cannot create the ROS node: {e:?}"))?;
     let io = open(&mut node, &cfg.node.name, topics)?;
+    let mut skills =
+        crate::skills::Skills::open(&mut node, &names, &cfg.skills, &args.config, arm)?;
     let tick_period = match cfg.node.mode {
         Mode::Plan => Duration::from_millis(50),
         Mode::Online => Duration::from_secs_f64(cfg.online.period_s),
@@ -672,6 +588,7 @@ async fn run_async(args: &NodeArgs, ros: &RosArgs) -> Result<()> {
         tick_period,
         skill,
         &mut param_changes,
+        &mut skills,
     )
     .await;
     learning.shutdown(Duration::from_secs(5));
@@ -681,6 +598,7 @@ async fn run_async(args: &NodeArgs, ros: &RosArgs) -> Result<()> {
     );
     // Drop order: readers and writers, then the node (which tells the spinner to stop), then wait
     // for the spinner, then the participant, so that RustDDS can tell its peers we are leaving.
+    drop(skills);
     drop(io);
     drop(node);
     if tokio::time::timeout(Duration::from_secs(2), spin_task)

@@ -365,7 +365,7 @@ mod tests {
 
     #[test]
     fn every_spec_file_is_covered() {
-        let mut names: Vec<String> = ["msg", "srv"]
+        let mut names: Vec<String> = ["msg", "srv", "action"]
             .iter()
             .flat_map(|d| std::fs::read_dir(spec_dir().join(d)).expect("spec dir"))
             .map(|e| {
@@ -379,14 +379,19 @@ mod tests {
         assert_eq!(
             names,
             [
+                "DeleteSkill.srv",
                 "ExecuteRollout.srv",
+                "ExecuteSkill.action",
                 "JointLimits.msg",
                 "LearnPI2.srv",
                 "LearningProgress.msg",
                 "LinkDistance.msg",
                 "LinkDistanceArray.msg",
+                "ListSkills.srv",
+                "SkillGoal.msg",
+                "TeachSkill.srv",
             ],
-            "a cdmp_msgs file was added or removed: add its Rust struct and parity check"
+            "a cdmp_msgs file was added or removed: add its Rust struct and parity check (skill interfaces: skills/msgs.rs)"
         );
     }
 

@@ -19,6 +19,7 @@ mod online;
 mod plan;
 mod reference;
 mod samples;
+mod skill;
 mod status;
 mod stop;
 mod topics;
