@@ -254,7 +254,7 @@ fn online_segments_splice_exactly_while_the_coupling_changes() {
 }
 
 #[test]
-fn online_segments_splice_exactly_while_the_lead_grows() {
+fn online_segments_splice_at_the_base_lead_whatever_the_delay() {
     let cfg = NodeConfig::parse(&SMALL.replace(
         "name = \"cdmp_test\"",
         "name = \"cdmp_test\"\nmode = \"online\"",
@@ -271,7 +271,7 @@ fn online_segments_splice_exactly_while_the_lead_grows() {
     for k in 1..=40u64 {
         let now = t0 + Duration::from_millis(20 * k);
         if k == 10 {
-            // a joint state that took 60 ms to arrive: the lead grows to 0.03 + 0.12 = 0.15 s
+            // a joint state that took 60 ms to arrive: a plan's lead would grow to 0.15 s
             let at = now - Duration::from_millis(60);
             let q = n.reference_at(at).unwrap().to_vec();
             n.on_joint_state(&js_at(&n, &q, at), now);
@@ -301,8 +301,9 @@ fn online_segments_splice_exactly_while_the_lead_grows() {
             );
         }
     }
-    // the splice moved from 0.03 s to 0.15 s ahead of the tick (on the 10 ms grid)
-    assert!(max_ahead > 0.13, "{max_ahead}");
+    // the segments still splice at plan.lead_s (0.03 s, on the 10 ms grid) ahead of the tick
+    assert!((n.lead_s(t0 + Duration::from_millis(200)) - 0.15).abs() < 1e-9);
+    assert!(max_ahead <= 0.04 + 1e-9, "{max_ahead}");
     assert!(segs.len() >= 30, "{}", segs.len());
 }
 

@@ -3,6 +3,13 @@
 //! instant: one that arrives later is sampled at its arrival, past the splice, where it has
 //! already diverged from the reference being followed (a velocity step at the controller).
 //!
+//! This lead applies to the motions that repeat the reference being followed up to the
+//! handover (a plan that preempts a moving arm, a stop): a controller that receives them
+//! before the handover follows the same reference. Online segments of one motion splice at
+//! `plan.lead_s`: each replaces the last at the controller without repeating it, and a splice
+//! further ahead than the next segment makes the controller blend its own path up to it
+//! (measured in preempt.sh: thousands of steps).
+//!
 //! The lead is `plan.lead_s` plus twice the largest recent delivery delay of `/joint_states`
 //! (its stamp on the node's clock to its handling here: the other process's scheduling, DDS and
 //! this node's scheduling, the same path a trajectory takes back), at most `plan.lead_max_s`.

@@ -89,7 +89,9 @@ impl NodeState {
             // a running motion is retargeted at the splice instant (what was streamed stays):
             // the goal system moves the goal smoothly from there
             let (mut coupling, _) = self.online_coupling();
-            let lead = self.lead_s(now);
+            // online segments splice at plan.lead_s: each one replaces the last at the
+            // controller, which would blend its own path up to a later splice (lead.rs)
+            let lead = self.cfg.plan.lead_s;
             let base = self.cfg.plan.lead_s;
             let dt = self.cfg.plan.dt_s;
             let Some(m) = &mut self.online else {
@@ -126,7 +128,11 @@ impl NodeState {
                 Some(h.dq.as_slice()),
                 h.at,
             ),
-            None => (start.to_vec(), None, now + self.lead(now)),
+            None => (
+                start.to_vec(),
+                None,
+                now + Duration::from_secs_f64(self.cfg.plan.lead_s),
+            ),
         };
         let it = match self.plan_with(&start, velocity, &goal.positions, |p, req| {
             p.integrator(req)
@@ -168,7 +174,7 @@ impl NodeState {
             Some(&goal.stamp),
         )
         .with("online", "start")
-        .with("lead_s", format!("{:.3}", self.lead_s(now)))
+        .with("lead_s", self.cfg.plan.lead_s)
         .with("link_coupling", if self.coupling_on { "on" } else { "off" });
         let mut out = vec![Output::Status(st)];
         out.extend(self.step_online(now));
@@ -205,7 +211,7 @@ impl NodeState {
             Ok(it) => {
                 let replans = m.replans + 1;
                 // time 0 at the splice instant: the first segment starts where the arm is
-                let lead = self.lead(now);
+                let lead = Duration::from_secs_f64(self.cfg.plan.lead_s);
                 self.online = Some(OnlineMotion {
                     it,
                     started: now + lead,
@@ -258,7 +264,9 @@ impl NodeState {
         let names = self.cfg.joints.names.clone();
         let dt = self.cfg.plan.dt_s;
         let horizon = self.cfg.online.horizon_s;
-        let lead = self.lead_s(now);
+        // online segments splice at plan.lead_s: each one replaces the last at the controller,
+        // which would blend its own path up to a later splice (lead.rs)
+        let lead = self.cfg.plan.lead_s;
         let base = self.cfg.plan.lead_s;
         let Some(m) = &mut self.online else {
             return Vec::new();

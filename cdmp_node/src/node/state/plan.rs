@@ -202,7 +202,12 @@ impl NodeState {
             return None;
         }
         let p = self.published()?;
-        let h = p.handover(now + self.lead(now))?;
+        // online segments that follow splice at plan.lead_s, the motion's first one too (lead.rs)
+        let lead = match self.cfg.node.mode {
+            Mode::Online => Duration::from_secs_f64(self.cfg.plan.lead_s),
+            Mode::Plan => self.lead(now),
+        };
+        let h = p.handover(now + lead)?;
         let tol = self.cfg.plan.departure_tolerance_rad;
         // compared with where the reference was when the measured sample came (unknown while no
         // trajectory had started)
