@@ -39,8 +39,9 @@ def view(c: Any) -> dict[str, Any]:
 DESCRIPTION = (__doc__ or "").splitlines()[0]
 
 
+# each node reads /joint_states twice: its measured state and the skill recorder (~/record_demonstration)
 COMPLETE: dict[str, Any] = {"goal_matched": 1, "goal_readers": [1, 1], "status_writers": [1, 1],
-                            "joint_states_readers": 2}
+                            "joint_states_readers": 4}
 
 
 def one_round(cdmp_bin: Path, deadline: float, discovery_range: str) -> tuple[bool, float, dict[str, Any]]:

@@ -129,11 +129,11 @@ def test_combine_rounds_and_ratios() -> None:
 
 
 def test_discovery_view_against_complete() -> None:
-    counts = {"/left/goal": 1, "/right/goal": 1, "/left/status": 1, "/right/status": 1, "/joint_states": 2}
+    counts = {"/left/goal": 1, "/right/goal": 1, "/left/status": 1, "/right/status": 1, "/joint_states": 4}
     node = SimpleNamespace(count_subscribers=lambda t: counts.get(t, 0), count_publishers=lambda t: counts.get(t, 0))
     c = SimpleNamespace(node=node, pub_goal=SimpleNamespace(get_subscription_count=lambda: 1))
     assert discovery_stress.view(c) == discovery_stress.COMPLETE
-    counts["/joint_states"] = 1
+    counts["/joint_states"] = 3
     assert discovery_stress.view(c) != discovery_stress.COMPLETE
 
 
