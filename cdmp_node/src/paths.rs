@@ -411,7 +411,8 @@ finger_a_joint = 0.02
             let list = list.to_string();
             move |t: &str| t.replace(r#"["j1", "j2", "j3"]"#, &list)
         };
-        let cases: Vec<(Box<dyn Fn(&str) -> String>, &str)> = vec![
+        type Edit = Box<dyn Fn(&str) -> String>;
+        let cases: Vec<(Edit, &str)> = vec![
             (
                 Box::new(active(r#"["j1", "j2", "j7"]"#)),
                 "robot.active_joints[2] = 'j7': no such joint in ",

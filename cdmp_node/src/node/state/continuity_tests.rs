@@ -481,7 +481,7 @@ fn a_motion_ending_in_slow_motion_is_braked_not_zeroed() {
 #[test]
 fn a_plan_held_back_by_the_limits_is_not_reported_as_reaching_its_goal() {
     let mut n = NodeState::new(
-        NodeConfig::parse(&SMALL).expect("valid"),
+        NodeConfig::parse(SMALL).expect("valid"),
         Box::new(CdmpPlanner::new(10)),
         Box::new(NoKinematics),
     );
