@@ -125,7 +125,7 @@ def test_domain_id_is_honoured(processes, cdmp_bin, tmp_path, domain_id):
 @pytest.mark.parametrize("override, expected", [
     ({"dt_s": "-0.01"}, "plan.dt_s = -0.01 must be finite and > 0"),
     ({"joints": "upper = [1.2217, 0.5236, 0.8727, 0.1745, 2.8065, 1.3963, 0.1]"}, "DoF 6"),
-    ({"joints": 'names = ["torso_pitch", "l_elbow"]'}, "differ from the active joints"),
+    ({"joints": 'names = ["torso_pitch", "l_elbow"]'}, "differ from robot.active_joints"),
     ({"mode": '"fast"'}, "unknown variant `fast`"),
     ({"goal_policy": '{ kind = "pull_inside", margin = 1.5 }'}, "margin = 1.5"),
 ])
