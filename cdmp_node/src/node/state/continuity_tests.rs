@@ -186,8 +186,8 @@ impl LinkCouplingSource for Changing {
     }
 }
 
-#[test]
-fn online_segments_splice_exactly_while_the_coupling_changes() {
+/// An online-mode node whose link coupling changes at every segment.
+fn online_node() -> NodeState {
     let cfg = NodeConfig::parse(&SMALL.replace(
         "name = \"cdmp_test\"",
         "name = \"cdmp_test\"\nmode = \"online\"",
@@ -195,6 +195,12 @@ fn online_segments_splice_exactly_while_the_coupling_changes() {
     .expect("valid");
     let mut n = NodeState::new(cfg, Box::new(CdmpPlanner::new(10)), Box::new(NoKinematics));
     n.set_link_coupling(Box::new(Changing(0)));
+    n
+}
+
+#[test]
+fn online_segments_splice_exactly_while_the_coupling_changes() {
+    let mut n = online_node();
     let t0 = Instant::now();
     n.on_joint_state(&js(&[0.0, 1.0]), t0);
     let mut segs: Vec<(JointTrajectory, Instant, Instant)> = Vec::new();
@@ -255,13 +261,7 @@ fn online_segments_splice_exactly_while_the_coupling_changes() {
 
 #[test]
 fn online_segments_splice_at_the_base_lead_whatever_the_delay() {
-    let cfg = NodeConfig::parse(&SMALL.replace(
-        "name = \"cdmp_test\"",
-        "name = \"cdmp_test\"\nmode = \"online\"",
-    ))
-    .expect("valid");
-    let mut n = NodeState::new(cfg, Box::new(CdmpPlanner::new(10)), Box::new(NoKinematics));
-    n.set_link_coupling(Box::new(Changing(0)));
+    let mut n = online_node();
     let t0 = Instant::now();
     n.on_joint_state(&js(&[0.0, 1.0]), t0);
     let mut segs: Vec<(JointTrajectory, Instant, Instant)> = Vec::new();

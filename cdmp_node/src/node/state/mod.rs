@@ -73,8 +73,6 @@ struct OnlineMotion {
     stale_events: u64,
     /// Segments computed from distances matched to the joint state of their instant.
     matched_segments: u64,
-    /// The integrator time at the end of the last streamed segment (0 before the first).
-    preview_end: f64,
 }
 
 /// The latest valid `/cdmp/link_distances` sample.

@@ -92,12 +92,11 @@ impl NodeState {
             // online segments splice at plan.lead_s: each one replaces the last at the
             // controller, which would blend its own path up to a later splice (lead.rs)
             let lead = self.cfg.plan.lead_s;
-            let base = self.cfg.plan.lead_s;
             let dt = self.cfg.plan.dt_s;
             let Some(m) = &mut self.online else {
                 return Vec::new();
             };
-            advance(m, now, lead, base, dt, coupling.as_mut());
+            advance(m, now, lead, dt, coupling.as_mut());
             if let Err(e) = m.it.set_goal(&goal.positions) {
                 return reject(Rejected {
                     field: "position".into(),
@@ -161,7 +160,6 @@ impl NodeState {
             last_segment: None,
             stale_events: 0,
             matched_segments: 0,
-            preview_end: 0.0,
         });
         let level = if !adjusted { Level::Ok } else { Level::Warn };
         let st = Status::accepted(
@@ -215,7 +213,6 @@ impl NodeState {
                 self.online = Some(OnlineMotion {
                     it,
                     started: now + lead,
-                    preview_end: 0.0,
                     duration: self.cfg.plan.duration_s,
                     replay: VecDeque::new(),
                     late_steps: m.late_steps,
@@ -267,11 +264,10 @@ impl NodeState {
         // online segments splice at plan.lead_s: each one replaces the last at the controller,
         // which would blend its own path up to a later splice (lead.rs)
         let lead = self.cfg.plan.lead_s;
-        let base = self.cfg.plan.lead_s;
         let Some(m) = &mut self.online else {
             return Vec::new();
         };
-        advance(m, now, lead, base, dt, coupling.as_mut());
+        advance(m, now, lead, dt, coupling.as_mut());
         let mut preview = m.it.clone();
         let remaining = (m.duration - preview.time()).max(0.0);
         let last = remaining <= horizon + 0.5 * dt;
@@ -301,7 +297,6 @@ impl NodeState {
             acc.extend_from_slice(o.ddy);
         }
         m.replay = rec.values;
-        m.preview_end = preview.time();
         let mut tr = cdmp::Trajectory {
             n_dofs: n,
             times,
@@ -390,27 +385,12 @@ impl NodeState {
 
 /// Advances `m`'s integrator to the splice instant `now + lead` (at most its duration) by
 /// replaying the couplings its last segment was computed with; steps beyond that segment (a late
-/// call) take the live coupling. A lead that has grown since the last segment splices at that
-/// segment's last point at most (never beyond it: the controller would interpolate the gap),
-/// and never less than `base` ahead of now.
-fn advance(
-    m: &mut OnlineMotion,
-    now: Instant,
-    lead: f64,
-    base: f64,
-    dt: f64,
-    live: &mut dyn Coupling,
-) {
-    let ahead = |s: f64| {
-        (now + Duration::from_secs_f64(s))
-            .saturating_duration_since(m.started)
-            .as_secs_f64()
-    };
-    let mut target = ahead(lead);
-    if m.preview_end > 0.0 {
-        target = target.min(m.preview_end - dt).max(ahead(base));
-    }
-    let target = target.min(m.duration);
+/// call) take the live coupling.
+fn advance(m: &mut OnlineMotion, now: Instant, lead: f64, dt: f64, live: &mut dyn Coupling) {
+    let target = (now + Duration::from_secs_f64(lead))
+        .saturating_duration_since(m.started)
+        .as_secs_f64()
+        .min(m.duration);
     while m.it.time() + 0.5 * dt < target {
         if m.replay.is_empty() {
             m.it.step(dt, live);
