@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{check_finite, check_len, CdmpError, Result};
 
 use super::Basis;
+use crate::simd::{self, fit::Rows};
 
 /// A demonstration sampled at arbitrary, strictly increasing times.
 ///
@@ -166,30 +167,80 @@ pub struct ImitationReport {
 }
 
 /// Non-uniform second-order central differences (like `numpy.gradient` with edge_order 2).
+#[cfg(test)]
 pub(crate) fn gradient(t: &[f64], x: &[f64]) -> Vec<f64> {
-    let n = t.len();
-    let mut d = vec![0.0; n];
-    if n < 2 {
-        return d;
+    Gradient::new(t).apply(x)
+}
+
+/// The factors of [`gradient`] on one time grid, computed once for every signal sampled on it:
+/// the same operations on the signal as the formula computed in full, the same bits.
+pub(crate) struct Gradient {
+    /// Interior sample `i`: `[h1^2, h2^2, h2^2 - h1^2, h1 h2 (h1 + h2)]`; the first and last
+    /// entries hold the one-sided edge coefficients of `x[0..3]` and `x[n-3..n]` (and a 0).
+    coeffs: Vec<[f64; 4]>,
+    /// `t[1] - t[0]` for a grid of two samples (0 otherwise).
+    two: f64,
+}
+
+impl Gradient {
+    /// The coefficients on the grid `t` (strictly increasing).
+    pub fn new(t: &[f64]) -> Self {
+        let n = t.len();
+        if n < 3 {
+            let two = if n == 2 { t[1] - t[0] } else { 0.0 };
+            return Self {
+                coeffs: Vec::new(),
+                two,
+            };
+        }
+        let mut coeffs = Vec::with_capacity(n);
+        // second-order one-sided at the edges
+        let (h1, h2) = (t[1] - t[0], t[2] - t[1]);
+        coeffs.push([
+            -(2.0 * h1 + h2) / (h1 * (h1 + h2)),
+            (h1 + h2) / (h1 * h2),
+            -h1 / (h2 * (h1 + h2)),
+            0.0,
+        ]);
+        for i in 1..n - 1 {
+            let h1 = t[i] - t[i - 1];
+            let h2 = t[i + 1] - t[i];
+            coeffs.push([h1 * h1, h2 * h2, h2 * h2 - h1 * h1, h1 * h2 * (h1 + h2)]);
+        }
+        let (h1, h2) = (t[n - 2] - t[n - 3], t[n - 1] - t[n - 2]);
+        coeffs.push([
+            h2 / (h1 * (h1 + h2)),
+            -(h1 + h2) / (h1 * h2),
+            (2.0 * h2 + h1) / (h2 * (h1 + h2)),
+            0.0,
+        ]);
+        Self { coeffs, two: 0.0 }
     }
-    if n == 2 {
-        let v = (x[1] - x[0]) / (t[1] - t[0]);
-        return vec![v, v];
+
+    /// The derivative of `x` (sampled on the grid).
+    pub fn apply(&self, x: &[f64]) -> Vec<f64> {
+        let n = x.len();
+        if n < 3 {
+            return if n == 2 {
+                let v = (x[1] - x[0]) / self.two;
+                vec![v, v]
+            } else {
+                vec![0.0; n]
+            };
+        }
+        let (first, last) = (self.coeffs[0], self.coeffs[n - 1]);
+        let mut d = Vec::with_capacity(n);
+        d.push(first[0] * x[0] + first[1] * x[1] + first[2] * x[2]);
+        for (i, c) in self.coeffs[1..n - 1]
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (i + 1, c))
+        {
+            d.push((c[0] * x[i + 1] - c[1] * x[i - 1] + c[2] * x[i]) / c[3]);
+        }
+        d.push(last[0] * x[n - 3] + last[1] * x[n - 2] + last[2] * x[n - 1]);
+        d
     }
-    for i in 1..n - 1 {
-        let h1 = t[i] - t[i - 1];
-        let h2 = t[i + 1] - t[i];
-        d[i] = (h1 * h1 * x[i + 1] - h2 * h2 * x[i - 1] + (h2 * h2 - h1 * h1) * x[i])
-            / (h1 * h2 * (h1 + h2));
-    }
-    // second-order one-sided at the edges
-    let (h1, h2) = (t[1] - t[0], t[2] - t[1]);
-    d[0] = -(2.0 * h1 + h2) / (h1 * (h1 + h2)) * x[0] + (h1 + h2) / (h1 * h2) * x[1]
-        - h1 / (h2 * (h1 + h2)) * x[2];
-    let (h1, h2) = (t[n - 2] - t[n - 3], t[n - 1] - t[n - 2]);
-    d[n - 1] = h2 / (h1 * (h1 + h2)) * x[n - 3] - (h1 + h2) / (h1 * h2) * x[n - 2]
-        + (2.0 * h2 + h1) / (h2 * (h1 + h2)) * x[n - 1];
-    d
 }
 
 /// Fits weights (row-major `n_dofs x n_basis`) to the forcing targets `f[dof][sample]` at phases
@@ -204,12 +255,21 @@ pub(crate) fn fit_weights(
     let ns = s.len();
     let nd = f.len();
     // rows of the design matrix Phi[i][j] = s_i * phi_j(s_i), each nonzero on a window only
-    let mut rows = Vec::with_capacity(ns);
+    let mut rows = Rows {
+        lo: Vec::with_capacity(ns),
+        off: Vec::with_capacity(ns + 1),
+        vals: Vec::with_capacity(ns * 20),
+    };
+    rows.off.push(0);
     let mut buf = vec![0.0; nb];
+    let mut window = (0, 1);
     for &si in s {
-        let (lo, hi) = basis.normalized(si, &mut buf);
-        let vals: Vec<f64> = buf[lo..hi].iter().map(|p| si * p).collect();
-        rows.push((lo, vals));
+        // searched from the last sample's window: the same window and values for any start
+        let (lo, hi) = basis.normalized_window(si, window, &mut buf);
+        window = (lo, hi);
+        rows.lo.push(lo);
+        rows.vals.extend(buf[lo..hi].iter().map(|p| si * p));
+        rows.off.push(rows.vals.len());
     }
     let mut w = vec![0.0; nd * nb];
     match regression {
@@ -217,24 +277,7 @@ pub(crate) fn fit_weights(
             // normal equations accumulated over the windows: O(ns * window^2), flat row-major
             let mut af = vec![0.0; nb * nb];
             let mut bf = vec![0.0; nd * nb];
-            for (i, (lo, vals)) in rows.iter().enumerate() {
-                let lo = *lo;
-                let m = vals.len();
-                for p in 0..m {
-                    let vp = vals[p];
-                    let row = &mut af[(lo + p) * nb + lo..(lo + p) * nb + lo + m];
-                    for (a, &vq) in row.iter_mut().zip(vals) {
-                        *a += vp * vq;
-                    }
-                }
-                for (d, fd) in f.iter().enumerate() {
-                    let fi = fd[i];
-                    let b = &mut bf[d * nb + lo..d * nb + lo + m];
-                    for (b, &v) in b.iter_mut().zip(vals) {
-                        *b += v * fi;
-                    }
-                }
-            }
+            simd::fit::normal_equations(&rows, f, nb, &mut af, &mut bf);
             let mut a = DMatrix::<f64>::from_row_slice(nb, nb, &af);
             let rhs = DMatrix::<f64>::from_column_slice(nb, nd, &bf);
             let mean_diag = a.trace() / nb as f64;
@@ -283,17 +326,10 @@ pub(crate) fn fit_weights(
             }
         }
     }
+    let ss = simd::fit::squared_residuals(&rows, f, &w, nb);
     let mut rmse = vec![0.0; nd];
     for d in 0..nd {
-        let wd = &w[d * nb..(d + 1) * nb];
-        let ss: f64 = rows
-            .iter()
-            .enumerate()
-            .map(|(i, (lo, vals))| {
-                let pred: f64 = vals.iter().zip(&wd[*lo..]).map(|(v, w)| v * w).sum();
-                (pred - f[d][i]).powi(2)
-            })
-            .sum();
+        let ss = ss[d];
         rmse[d] = (ss / ns as f64).sqrt();
         if !rmse[d].is_finite() {
             return Err(CdmpError::InvalidParameter {

@@ -6,7 +6,7 @@ use crate::bounded::Limits;
 use crate::error::{check_finite, check_len, CdmpError, Result};
 use crate::feasible::KinematicLimits;
 
-use super::imitation::{fit_weights, gradient};
+use super::imitation::{fit_weights, Gradient};
 use super::phase::PhaseCache;
 use super::{
     Basis, Demonstration, DmpConfig, DofScaling, ForcingScaling, ImitationReport, Integrator,
@@ -237,6 +237,7 @@ impl Primitive {
         // derivatives in DMP space
         let mut dx = vec![vec![0.0; ns]; n];
         let mut ddx = vec![vec![0.0; ns]; n];
+        let grad = Gradient::new(&times);
         for i in 0..n {
             match (&demo.velocities, &limits) {
                 (Some(v), Some(l)) => {
@@ -251,7 +252,7 @@ impl Primitive {
                         dx[i][k] = v[k][i];
                     }
                 }
-                (None, _) => dx[i] = gradient(&times, &x[i]),
+                (None, _) => dx[i] = grad.apply(&x[i]),
             }
             match (&demo.accelerations, &limits) {
                 (Some(a), Some(l)) if demo.velocities.is_some() => {
@@ -268,7 +269,7 @@ impl Primitive {
                         ddx[i][k] = a[k][i];
                     }
                 }
-                _ => ddx[i] = gradient(&times, &dx[i]),
+                _ => ddx[i] = grad.apply(&dx[i]),
             }
         }
         let s: Vec<f64> = times

@@ -18,6 +18,7 @@
 //! This module holds all of the crate's `unsafe`: the call into the AVX2 entry point after the CPU
 //! check, and [`extend_short`]'s write into a vector's reserved capacity.
 
+pub(crate) mod fit;
 pub(crate) mod forcing;
 pub(crate) mod lanes;
 pub(crate) mod math;
