@@ -260,50 +260,81 @@ fn online_segments_splice_exactly_while_the_coupling_changes() {
 }
 
 #[test]
-fn online_segments_splice_at_the_base_lead_whatever_the_delay() {
+fn online_segments_repeat_the_last_one_up_to_a_splice_that_follows_the_delay() {
     let mut n = online_node();
     let t0 = Instant::now();
     n.on_joint_state(&js(&[0.0, 1.0]), t0);
-    let mut segs: Vec<(JointTrajectory, Instant, Instant)> = Vec::new();
+    // (segment, instant of its first point, tick, lead at the tick)
+    let mut segs: Vec<(JointTrajectory, Instant, Instant, f64)> = Vec::new();
     let out = n.on_goal(&js(&[0.9, 1.9]), t0);
     let first = n.published().unwrap().start_instant();
-    segs.extend(trajs(&out).into_iter().map(|t| (t, first, t0)));
+    let lead0 = n.lead_s(t0);
+    segs.extend(trajs(&out).into_iter().map(|t| (t, first, t0, lead0)));
     for k in 1..=40u64 {
         let now = t0 + Duration::from_millis(20 * k);
         if k == 10 {
-            // a joint state that took 60 ms to arrive: a plan's lead would grow to 0.15 s
+            // a joint state that took 60 ms to arrive: the lead grows to 0.15 s
             let at = now - Duration::from_millis(60);
             let q = n.reference_at(at).unwrap().to_vec();
             n.on_joint_state(&js_at(&n, &q, at), now);
         }
+        // fresh distances every tick: the coupling changes each segment
         let mut out = n.on_link_distances(&LinkDistanceArray::default(), now);
         out.extend(n.on_tick(now));
+        let lead = n.lead_s(now);
         for t in trajs(&out) {
-            segs.push((t, n.published().unwrap().start_instant(), now));
+            segs.push((t, n.published().unwrap().start_instant(), now, lead));
         }
     }
-    let mut max_ahead: f64 = 0.0;
+    let at = |start: Instant, p: &crate::ros::msgs::JointTrajectoryPoint| {
+        start + Duration::from_secs_f64(seconds(&p.time_from_start))
+    };
+    let (mut long_leads, mut diverged) = (0, 0);
     for w in segs.windows(2) {
-        let ((a, ta, _), (b, tb, tick)) = (&w[0], &w[1]);
-        max_ahead = max_ahead.max(tb.duration_since(*tick).as_secs_f64());
-        // b starts inside a, at a's state there (positions and velocities as published)
-        let offset = tb.duration_since(*ta).as_secs_f64();
-        let p = point_at(a, (offset * 100.0).round() / 100.0);
-        let q = &b.points[0];
-        for j in 0..2 {
-            assert!(
-                (p.positions[j] - q.positions[j]).abs() < 1e-12,
-                "at +{offset} s"
-            );
-            assert!(
-                (p.velocities[j] - q.velocities[j]).abs() < 1e-12,
-                "at +{offset} s"
-            );
+        let ((a, ta, _, _), (b, tb, tick, lead)) = (&w[0], &w[1]);
+        let splice = *tick + Duration::from_secs_f64(*lead);
+        // b starts before its tick (a controller getting it late finds its reference there),
+        // or with a, which had not started by then
+        assert!(
+            *tb <= *tick || tb == ta,
+            "a segment starting after its tick"
+        );
+        let mut repeated = 0;
+        for q in &b.points {
+            let t = at(*tb, q);
+            let Some(p) = a.points.iter().find(|p| {
+                let d = at(*ta, p);
+                d.max(t).duration_since(d.min(t)) < Duration::from_micros(1)
+            }) else {
+                continue;
+            };
+            let same = (0..2).all(|j| {
+                (p.positions[j] - q.positions[j]).abs() < 1e-12
+                    && (p.velocities[j] - q.velocities[j]).abs() < 1e-12
+            });
+            if t <= splice + Duration::from_micros(1) {
+                // up to the splice (included): a's points, bit for bit
+                assert!(same, "a point {:?} before the splice differs", t - *tb);
+                repeated += 1;
+            } else if !same {
+                diverged += 1;
+            }
+        }
+        let expected = (splice.duration_since(*tb).as_secs_f64() / 0.01).round() as usize;
+        assert!(
+            repeated >= expected,
+            "{repeated} points repeated, {expected} expected"
+        );
+        if *lead > 0.14 {
+            long_leads += 1;
         }
     }
-    // the segments still splice at plan.lead_s (0.03 s, on the 10 ms grid) ahead of the tick
+    // after the late joint state the splice lies 0.15 s ahead: a segment arriving up to that
+    // late changes nothing the controller has already followed
     assert!((n.lead_s(t0 + Duration::from_millis(200)) - 0.15).abs() < 1e-9);
-    assert!(max_ahead <= 0.04 + 1e-9, "{max_ahead}");
+    assert!(long_leads >= 20, "{long_leads}");
+    // and the changing coupling does act after each splice (the test can see a difference)
+    assert!(diverged > 0);
     assert!(segs.len() >= 30, "{}", segs.len());
 }
 

@@ -3,12 +3,11 @@
 //! instant: one that arrives later is sampled at its arrival, past the splice, where it has
 //! already diverged from the reference being followed (a velocity step at the controller).
 //!
-//! This lead applies to the motions that repeat the reference being followed up to the
-//! handover (a plan that preempts a moving arm, a stop): a controller that receives them
-//! before the handover follows the same reference. Online segments of one motion splice at
-//! `plan.lead_s`: each replaces the last at the controller without repeating it, and a splice
-//! further ahead than the next segment makes the controller blend its own path up to it
-//! (measured in preempt.sh: thousands of steps).
+//! Every motion that takes over from a running reference repeats it up to the handover (a plan
+//! that preempts a moving arm, a stop, every online segment after the last): a controller that
+//! receives it before the handover follows the same reference, and one that receives it up to
+//! the lead late still does. (A longer lead *without* that repetition makes the controller
+//! blend its own path towards the far first point: measured in preempt.sh, thousands of steps.)
 //!
 //! The lead is `plan.lead_s` plus twice the largest recent delivery delay of `/joint_states`
 //! (its stamp on the node's clock to its handling here: the other process's scheduling, DDS and

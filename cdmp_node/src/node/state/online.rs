@@ -3,11 +3,14 @@
 //!
 //! Segments splice exactly: each segment is a preview of the integrator over the horizon, and
 //! the couplings the preview used are recorded; the next call advances the integrator to the
-//! splice instant (the lead ahead of now, [`super::lead`], inside the last segment) by replaying them, so
-//! that the integrator's state there *is* the last segment's, bit for bit. The next segment
-//! starts from that state: a new coupling or goal changes only the future. Only when the
-//! splice lies beyond the last segment (a late tick) does the integrator step with the live
-//! coupling (counted as `late_steps`).
+//! splice instant (the lead ahead of now, [`super::lead`]: longer while `/joint_states` arrive
+//! late) by replaying them, so that the integrator's state there *is* the last segment's, bit
+//! for bit. The next segment repeats the last one's points from before now up to the splice and
+//! continues from that state: a new coupling or goal changes only what follows the splice, and a
+//! controller that gets the segment late (up to the splice) finds its reference unchanged. Each
+//! segment reaches `max(online.horizon_s, plan.lead_max_s + online.period_s)` past its splice,
+//! beyond the next one. Only when the splice lies beyond the last segment (a tick later than
+//! that) does the integrator step with the live coupling (counted as `late_steps`).
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -89,9 +92,7 @@ impl NodeState {
             // a running motion is retargeted at the splice instant (what was streamed stays):
             // the goal system moves the goal smoothly from there
             let (mut coupling, _) = self.online_coupling();
-            // online segments splice at plan.lead_s: each one replaces the last at the
-            // controller, which would blend its own path up to a later splice (lead.rs)
-            let lead = self.cfg.plan.lead_s;
+            let lead = self.lead_s(now);
             let dt = self.cfg.plan.dt_s;
             let Some(m) = &mut self.online else {
                 return Vec::new();
@@ -260,10 +261,13 @@ impl NodeState {
         let (mut coupling, matched) = self.online_coupling();
         let names = self.cfg.joints.names.clone();
         let dt = self.cfg.plan.dt_s;
-        let horizon = self.cfg.online.horizon_s;
-        // online segments splice at plan.lead_s: each one replaces the last at the controller,
-        // which would blend its own path up to a later splice (lead.rs)
-        let lead = self.cfg.plan.lead_s;
+        // every segment reaches past the next splice, however much the lead grows meanwhile
+        let horizon = self
+            .cfg
+            .online
+            .horizon_s
+            .max(self.cfg.plan.lead_max_s + self.cfg.online.period_s);
+        let lead = self.lead_s(now);
         let Some(m) = &mut self.online else {
             return Vec::new();
         };
@@ -320,11 +324,11 @@ impl NodeState {
         );
         let mut first_point_at =
             m.started + std::time::Duration::from_secs_f64(m.it.time().max(0.0));
-        // only the first segment of a motion that continues another reference repeats it: the
-        // segments of one motion splice exactly at a future instant (measured: repeating the
-        // last segment before every splice made 179 small steps at arrivals in the simulator,
-        // none without)
-        let continues = m.segments == 0 && m.continues;
+        // every segment repeats the reference being followed from before now up to its splice
+        // (the last segment, or the reference this motion continues): a controller that gets it
+        // late, up to the splice, finds its reference unchanged; one that gets it after the
+        // splice samples it there (the lead grows with the measured delivery delay, lead.rs)
+        let continues = m.segments > 0 || m.continues;
         let (input, stamp) = (m.input, m.stamp.clone());
         m.segments += 1;
         m.matched_segments += u64::from(matched);

@@ -386,8 +386,10 @@ fn online_loop_pairs_stamps_reacts_to_samples_and_counts_stale_spells() {
         s.get("segments_matched_to_joint_states"),
         Some(seen.len().to_string().as_str())
     );
-    // while samples come every 10 ms they drive the loop; the tick streams only in the stale spell
-    assert!(reacted >= 55, "{reacted}");
+    // while samples come every 10 ms they drive the loop (from 0 to 0.3 s and from 0.6 s up to
+    // the last segment, which covers the motion's last plan.lead_max_s + online.period_s); the
+    // tick streams only in the stale spell
+    assert!(reacted >= 50, "{reacted}");
     assert!((8..=16).contains(&ticked), "{ticked}");
     assert_eq!(n.stale_events, 1);
 }
@@ -408,8 +410,9 @@ fn unpaired_distance_samples_are_used_without_joint_positions() {
     );
 }
 
-/// Online segments carry the instant of their first point on the system clock (`stamp_segments`),
-/// one period apart for segments one period apart; with `stamp_segments = false` the stamp is 0.
+/// Online segments carry the instant of their first point on the system clock (`stamp_segments`):
+/// each repeats the last one from 0.1 s before its tick (from the motion's first point early on);
+/// with `stamp_segments = false` the stamp is 0.
 #[test]
 fn online_segments_are_stamped_with_their_first_point() {
     let stamps = |stamp: bool| {
@@ -423,6 +426,7 @@ fn online_segments_are_stamped_with_their_first_point() {
         n.on_joint_state(&js(&["a", "b"], &[0.0, 1.0]), t0);
         let mut out = n.on_goal(&js(&["a"], &[0.5]), t0);
         out.extend(n.on_tick(t0 + Duration::from_millis(20)));
+        out.extend(n.on_tick(t0 + Duration::from_millis(300)));
         out.into_iter()
             .filter_map(|o| match o {
                 Output::Trajectory(t) => Some(stamp_ns(&t.header.stamp)),
@@ -431,14 +435,17 @@ fn online_segments_are_stamped_with_their_first_point() {
             .collect::<Vec<_>>()
     };
     let on = stamps(true);
-    assert_eq!(on.len(), 2, "{on:?}");
+    assert_eq!(on.len(), 3, "{on:?}");
     let now = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap()
         .as_nanos() as i64;
     assert!((now - on[0]).abs() < 5_000_000_000, "{on:?} vs {now}");
-    assert_eq!(on[1] - on[0], 20_000_000, "{on:?}");
-    assert_eq!(stamps(false), vec![0, 0]);
+    // the first segment starts at t0 + lead (0.03 s); the second repeats it from there; the
+    // third from its point at or before 0.3 - 0.1 s (0.17 s into the first one)
+    assert_eq!(on[1], on[0], "{on:?}");
+    assert_eq!(on[2] - on[0], 170_000_000, "{on:?}");
+    assert_eq!(stamps(false), vec![0, 0, 0]);
 }
 
 #[test]
