@@ -169,14 +169,24 @@ def test_link_distances_stale_switch_coupling_off(processes, cdmp_bin, tmp_path,
     connect(client, node)
     ld = LinkDistance(link_name="l_upper_arm", obstacle_id="board/1", distance=0.05)
     ld.normal.z = 1.0
-    t_sent = time.monotonic()
-    client.publish_link_distances([ld])
-    wait_for(lambda: any(s.input == "/cdmp/link_distances" and s.values.get("coupling") == "on"
-                         for s in client.statuses), 5.0, "coupling on")
+    sent: list[float] = []
+
+    def coupling_on() -> bool:
+        # a stream of samples, as a bridge sends them (best effort: the first ones after matching
+        # can be dropped before the node's reader knows this writer)
+        if any(s.input == "/cdmp/link_distances" and s.values.get("coupling") == "on" for s in client.statuses):
+            return True
+        sent.append(time.monotonic())
+        client.publish_link_distances([ld])
+        return False
+
+    wait_for(coupling_on, 5.0, "coupling on", interval=0.05)
+    t_last = sent[-1]
     st = wait_for(lambda: next((s for s in client.statuses if s.values.get("coupling") == "off"), None),
                   5.0, "coupling off once the distances are stale")
     assert "older than inputs.link_distance_timeout_s = 0.2 s: link coupling off" in st.message
-    assert st.received - t_sent >= 0.2
+    # off only once the last sample is older than the timeout
+    assert st.received - t_last >= 0.2
 
 
 def test_goal_point_solved_inside_the_limits(processes, cdmp_bin, tmp_path, client):
