@@ -18,6 +18,8 @@ echo "[experiments] reaching with link avoidance, node + simulator end to end (F
 "$here/reach.sh" --out "$out/reach_sim"
 echo "[experiments] preemption: goals, a limit change and a cancel while the arm moves, the 1 kHz reference judged (issue 25), ~3 min"
 "$here/preempt.sh" --out "$out/preempt"
+echo "[experiments] skills: a demonstration taught through ~/teach_skill, executed through ~/execute_skill toward 8 new goals, one canceled (issue 26), ~1-2 min"
+"$here/skills.sh" --out "$out/skills"
 echo "[experiments] ball drop learned with PI2 (Fig. 4c-d, 5, 6): 10 runs on 2 bridges and the plain-DMP control, ~10-14 min"
 "$here/ball_drop.sh" --runs "${CDMP_BALL_DROP_RUNS:-10}" --out "$out/ball_drop"
 "$CDMP_VENV/bin/python" "$here/report.py" "$out"

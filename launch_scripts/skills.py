@@ -2,7 +2,7 @@
 """Skills from demonstrations in the simulator (issue 26): the command line of
 `cdmp_experiments.skills` (its `cli` module lists the steps and what summary.json holds).
 
-    python launch_scripts/skills.py --out DIR [--domain-id N]
+    python launch_scripts/skills.py --out DIR [--domain-id N] [--strict]
 """
 from __future__ import annotations
 

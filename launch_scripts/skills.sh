@@ -4,7 +4,7 @@
 # taught through ~/teach_skill, executed through the ~/execute_skill action toward 6 joint and
 # 2 Cartesian goals, one execution canceled, every trajectory and measured state checked against
 # the limits, the plain DMP of the same demonstration as the contrast (launch_scripts/skills.py).
-# Usage: launch_scripts/skills.sh --out DIR [--domain-id N]
+# Usage: launch_scripts/skills.sh --out DIR [--domain-id N] [--strict: exit code 2 when a bar is missed]
 # Writes DIR/summary.json, DIR/skills_joints.png, DIR/skills_bars.png, DIR/logs/. About 1-2 min.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"

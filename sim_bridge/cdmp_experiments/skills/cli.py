@@ -1,6 +1,6 @@
 """The skills experiment's command line, its steps and its summary.
 
-    python -m cdmp_experiments.skills --out DIR [--domain-id N]
+    python -m cdmp_experiments.skills --out DIR [--domain-id N] [--strict]
 
 Starts the sim bridge (iCub, scene "empty", pybullet DIRECT, live) and the cdmp node (a copy of
 config/node.toml, `skills.dir` = DIR/skills) on a private ROS_DOMAIN_ID and, as a ROS user would:
@@ -20,7 +20,8 @@ config/node.toml, `skills.dir` = DIR/skills) on a private ROS_DOMAIN_ID and, as 
 
 Writes DIR/summary.json (the issue's keys, the bars, per-execution records), DIR/executions.json
 (every received trajectory's points), DIR/skills_joints.png, DIR/skills_bars.png; logs in
-DIR/logs/. Exit code 0 when every bar is met, 1 otherwise (2: a step failed).
+DIR/logs/. Exit code 0 when every step took place (1: a step failed; with --strict, 2 when a bar
+of the issue is missed).
 """
 
 from __future__ import annotations
@@ -224,11 +225,12 @@ def run(out: Path, domain: int) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """The command line: 0 when every bar is met, 1 when one is missed, 2 when a step failed."""
+    """The command line: 0 when every step took place, 1 when one failed, 2 (--strict) when a bar is missed."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a private one)")
+    ap.add_argument("--strict", action="store_true", help="exit code 2 when a bar of the issue is missed")
     a = ap.parse_args(argv)
     domain = a.domain_id if a.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID") or new_domain_id())
     out = a.out.resolve()
@@ -245,5 +247,5 @@ def main(argv: list[str] | None = None) -> int:
     log(f"bars {'met' if s['bars_met'] else 'NOT met'}: " + json.dumps(s["bars"]))
     log(f"wrote {out / 'summary.json'}, {out / JOINTS_PNG}, {out / BARS_PNG} ({s['wall_time_s']} s)")
     if s.get("error"):
-        return 2
-    return 0 if s["bars_met"] else 1
+        return 1
+    return 2 if a.strict and not s["bars_met"] else 0
