@@ -6,11 +6,15 @@ Starts the sim bridge (iCub, scene "empty", pybullet DIRECT, live) and the cdmp 
 config/node.toml, `skills.dir` = DIR/skills) on a private ROS_DOMAIN_ID and, as a ROS user would:
 
 1. teaches the designed demonstration (`design.demonstration`: 3 s, l_elbow to 5 mrad below its
-   upper limit and back, l_shoulder_pitch, l_shoulder_roll) through `~/teach_skill`;
-2. executes it through the `~/execute_skill` action (rclpy ActionClient) toward 6 joint goals
+   upper limit and back, l_shoulder_pitch, l_shoulder_roll) through `~/teach_skill` as "wave";
+   then drives the arm through it in the simulator (a trajectory on the bridge's controller input),
+   records that from /joint_states with `~/record_demonstration` and teaches the recording (empty
+   points) as "wave_recorded"; `teach_rmse_rad` is the larger RMSE of the two;
+2. executes "wave" through the `~/execute_skill` action (rclpy ActionClient) toward 6 joint goals
    (new goals, some near the limits; the demonstration's duration, 1.5x faster, 2x slower, others)
    and 2 Cartesian goals (left-hand points reachable by construction: forward kinematics of postures
-   inside the limits in a kinematic copy), each waited for to its result;
+   inside the limits in a kinematic copy), and "wave_recorded" toward one joint goal, each waited
+   for to its result;
 3. executes it once more and cancels it mid-motion (result CANCELED and a stopping trajectory:
    `canceled_ok`; not a counted execution);
 4. checks every trajectory received on /cdmp/trajectory against the active limits (and the
@@ -19,9 +23,9 @@ config/node.toml, `skills.dir` = DIR/skills) on a private ROS_DOMAIN_ID and, as 
    goals from the same measured starts and counts its samples beyond the limits (the contrast).
 
 Writes DIR/summary.json (the issue's keys, the bars, per-execution records), DIR/executions.json
-(every received trajectory's points), DIR/skills_joints.png, DIR/skills_bars.png; logs in
-DIR/logs/. Exit code 0 when every step took place (1: a step failed; with --strict, 2 when a bar
-of the issue is missed).
+(every received trajectory's points), DIR/skills_joints.png, DIR/skills_bars.png, DIR/snapshot.png
+(the live scene at the goal near l_elbow's upper limit); logs in DIR/logs/. Exit code 0 when every
+step took place (1: a step failed; with --strict, 2 when a bar of the issue is missed).
 """
 
 from __future__ import annotations
@@ -48,6 +52,8 @@ from .design import (
     JOINT_GOALS,
     LIMIT_JOINT,
     PEAK_BELOW_LIMIT_RAD,
+    RECORDED_GOAL,
+    SKILL,
     Demonstration,
     Execution,
     demonstration,
@@ -101,6 +107,12 @@ def contrast(demo: Demonstration, r: Record, ex: Execution, joints: list[str], l
     return samples_outside(pos, lim.lower[idx], lim.upper[idx]), pos
 
 
+def teach_rmse(teach: dict[str, Any]) -> float:
+    """The larger imitation RMSE of the two teachings (NaN when one did not take place)."""
+    r = [teach.get("rmse_rad"), teach.get("recorded", {}).get("rmse_rad")]
+    return max(float(x) for x in r) if all(x is not None for x in r) else math.nan
+
+
 def summarize(demo: Demonstration, teach: dict[str, Any], counted: list[Record], cancel: Record | None,
               dmp_outside: dict[str, int], rig: Rig, wall: float, error: str | None) -> dict[str, Any]:
     execs = len(counted)
@@ -114,7 +126,8 @@ def summarize(demo: Demonstration, teach: dict[str, Any], counted: list[Record],
     s: dict[str, Any] = {
         "executions": execs,
         "executions_succeeded": ok,
-        "teach_rmse_rad": teach.get("rmse_rad", math.nan),
+        # the larger of the two teachings: the designed demonstration and its recording
+        "teach_rmse_rad": teach_rmse(teach),
         "final_error_rad_max": max(fe) if fe else math.nan,
         "ee_error_m_max": max(ee) if ee else math.nan,
         "samples_outside_limits": outside,
@@ -150,6 +163,7 @@ def summarize(demo: Demonstration, teach: dict[str, Any], counted: list[Record],
         "measured_samples": m.samples,
         "measured_worst_outside_rad": m.worst_outside_rad,
         "measured_closest_to_a_limit_rad": m.closest_to_limit_rad,
+        "measured_closest_joint": m.closest_joint,
         "dmp_contrast_per_execution": dmp_outside,
         "teach": teach,
         "demonstration": {"joints": demo.joints, "duration_s": float(demo.times[-1]), "samples": len(demo.times),
@@ -182,7 +196,7 @@ def run(out: Path, domain: int) -> dict[str, Any]:
     dmp_outside: dict[str, int] = {}
     dmp_pos: dict[str, np.ndarray] = {}
     try:
-        executions = JOINT_GOALS + cartesian_goals(lim.joints, home)
+        executions = JOINT_GOALS + cartesian_goals(lim.joints, home) + [RECORDED_GOAL]
         rig.start()
         rep = rig.teach(demo)
         teach = {"success": bool(rep.success), "message": str(rep.message), "rmse_rad": float(rep.rmse_rad),
@@ -191,11 +205,12 @@ def run(out: Path, domain: int) -> dict[str, Any]:
             f"rmse_rad {rep.rmse_rad:.5f}, {rep.skill_file}; {rep.message!r}")
         if not rep.success:
             raise Failure(f"teach_skill refused the demonstration: {rep.message}")
+        teach["recorded"] = rig.drive_and_record(demo)
         duration = float(demo.times[-1])
         for ex in executions:
             r = rig.execute(ex, duration)
             counted.append(r)
-            if not ex.cartesian:
+            if not ex.cartesian and ex.skill == SKILL:
                 n, pos = contrast(demo, r, ex, lim.joints, lim)
                 dmp_outside[ex.label], dmp_pos[ex.label] = n, pos
                 log(f"  plain DMP toward the same goal from the same start: {n} of {len(pos)} samples outside "

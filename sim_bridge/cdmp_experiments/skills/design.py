@@ -17,6 +17,8 @@ DEMO_SAMPLES = 151
 PEAK_BELOW_LIMIT_RAD = 0.005         # the demonstration's l_elbow peak: 5 mrad below the URDF limit
 CONTRAST_DT_S = 0.01                 # the plain DMP's sample period (the node's plan.dt_s)
 CONTRAST_N_BASIS = 20                # the node's plan.n_basis (teach_skill with n_basis = 0)
+SKILL = "wave"                       # the designed demonstration, taught through ~/teach_skill
+RECORDED = "wave_recorded"           # the same, driven in the simulator and recorded (~/record_demonstration)
 
 
 @dataclass
@@ -52,6 +54,8 @@ class Execution:
     positions: list[float] = field(default_factory=list)
     point: tuple[float, float, float] | None = None
     cancel_after_rad: float | None = None
+    skill: str = SKILL
+    snapshot: bool = False           # a pybullet snapshot of the live scene once it has arrived
 
     @property
     def cartesian(self) -> bool:
@@ -62,7 +66,7 @@ class Execution:
 # lower 0.262, l_shoulder_pitch lower -1.667), the demonstration's duration, 1.5x faster, 2x slower
 JOINT_GOALS: list[Execution] = [
     Execution("joint: elbow 1.2, pitch -0.8 (demo's 3 s)", 0.0, ["l_elbow", "l_shoulder_pitch"], [1.2, -0.8]),
-    Execution("joint: elbow 1.78 near its upper limit (2x slower, 6 s)", 6.0, ["l_elbow"], [1.78]),
+    Execution("joint: elbow 1.78 near its upper limit (2x slower, 6 s)", 6.0, ["l_elbow"], [1.78], snapshot=True),
     Execution("joint: elbow 0.5 (1.5x faster, 2 s)", 2.0, ["l_elbow"], [0.5]),
     Execution("joint: pitch -1.6 near its lower limit, elbow 1.1 (3 s)", 3.0,
               ["l_shoulder_pitch", "l_elbow"], [-1.6, 1.1]),
@@ -77,6 +81,8 @@ CARTESIAN_POSTURES: list[dict[str, float]] = [
     {"l_shoulder_pitch": -0.9, "l_shoulder_roll": 0.6, "l_elbow": 1.3, "torso_yaw": 0.1},
     {"l_shoulder_pitch": -0.45, "l_shoulder_roll": 0.8, "l_shoulder_yaw": 0.2, "l_elbow": 0.7},
 ]
+RECORDED_GOAL = Execution("recorded skill: elbow 1.3, pitch -0.7 (3 s)", 3.0, ["l_elbow", "l_shoulder_pitch"],
+                          [1.3, -0.7], skill=RECORDED)
 CANCELED = Execution("cancel: elbow 1.5 (4 s), canceled mid-motion", 4.0, ["l_elbow"], [1.5], cancel_after_rad=0.05)
 
 

@@ -18,11 +18,13 @@ from sim_bridge.testing import Processes, bridge_argv, node_config, wait_for
 from sim_bridge.trajchecks import trajectory_violations
 from sim_bridge.values import seconds
 
-from .design import Demonstration, Execution
+from .design import RECORDED, SKILL, Demonstration, Execution
 
 TEACH_SERVICE = "/cdmp/cdmp/teach_skill"
+RECORD_SERVICE = "/cdmp/cdmp/record_demonstration"
 EXECUTE_ACTION = "/cdmp/cdmp/execute_skill"
-SKILL = "wave"
+SNAPSHOT_SERVICE = "/sim/snapshot"
+CONTROLLER_TOPIC = "/cdmp/trajectory"   # the bridge's controller input (the teacher drives the arm on it)
 STATUS_CANCELED = 5      # action_msgs/GoalStatus
 STATUS_SUCCEEDED = 4
 
@@ -60,6 +62,7 @@ class Measured:
         self.violations = 0
         self.worst_outside_rad = 0.0
         self.closest_to_limit_rad = math.inf   # the smallest distance of a measured joint to a limit
+        self.closest_joint = ""
         self.history: list[tuple[float, np.ndarray]] = []
 
     def subscribe(self, node: Any) -> None:
@@ -81,7 +84,9 @@ class Measured:
             if out > 0.0:
                 self.violations += 1
                 self.worst_outside_rad = max(self.worst_outside_rad, out)
-            self.closest_to_limit_rad = min(self.closest_to_limit_rad, -out)
+            if -out < self.closest_to_limit_rad:
+                self.closest_to_limit_rad = -out
+                self.closest_joint = self.lim.joints[int(np.argmax(np.maximum(below, above)))]
 
     def positions(self) -> np.ndarray:
         with self.lock:
@@ -107,6 +112,7 @@ class Record:
     label: str
     kind: str                                 # "joint" | "cartesian" | "cancel"
     duration_s: float
+    skill: str = SKILL
     goal_joints: list[str] = field(default_factory=list)
     goal_positions: list[float] = field(default_factory=list)
     goal_point_m: list[float] | None = None
@@ -126,6 +132,7 @@ class Record:
     measured_end: list[float] = field(default_factory=list)
     reference_end_s: float | None = None           # the first trajectory's last time_from_start
     reference_within_tolerance_s: float | None = None  # ... from when it stays within 0.01 rad of its end
+    snapshot: str | None = None
     wall_s: float = 0.0
 
     def brief(self) -> dict[str, Any]:
@@ -148,6 +155,28 @@ def check(traj: Any, lim: Limits) -> tuple[int, list[str], dict[str, Any]]:
     return outside, bad, {"times": [seconds(p.time_from_start) for p in traj.points], "positions": pos.tolist()}
 
 
+def trajectory_msg(joints: list[str], times: np.ndarray, positions: np.ndarray, velocities: bool = False) -> Any:
+    """A JointTrajectory of ``positions`` (n, len(joints)) at ``times``; with ``velocities``
+    (finite differences, 0 at both ends) and header.stamp 0 (a controller starts it on receipt)."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    msg = JointTrajectory()
+    msg.joint_names = list(joints)
+    v = np.gradient(positions, times, axis=0) if velocities else None
+    if v is not None:
+        v[0] = v[-1] = 0.0
+    for k, (t, q) in enumerate(zip(times, positions)):
+        p = JointTrajectoryPoint()
+        p.positions = [float(x) for x in q]
+        if v is not None:
+            p.velocities = [float(x) for x in v[k]]
+        ns = int(round(float(t) * 1e9))
+        p.time_from_start = Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        msg.points.append(p)
+    return msg
+
+
 def arrival(tr: dict[str, Any], tol: float = 0.01) -> tuple[float, float]:
     """(the trajectory's end [s], the time from which every joint stays within ``tol`` of its end)."""
     t, q = np.asarray(tr["times"]), np.asarray(tr["positions"])
@@ -165,6 +194,9 @@ class Rig:
         self.meas = Measured(lim)
         self.client: Any = None
         self.teach_cli: Any = None
+        self.record_cli: Any = None
+        self.snapshot_cli: Any = None
+        self.teacher: Any = None
         self.action: Any = None
         self.cdmp_bin = cdmp_bin
 
@@ -172,6 +204,8 @@ class Rig:
         from cdmp_msgs.action import ExecuteSkill
         from cdmp_msgs.srv import TeachSkill
         from rclpy.action import ActionClient
+        from std_srvs.srv import SetBool, Trigger
+        from trajectory_msgs.msg import JointTrajectory
 
         from sim_bridge.client import CdmpClient
 
@@ -181,13 +215,17 @@ class Rig:
         skills_dir = self.out / "skills"
         log(f"ROS_DOMAIN_ID={self.domain}; bridge (scene empty, DIRECT) and node ({cfg}, skills.dir {skills_dir}); "
             f"logs in {self.out / 'logs'}")
-        bridge = self.procs.start("bridge", bridge_argv())
+        bridge = self.procs.start("bridge", bridge_argv(extra_args=["--ros-args", "-p",
+                                                                    f"snapshot_dir:={self.out / 'logs'}"]))
         node = self.procs.start("node", [self.cdmp_bin, "node", "--config", str(cfg), "--ros-args", "-p",
                                          f"skills.dir:={skills_dir}"])
 
         def setup(n: Any) -> None:
             self.meas.subscribe(n)
             self.teach_cli = n.create_client(TeachSkill, TEACH_SERVICE)
+            self.record_cli = n.create_client(SetBool, RECORD_SERVICE)
+            self.snapshot_cli = n.create_client(Trigger, SNAPSHOT_SERVICE)
+            self.teacher = n.create_publisher(JointTrajectory, CONTROLLER_TOPIC, 10)
             self.action = ActionClient(n, ExecuteSkill, EXECUTE_ACTION)
 
         self.client = CdmpClient(domain_id=self.domain, name="skills_experiment", setup=setup)
@@ -219,31 +257,78 @@ class Rig:
         return {p.name: p.alive() for p in self.procs.procs}
 
     # -- teaching ------------------------------------------------------------------------------
-    def teach(self, demo: Demonstration) -> Any:
-        from builtin_interfaces.msg import Duration
-        from cdmp_msgs.srv import TeachSkill
-        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-
-        msg = JointTrajectory()
-        msg.joint_names = list(demo.joints)
-        for t, q in zip(demo.times, demo.positions):
-            p = JointTrajectoryPoint()
-            p.positions = [float(x) for x in q]
-            ns = int(round(float(t) * 1e9))
-            p.time_from_start = Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-            msg.points.append(p)
-        req = TeachSkill.Request()
-        req.name, req.demonstration, req.n_basis, req.overwrite = SKILL, msg, 0, True
-        fut = self.teach_cli.call_async(req)
-        wait_for(fut.done, 20.0, f"the reply of {TEACH_SERVICE}")
+    def call(self, cli: Any, req: Any, name: str, timeout: float = 20.0) -> Any:
+        if not cli.wait_for_service(timeout_sec=timeout):
+            raise Failure(f"service {name} not available within {timeout} s")
+        fut = cli.call_async(req)
+        wait_for(fut.done, timeout, f"the reply of {name}")
         return fut.result()
+
+    def teach(self, demo: Demonstration | None, name: str = SKILL) -> Any:
+        """``demo`` taught as ``name`` (None: the last recording, empty points)."""
+        from cdmp_msgs.srv import TeachSkill
+        from trajectory_msgs.msg import JointTrajectory
+
+        req = TeachSkill.Request()
+        req.name, req.n_basis, req.overwrite = name, 0, True
+        req.demonstration = trajectory_msg(demo.joints, demo.times, demo.positions) if demo else JointTrajectory()
+        return self.call(self.teach_cli, req, TEACH_SERVICE)
+
+    def drive_and_record(self, demo: Demonstration) -> dict[str, Any]:
+        """Kinesthetic teaching in the simulator: the arm to the demonstration's start (a node goal),
+        recording on (~/record_demonstration), the arm driven through the demonstration (a trajectory
+        on the bridge's controller input, the other joints held), recording off, the recording
+        taught as RECORDED."""
+        from std_srvs.srv import SetBool
+
+        c, lim = self.client, self.lim
+        idx = [lim.joints.index(j) for j in demo.joints]
+        st = c.wait_status(c.publish_goal(demo.joints, demo.positions[0].tolist()), timeout=10.0)
+        if not (st and st.accepted):
+            raise Failure(f"the goal to the demonstration's start was refused: {st.message if st else 'no answer'}")
+        wait_for(lambda: float(np.max(np.abs(self.meas.positions()[idx] - demo.positions[0]))) < 2e-3, 15.0,
+                 "the arm at the demonstration's start")
+        self.wait_rest()
+        q = self.meas.positions()
+        full = np.repeat(q[None, :], len(demo.times), axis=0)
+        full[:, idx] = demo.positions
+        on = self.call(self.record_cli, SetBool.Request(data=True), RECORD_SERVICE)
+        if not on.success:
+            raise Failure(f"{RECORD_SERVICE} true: {on.message}")
+        t0 = time.monotonic()
+        self.teacher.publish(trajectory_msg(lim.joints, demo.times, full, velocities=True))
+        wait_for(lambda: time.monotonic() - t0 > float(demo.times[-1]) + 0.2 and self.meas.at_rest(),
+                 float(demo.times[-1]) + 10.0, "the arm at rest after the demonstration")
+        off = self.call(self.record_cli, SetBool.Request(data=False), RECORD_SERVICE)
+        if not off.success:
+            raise Failure(f"{RECORD_SERVICE} false: {off.message}")
+        rep = self.teach(None, RECORDED)
+        log(f"recorded while driving the arm through the demonstration: {off.message!r}; taught '{RECORDED}': "
+            f"success {rep.success}, rmse_rad {rep.rmse_rad:.5f}; {rep.message!r}")
+        if not rep.success:
+            raise Failure(f"teach_skill refused the recording: {rep.message}")
+        return {"record_reply": str(off.message), "success": bool(rep.success), "message": str(rep.message),
+                "rmse_rad": float(rep.rmse_rad), "skill_file": str(rep.skill_file)}
+
+    def snapshot(self, dest: Path) -> str | None:
+        """A PNG of the live scene (the bridge's sim/snapshot) copied to ``dest``; None: it failed."""
+        import shutil
+
+        from std_srvs.srv import Trigger
+
+        r = self.call(self.snapshot_cli, Trigger.Request(), SNAPSHOT_SERVICE)
+        if not r.success:
+            log(f"snapshot failed: {r.message}")
+            return None
+        shutil.copyfile(r.message, dest)
+        return str(dest)
 
     # -- executions ----------------------------------------------------------------------------
     def goal_msg(self, ex: Execution) -> Any:
         from cdmp_msgs.action import ExecuteSkill
 
         g = ExecuteSkill.Goal()
-        g.skill, g.duration_s = SKILL, float(ex.duration_s)
+        g.skill, g.duration_s = ex.skill, float(ex.duration_s)
         if ex.point is not None:
             g.goal_point.header.frame_id = "world"
             g.goal_point.point.x, g.goal_point.point.y, g.goal_point.point.z = (float(v) for v in ex.point)
@@ -259,7 +344,7 @@ class Rig:
         checks the trajectories received meanwhile."""
         c, lim = self.client, self.lim
         kind = "cancel" if ex.cancel_after_rad is not None else ("cartesian" if ex.cartesian else "joint")
-        r = Record(ex.label, kind, ex.duration_s or demo_duration, list(ex.joints), list(ex.positions),
+        r = Record(ex.label, kind, ex.duration_s or demo_duration, ex.skill, list(ex.joints), list(ex.positions),
                    list(ex.point) if ex.point is not None else None)
         self.wait_rest()
         q0 = self.meas.positions()
@@ -307,6 +392,8 @@ class Rig:
         r.feedback = len(fb)
         r.last_progress = float(fb[-1].progress) if fb else None
         r.measured_end = self.meas.positions().tolist()
+        if ex.snapshot:
+            r.snapshot = self.snapshot(self.out / "snapshot.png")
         r.wall_s = round(time.monotonic() - wall0, 2)
         ee = f", ee_error_m {r.ee_error_m:.4f}" if r.ee_error_m is not None else ""
         log(f"{ex.label}: status {r.status}, success {r.success}, final_error_rad {r.final_error_rad:.4f}{ee}, "
