@@ -27,11 +27,17 @@
 //! (decelerate towards 0 by at most `a_max dt`) keeps bounds 1 and 2 even if rounding empties the
 //! interval; the tanh transform keeps the positions inside in any case.
 //!
-//! The integrator ([`crate::Integrator`]) steps the CDMP as usual and keeps its step whenever
-//! the step already satisfies all bounds (so with bounds that are never hit the trajectory is
-//! the plain CDMP's, bit for bit); otherwise it projects the DoF's next velocity onto the
-//! admissible interval, integrates the joint position with it and maps the state back to
-//! exogenous space. The DMP's attractor then continues from the state actually reached: a
+//! The integrator ([`crate::Integrator`]) steps the CDMP as usual for the next velocity `v'`
+//! and integrates the joint position with it, `y' = y + dt v'`, mapping the state back to
+//! exogenous space; it keeps that step whenever it satisfies all bounds (with bounds that are
+//! never hit the trajectory is the plain CDMP's integrated in joint space, which converges to
+//! it with `dt`; deep in the tanh's saturation, `|tanh| > 0.999`, the exogenous step is kept).
+//! Otherwise it projects the DoF's next velocity onto the admissible interval, integrates the
+//! joint position with it and maps the state back. Why joint space: the exogenous step moves
+//! the position by `dt v' + dt^2 d tanh(xi) (1 - tanh^2(xi)) dxi^2`, and a controller that
+//! interpolates the samples `(y, v)` with a cubic turns that second term into accelerations
+//! beyond `a_max` at every sample (measured in preempt.sh: 1.7 x a_max, 170-190 steps above
+//! `a_max dt` in 47 s of online mode; none with the joint-space step). The DMP's attractor then continues from the state actually reached: a
 //! limited motion is slower and arrives later (planners extend the plan until it has settled and
 //! report the time scaling).
 //!

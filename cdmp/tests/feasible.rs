@@ -119,9 +119,17 @@ fn bounded_velocity_and_acceleration_while_the_plain_cdmp_exceeds_them() {
     );
 }
 
+/// With bounds that never act, the trajectory is the plain CDMP's integrated in joint space: its
+/// positions advance by exactly `dt` times the next velocity (`y_{k+1} - y_k = dt v_{k+1}`, the
+/// samples a controller interpolates without overshoot) where the plain CDMP's, integrated in
+/// exogenous space, do not; and the two discretisations of the same dynamics converge as `dt`
+/// shrinks.
 #[test]
-fn with_bounds_that_never_act_the_trajectory_is_the_plain_cdmp() {
+fn with_bounds_that_never_act_the_trajectory_is_the_plain_cdmp_in_joint_space() {
     let mut rng = StdRng::seed_from_u64(12);
+    let dt = 2e-3;
+    let mut plain_worst: f64 = 0.0;
+    let (mut gaps, mut gaps_half) = (0.0, 0.0);
     for _ in 0..300 {
         let mut case = random_case(&mut rng);
         case.coupling.iter_mut().for_each(|c| *c = 0.0);
@@ -129,13 +137,52 @@ fn with_bounds_that_never_act_the_trajectory_is_the_plain_cdmp() {
         case.goal_noise.iter_mut().for_each(|g| *g = 0.0);
         let n = case.start.len();
         let wide = KinematicLimits::new(vec![1e9; n], vec![1e12; n]).unwrap();
-        let a = run(&case, None, 2e-3);
-        let b = run(&case, Some(wide), 2e-3);
+        let a = run(&case, None, dt);
+        let b = run(&case, Some(wide.clone()), dt);
         assert_eq!(b.bound_activity.limited_steps, 0);
-        assert_eq!(a.positions, b.positions);
-        assert_eq!(a.velocities, b.velocities);
-        assert_eq!(a.accelerations, b.accelerations);
+        assert_eq!(a.positions.len(), b.positions.len());
+        let lim = &case.limits;
+        // outside the tanh's saturation (|tanh| <= 0.999, where the integrator steps in joint
+        // space; deeper in, the speed is small and the exogenous step is kept)
+        let mismatch = |t: &Trajectory| -> f64 {
+            let rows = t.times.len();
+            let mut worst: f64 = 0.0;
+            for k in 0..rows - 1 {
+                for i in 0..n {
+                    let u = (t.positions[(k + 1) * n + i] - lim.centre(i)) / lim.half_range(i);
+                    if 1.0 - u * u <= 2.5e-3 {
+                        continue;
+                    }
+                    let dy = t.positions[(k + 1) * n + i] - t.positions[k * n + i];
+                    let e = dy - dt * t.velocities[(k + 1) * n + i];
+                    worst = worst.max(e.abs() / lim.half_range(i).max(1.0));
+                }
+            }
+            worst
+        };
+        assert!(mismatch(&b) <= 1e-12, "{:e}", mismatch(&b));
+        plain_worst = plain_worst.max(mismatch(&a));
+        // the gap between the two at dt and at dt / 2 (compared at the same instants)
+        let gap = |p: &Trajectory, q: &Trajectory, every: usize| -> f64 {
+            let rows = p.times.len().min(q.times.len());
+            (0..rows)
+                .step_by(every)
+                .flat_map(|k| (0..n).map(move |i| (k, i)))
+                .map(|(k, i)| (p.positions[k * n + i] - q.positions[k * n + i]).abs())
+                .fold(0.0, f64::max)
+        };
+        let (ah, bh) = (run(&case, None, dt / 2.0), run(&case, Some(wide), dt / 2.0));
+        gaps += gap(&a, &b, 1);
+        gaps_half += gap(&ah, &bh, 2);
     }
+    // the contrast: in exogenous space the positions run ahead of dt v' (a test that can fail)
+    assert!(plain_worst > 1e-9, "{plain_worst:e}");
+    // first order: half the step, about half the gap
+    assert!(gaps_half < 0.8 * gaps, "{gaps_half:e} vs {gaps:e}");
+    println!(
+        "plain CDMP: |y' - y - dt v'| up to {plain_worst:.2e} half ranges; gap to it summed over \
+         the cases {gaps:.3e} at dt, {gaps_half:.3e} at dt / 2"
+    );
 }
 
 #[test]

@@ -411,7 +411,23 @@ impl Integrator {
             let v1 = d * (1.0 - t1 * t1) * self.z[i] * self.inv_tau;
             let (vm, am) = (k.v_max()[i], k.a_max()[i]);
             let band = k.braking_band(lo_lim, hi_lim);
-            if feasible::step_is_feasible((y, v, a), (y1, v1), band, vm, am, dt) {
+            // the step in joint space, y' = y + dt v' (crate::feasible): in exogenous space the
+            // position would run ahead of y + dt v' by dt^2 d tanh(xi) (1 - tanh^2(xi)) dxi^2,
+            // which a controller interpolating (y, v) samples turns into accelerations beyond
+            // a_max (three times that term at every sample, measured in preempt.sh)
+            // (deep in the tanh's saturation, |tanh| > 0.999, the exogenous step is kept: there a
+            // rounding of y is a large change of xi, and the speed is small)
+            let conditioned = 1.0 - t1 * t1 > 2e-3;
+            let y_js = if conditioned { y + dt * v1 } else { y1 };
+            if feasible::step_is_feasible((y, v, a), (y_js, v1), band, vm, am, dt) {
+                if y_js != y1 {
+                    let x_new = bounded::atanh_capped((y_js - o) / d);
+                    let t = bounded::tanh_capped(x_new);
+                    let j = (d * (1.0 - t * t)).max(bounded::jacobian_floor(d));
+                    self.x[i] = x_new;
+                    self.th[i] = t;
+                    self.z[i] = (self.tau * v1 / j).clamp(-z_max, z_max);
+                }
                 continue;
             }
             limited = true;
