@@ -94,6 +94,10 @@ def cartesian_goals(joints: list[str], home: np.ndarray) -> list[Execution]:
             out.append(Execution(f"cartesian {k + 1}: left hand to {pt} (3 s)", 3.0, point=pt))
     finally:
         pl.close()
+    from ..reach.common import GOAL
+
+    out.append(Execution(f"cartesian with the reaching board: left hand to {GOAL} (3 s)", 3.0, point=GOAL,
+                         board=True))
     return out
 
 

@@ -19,6 +19,10 @@ CONTRAST_DT_S = 0.01                 # the plain DMP's sample period (the node's
 CONTRAST_N_BASIS = 20                # the node's plan.n_basis (teach_skill with n_basis = 0)
 SKILL = "wave"                       # the designed demonstration, taught through ~/teach_skill
 RECORDED = "wave_recorded"           # the same, driven in the simulator and recorded (~/record_demonstration)
+# the recording's basis functions: it holds rest before and after the motion (3.3 s for the 3 s
+# motion) and its samples are stamped at their arrival in the node, so that /joint_states delivery
+# jitter enters its times; 40 basis functions keep its imitation RMSE below the bar
+RECORDED_N_BASIS = 40
 
 
 @dataclass
@@ -56,6 +60,7 @@ class Execution:
     cancel_after_rad: float | None = None
     skill: str = SKILL
     snapshot: bool = False           # a pybullet snapshot of the live scene once it has arrived
+    board: bool = False              # with the reaching experiment's board on /cdmp/obstacles (link coupling)
 
     @property
     def cartesian(self) -> bool:

@@ -18,7 +18,7 @@ from sim_bridge.testing import Processes, bridge_argv, node_config, wait_for
 from sim_bridge.trajchecks import trajectory_violations
 from sim_bridge.values import seconds
 
-from .design import RECORDED, SKILL, Demonstration, Execution
+from .design import RECORDED, RECORDED_N_BASIS, SKILL, Demonstration, Execution
 
 TEACH_SERVICE = "/cdmp/cdmp/teach_skill"
 RECORD_SERVICE = "/cdmp/cdmp/record_demonstration"
@@ -64,11 +64,22 @@ class Measured:
         self.closest_to_limit_rad = math.inf   # the smallest distance of a measured joint to a limit
         self.closest_joint = ""
         self.history: list[tuple[float, np.ndarray]] = []
+        self.link_min: dict[str, float] | None = None   # recording the smallest link distances when set
 
     def subscribe(self, node: Any) -> None:
+        from cdmp_msgs.msg import LinkDistanceArray
         from sensor_msgs.msg import JointState
 
         node.create_subscription(JointState, "/joint_states", self._on, 100)
+        node.create_subscription(LinkDistanceArray, "/cdmp/link_distances", self._ld, 100)
+
+    def _ld(self, m: Any) -> None:
+        """The bridge's link distances: the smallest per link while ``link_min`` is being recorded."""
+        with self.lock:
+            if self.link_min is None:
+                return
+            for x in m.distances:
+                self.link_min[x.link_name] = min(self.link_min.get(x.link_name, math.inf), float(x.distance))
 
     def _on(self, m: Any) -> None:
         idx = {n: i for i, n in enumerate(m.name)}
@@ -133,6 +144,8 @@ class Record:
     reference_end_s: float | None = None           # the first trajectory's last time_from_start
     reference_within_tolerance_s: float | None = None  # ... from when it stays within 0.01 rad of its end
     snapshot: str | None = None
+    board: bool = False
+    min_link_distance_m: dict[str, float] | None = None   # measured by the bridge, with the board
     wall_s: float = 0.0
 
     def brief(self) -> dict[str, Any]:
@@ -264,13 +277,14 @@ class Rig:
         wait_for(fut.done, timeout, f"the reply of {name}")
         return fut.result()
 
-    def teach(self, demo: Demonstration | None, name: str = SKILL) -> Any:
-        """``demo`` taught as ``name`` (None: the last recording, empty points)."""
+    def teach(self, demo: Demonstration | None, name: str = SKILL, n_basis: int = 0) -> Any:
+        """``demo`` taught as ``name`` (None: the last recording, empty points) with ``n_basis``
+        basis functions (0: the node's plan.n_basis)."""
         from cdmp_msgs.srv import TeachSkill
         from trajectory_msgs.msg import JointTrajectory
 
         req = TeachSkill.Request()
-        req.name, req.n_basis, req.overwrite = name, 0, True
+        req.name, req.n_basis, req.overwrite = name, n_basis, True
         req.demonstration = trajectory_msg(demo.joints, demo.times, demo.positions) if demo else JointTrajectory()
         return self.call(self.teach_cli, req, TEACH_SERVICE)
 
@@ -302,13 +316,30 @@ class Rig:
         off = self.call(self.record_cli, SetBool.Request(data=False), RECORD_SERVICE)
         if not off.success:
             raise Failure(f"{RECORD_SERVICE} false: {off.message}")
-        rep = self.teach(None, RECORDED)
+        rep = self.teach(None, RECORDED, RECORDED_N_BASIS)
         log(f"recorded while driving the arm through the demonstration: {off.message!r}; taught '{RECORDED}': "
             f"success {rep.success}, rmse_rad {rep.rmse_rad:.5f}; {rep.message!r}")
         if not rep.success:
             raise Failure(f"teach_skill refused the recording: {rep.message}")
         return {"record_reply": str(off.message), "success": bool(rep.success), "message": str(rep.message),
                 "rmse_rad": float(rep.rmse_rad), "skill_file": str(rep.skill_file)}
+
+    def board(self, on: bool) -> None:
+        """The reaching experiment's board (config/scenes.toml) on /cdmp/obstacles, or every obstacle deleted."""
+        from visualization_msgs.msg import Marker
+
+        from sim_bridge.client import marker
+
+        from ..reach.board import board_marker, board_of_scene
+
+        c = self.client
+        mk = board_marker(board_of_scene()) if on else marker(action=Marker.DELETEALL)
+        st = c.wait_status(c.publish_markers([mk]), timeout=10.0)
+        if not (st and st.accepted):
+            why = st.message if st else "no answer"
+            raise Failure(f"the board {'marker' if on else 'deletion'} was refused: {why}")
+        what = "the reaching scene's board on /cdmp/obstacles" if on else "obstacles deleted"
+        log(f"{what}: {st.message}")
 
     def snapshot(self, dest: Path) -> str | None:
         """A PNG of the live scene (the bridge's sim/snapshot) copied to ``dest``; None: it failed."""
@@ -347,6 +378,11 @@ class Rig:
         r = Record(ex.label, kind, ex.duration_s or demo_duration, ex.skill, list(ex.joints), list(ex.positions),
                    list(ex.point) if ex.point is not None else None)
         self.wait_rest()
+        if ex.board:
+            self.board(True)
+            r.board = True
+            with self.meas.lock:
+                self.meas.link_min = {}
         q0 = self.meas.positions()
         r.start = q0.tolist()
         n0 = len(c.trajectories)
@@ -391,6 +427,10 @@ class Rig:
             r.reference_end_s, r.reference_within_tolerance_s = arrival(r.trajectories[0])
         r.feedback = len(fb)
         r.last_progress = float(fb[-1].progress) if fb else None
+        if ex.board:
+            with self.meas.lock:
+                r.min_link_distance_m, self.meas.link_min = self.meas.link_min, None
+            self.board(False)
         r.measured_end = self.meas.positions().tolist()
         if ex.snapshot:
             r.snapshot = self.snapshot(self.out / "snapshot.png")
