@@ -159,3 +159,23 @@ def test_report_sections_and_main(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert report.main([str(tmp_path)]) == 0
     assert (tmp_path / "REPORT.md").read_text().startswith("# cdmp: the paper's experiments, reproduced\n\n## reach")
     assert "(1 experiments)" in capsys.readouterr().out
+
+
+def test_report_marks_what_the_set_up_fixes(tmp_path: Path) -> None:
+    exp = tmp_path / "reach"
+    exp.mkdir()
+    (exp / "summary.json").write_text(json.dumps({
+        "paper_link_distance_without_m": -0.0137, "link_distance_without_m": -0.0137, "link_distance_m": 0.004,
+        "by_construction": [{"key": "link_distance_without_m", "value": -0.0137, "set_by": "the board placement",
+                             "reason": "placed to give the paper's figure",
+                             "contrast": {"key": "model_link_distance_without_m", "value": -0.005}},
+                            "a note without a key"],
+        "deviations_from_paper": [{"what": "the board", "paper": "at the final position", "ours": "placed | by us",
+                                   "why": "no coordinates", "effect": "an input"}]}))
+    text = report.section(exp / "summary.json")
+    assert "| link_distance_without_m † | -0.0137 | -0.0137 |" in text
+    assert "| link_distance_m | 0.004 |" in text  # measured: no mark
+    assert "- `link_distance_without_m` = -0.0137: set by the board placement (placed to give the paper's " \
+           "figure); contrast model_link_distance_without_m = -0.005" in text
+    assert "- a note without a key" in text
+    assert "| the board | at the final position | placed / by us | no coordinates | an input |" in text
