@@ -9,7 +9,8 @@ config/node.toml, `skills.dir` = DIR/skills) on a private ROS_DOMAIN_ID and, as 
    upper limit and back, l_shoulder_pitch, l_shoulder_roll) through `~/teach_skill` as "wave";
    then drives the arm through it in the simulator (a trajectory on the bridge's controller input),
    records that from /joint_states with `~/record_demonstration` and teaches the recording (empty
-   points) as "wave_recorded"; `teach_rmse_rad` is the larger RMSE of the two;
+   points) as "wave_recorded"; `teach_rmse_rad` is the designed demonstration's imitation RMSE,
+   `recorded_teach_rmse_rad` the recording's (not one of the issue's bars, `other_checks`);
 2. executes "wave" through the `~/execute_skill` action (rclpy ActionClient) toward 6 joint goals
    (new goals, some near the limits; the demonstration's duration, 1.5x faster, 2x slower, others)
    and 2 Cartesian goals (left-hand points reachable by construction: forward kinematics of postures
@@ -111,12 +112,6 @@ def contrast(demo: Demonstration, r: Record, ex: Execution, joints: list[str], l
     return samples_outside(pos, lim.lower[idx], lim.upper[idx]), pos
 
 
-def teach_rmse(teach: dict[str, Any]) -> float:
-    """The larger imitation RMSE of the two teachings (NaN when one did not take place)."""
-    r = [teach.get("rmse_rad"), teach.get("recorded", {}).get("rmse_rad")]
-    return max(float(x) for x in r) if all(x is not None for x in r) else math.nan
-
-
 def summarize(demo: Demonstration, teach: dict[str, Any], counted: list[Record], cancel: Record | None,
               dmp_outside: dict[str, int], rig: Rig, wall: float, error: str | None) -> dict[str, Any]:
     execs = len(counted)
@@ -130,8 +125,8 @@ def summarize(demo: Demonstration, teach: dict[str, Any], counted: list[Record],
     s: dict[str, Any] = {
         "executions": execs,
         "executions_succeeded": ok,
-        # the larger of the two teachings: the designed demonstration and its recording
-        "teach_rmse_rad": teach_rmse(teach),
+        "teach_rmse_rad": float(teach.get("rmse_rad", math.nan)),     # the designed demonstration's
+        "recorded_teach_rmse_rad": float(teach.get("recorded", {}).get("rmse_rad", math.nan)),
         "final_error_rad_max": max(fe) if fe else math.nan,
         "ee_error_m_max": max(ee) if ee else math.nan,
         "samples_outside_limits": outside,
@@ -150,6 +145,9 @@ def summarize(demo: Demonstration, teach: dict[str, Any], counted: list[Record],
         "dmp_contrast_samples_outside > 0": s["dmp_contrast_samples_outside"] > 0,
     }
     s["bars"] = bars
+    # not a bar of the issue: the kinesthetic recording's imitation error (its samples are timed by
+    # their arrival in the node: /joint_states delivery jitter enters it; "this_client's_view")
+    s["other_checks"] = {"recorded_teach_rmse_rad <= 0.01": s["recorded_teach_rmse_rad"] <= 0.01}
     s["bars_met"] = all(bars.values()) and error is None
     s["by_construction"] = [
         f"the demonstration is designed to pass {PEAK_BELOW_LIMIT_RAD * 1e3:.0f} mrad below {LIMIT_JOINT}'s upper "
@@ -260,10 +258,12 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, on_term)
     s = run(out, domain)
-    for k in ("executions", "executions_succeeded", "teach_rmse_rad", "final_error_rad_max", "ee_error_m_max",
+    for k in ("executions", "executions_succeeded", "teach_rmse_rad", "recorded_teach_rmse_rad",
+              "final_error_rad_max", "ee_error_m_max",
               "samples_outside_limits", "measured_violations", "dmp_contrast_samples_outside", "canceled_ok"):
         log(f"{k}: {s[k]}")
     log(f"bars {'met' if s['bars_met'] else 'NOT met'}: " + json.dumps(s["bars"]))
+    log("other checks: " + json.dumps(s["other_checks"]))
     log(f"wrote {out / 'summary.json'}, {out / JOINTS_PNG}, {out / BARS_PNG} ({s['wall_time_s']} s)")
     if s.get("error"):
         return 1

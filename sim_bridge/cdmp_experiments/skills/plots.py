@@ -27,12 +27,12 @@ def plot_joints(path: Path, demo: Demonstration, records: list[dict[str, Any]], 
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(DEMO_JOINTS), 1, figsize=(10, 3.2 * len(DEMO_JOINTS)), sharex=True)
-    colors = plt.get_cmap("tab10")
+    colors = plt.get_cmap("tab20")
     for k, (ax, name) in enumerate(zip(axes, DEMO_JOINTS)):
         j = joints.index(name)
         ax.plot(demo.times, demo.positions[:, k], color="black", lw=2.5, label="demonstration (taught)")
         for i, r in enumerate(records):
-            col = colors(i % 10)
+            col = colors(i % 20)
             first = True
             for tr in r["trajectories"]:
                 if not tr["times"]:

@@ -6,6 +6,7 @@ the limits and every /joint_states sample against the URDF's."""
 from __future__ import annotations
 
 import math
+import re
 import threading
 import time
 from dataclasses import dataclass, field
@@ -64,6 +65,7 @@ class Measured:
         self.closest_to_limit_rad = math.inf   # the smallest distance of a measured joint to a limit
         self.closest_joint = ""
         self.history: list[tuple[float, np.ndarray]] = []
+        self.stamps: list[float] = []    # header.stamp [s] of each history sample
         self.link_min: dict[str, float] | None = None   # recording the smallest link distances when set
 
     def subscribe(self, node: Any) -> None:
@@ -91,6 +93,7 @@ class Measured:
             self.q = q
             self.samples += 1
             self.history.append((time.monotonic(), q))
+            self.stamps.append(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)
             out = float(max(below.max(), above.max()))
             if out > 0.0:
                 self.violations += 1
@@ -144,6 +147,8 @@ class Record:
     reference_end_s: float | None = None           # the first trajectory's last time_from_start
     reference_within_tolerance_s: float | None = None  # ... from when it stays within 0.01 rad of its end
     snapshot: str | None = None
+    node_status: list[str] = field(default_factory=list)   # the node's /cdmp/status messages on the execution
+    time_scaling: float = 1.0       # the plan's time scaling by the kinematic limits (as the node reports it)
     board: bool = False
     min_link_distance_m: dict[str, float] | None = None   # measured by the bridge, with the board
     wall_s: float = 0.0
@@ -188,6 +193,37 @@ def trajectory_msg(joints: list[str], times: np.ndarray, positions: np.ndarray, 
         p.time_from_start = Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
         msg.points.append(p)
     return msg
+
+
+def recording_view(samples: list[tuple[float, np.ndarray]], stamps: list[float], lim: Limits) -> dict[str, Any]:
+    """The recording as this client received /joint_states meanwhile: the spread of the arrival
+    intervals against the header stamps', and the imitation RMSE (cdmp_py, the CDMP inside the
+    limits, RECORDED_N_BASIS) of the same samples timed by their arrival and by their stamps."""
+    import cdmp
+
+    if len(samples) < 10:
+        return {"samples": len(samples)}
+    t_rx = np.array([t for t, _ in samples])
+    t_st = np.array(stamps)
+    q = np.array([x for _, x in samples])
+    out: dict[str, Any] = {"samples": len(samples)}
+    for name, t in (("arrival", t_rx - t_rx[0]), ("stamp", t_st - t_st[0])):
+        keep = np.concatenate([[True], np.diff(t) > 0])
+        tt, qq = t[keep], q[keep]
+        d = np.diff(tt)
+        rmse = math.nan
+        try:
+            p = cdmp.Primitive.imitate(tt, qq, limits=(lim.lower, lim.upper), n_basis=RECORDED_N_BASIS,
+                                       boundary_margin=0.001)
+            r = p.rollout(dt=0.001)
+            grid, pos = np.asarray(r.times), np.asarray(r.positions)
+            fit = np.column_stack([np.interp(tt, grid, pos[:, k]) for k in range(pos.shape[1])])
+            rmse = float(np.sqrt(np.mean((fit - qq) ** 2, axis=0)).max())
+        except Exception as e:  # noqa: BLE001  (a demonstration cdmp_py refuses: reported, not fatal)
+            out[f"{name}_error"] = str(e)
+        out[name] = {"interval_mean_s": float(d.mean()), "interval_std_s": float(d.std()),
+                     "interval_max_s": float(d.max()), "imitation_rmse_rad": rmse}
+    return out
 
 
 def arrival(tr: dict[str, Any], tol: float = 0.01) -> tuple[float, float]:
@@ -309,6 +345,7 @@ class Rig:
         on = self.call(self.record_cli, SetBool.Request(data=True), RECORD_SERVICE)
         if not on.success:
             raise Failure(f"{RECORD_SERVICE} true: {on.message}")
+        k0 = len(self.meas.history)
         t0 = time.monotonic()
         self.teacher.publish(trajectory_msg(lim.joints, demo.times, full, velocities=True))
         wait_for(lambda: time.monotonic() - t0 > float(demo.times[-1]) + 0.2 and self.meas.at_rest(),
@@ -316,13 +353,16 @@ class Rig:
         off = self.call(self.record_cli, SetBool.Request(data=False), RECORD_SERVICE)
         if not off.success:
             raise Failure(f"{RECORD_SERVICE} false: {off.message}")
+        with self.meas.lock:
+            seen = (self.meas.history[k0:], self.meas.stamps[k0:])
         rep = self.teach(None, RECORDED, RECORDED_N_BASIS)
         log(f"recorded while driving the arm through the demonstration: {off.message!r}; taught '{RECORDED}': "
             f"success {rep.success}, rmse_rad {rep.rmse_rad:.5f}; {rep.message!r}")
         if not rep.success:
             raise Failure(f"teach_skill refused the recording: {rep.message}")
         return {"record_reply": str(off.message), "success": bool(rep.success), "message": str(rep.message),
-                "rmse_rad": float(rep.rmse_rad), "skill_file": str(rep.skill_file)}
+                "rmse_rad": float(rep.rmse_rad), "skill_file": str(rep.skill_file), "n_basis": RECORDED_N_BASIS,
+                "this_client's_view": recording_view(seen[0], seen[1], lim)}
 
     def board(self, on: bool) -> None:
         """The reaching experiment's board (config/scenes.toml) on /cdmp/obstacles, or every obstacle deleted."""
@@ -385,7 +425,7 @@ class Rig:
                 self.meas.link_min = {}
         q0 = self.meas.positions()
         r.start = q0.tolist()
-        n0 = len(c.trajectories)
+        n0, s0 = len(c.trajectories), len(c.statuses)
         wall0 = time.monotonic()
         fb: list[Any] = []
         fut = self.action.send_goal_async(self.goal_msg(ex), feedback_callback=lambda f: fb.append(f.feedback))
@@ -425,6 +465,9 @@ class Rig:
             r.trajectories.append(tr)
         if r.trajectories and r.trajectories[0]["times"]:
             r.reference_end_s, r.reference_within_tolerance_s = arrival(r.trajectories[0])
+        r.node_status = [st.message for st in list(c.statuses[s0:]) if "execute_skill" in st.input]
+        scaled = [float(m.group(1)) for msg in r.node_status for m in [re.search(r"time scaling x([0-9.]+)", msg)] if m]
+        r.time_scaling = max(scaled, default=1.0)
         r.feedback = len(fb)
         r.last_progress = float(fb[-1].progress) if fb else None
         if ex.board:
@@ -438,6 +481,7 @@ class Rig:
         ee = f", ee_error_m {r.ee_error_m:.4f}" if r.ee_error_m is not None else ""
         log(f"{ex.label}: status {r.status}, success {r.success}, final_error_rad {r.final_error_rad:.4f}{ee}, "
             f"{r.points} points, {len(r.trajectories)} trajectories, {r.samples_outside_limits} samples outside "
-            f"the limits, {len(r.violations)} violations; reference {r.reference_end_s} s long, within 0.01 rad "
-            f"of its end from {r.reference_within_tolerance_s} s; {r.message!r}")
+            f"the limits, {len(r.violations)} violations; reference {r.reference_end_s} s long (time scaling "
+            f"x{r.time_scaling:g} by the kinematic limits), within 0.01 rad of its end from "
+            f"{r.reference_within_tolerance_s} s; {r.message!r}")
         return r
