@@ -37,8 +37,8 @@ cleanup() {
   fi
 }
 trap cleanup EXIT INT TERM
-# deadline: 15 minutes (3 runs of ~1 min each; more goals take longer)
-timeout --signal=TERM --kill-after=30 900 \
+# deadline: 15 minutes (3 runs of ~1 min each; more goals take longer: CDMP_PREEMPT_TIMEOUT_S)
+timeout --signal=TERM --kill-after=30 "${CDMP_PREEMPT_TIMEOUT_S:-900}" \
   "$CDMP_VENV/bin/python" "$here/preempt.py" --out "$out" ${args[@]+"${args[@]}"} &
 pid=$!
 rc=0

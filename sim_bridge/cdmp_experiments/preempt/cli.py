@@ -58,7 +58,7 @@ from .run import (
     pick_domain,
     robot_limits,
 )
-from .schedule import make_schedule
+from .schedule import GAP_S, make_schedule
 from .summary import summarize
 
 PLOT = "preempt_velocity.png"
@@ -71,6 +71,7 @@ class Options:
     cpu_load: int = 0
     contrast: bool = True
     modes: tuple[str, ...] = ("plan", "online")
+    gap_s: tuple[float, float] = GAP_S
 
 
 def specs(opts: Options) -> tuple[list[RunSpec], str | None]:
@@ -112,7 +113,7 @@ def run(out: Path, domain: int, opts: Options) -> dict[str, Any]:
 
     wall0 = time.monotonic()
     limits, active_lo, active_hi = robot_limits()
-    sch = make_schedule(opts.goals, len(limits.joints), opts.seed)
+    sch = make_schedule(opts.goals, len(limits.joints), opts.seed, opts.gap_s)
     runs, contrast = specs(opts)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     procs = Processes(out / "logs", ros_env_for(domain))
@@ -174,7 +175,8 @@ def run(out: Path, domain: int, opts: Options) -> dict[str, Any]:
     joint = figure(out, records, contrast, limits.a_max.tolist(), limits.joints, sch.at.tolist()) \
         if figures else None
     events = {t: {"limits_change": r.limits_change, "cancel": r.cancel} for t, r in records.items()}
-    settings = {"goals_per_run": len(sch), "seed": opts.seed, "cpu_load_processes": opts.cpu_load,
+    settings = {"goals_per_run": len(sch), "goal_gap_s": list(opts.gap_s), "seed": opts.seed,
+                "cpu_load_processes": opts.cpu_load,
                 "ros_domain_id": domain, "plot": PLOT if joint else None, "plot_joint": joint,
                 "wall_time_s": round(time.monotonic() - wall0, 1), "error": error,
                 "cancel_topic_subscribed": any(r.cancel.get("node_subscribed") for r in records.values()),
@@ -199,7 +201,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID (default: a private one on which no other process has nodes)")
     ap.add_argument("--strict", action="store_true", help="exit code 2 when a bar of the issue is missed")
+    ap.add_argument("--gap", default=f"{GAP_S[0]},{GAP_S[1]}", metavar="MIN,MAX",
+                    help="seconds between two goals, drawn uniformly (default %(default)s; a soak: --gap 1.5,1.5 "
+                         "--goals 400 --modes online --no-contrast, 10 minutes)")
     a = ap.parse_args(argv)
+    try:
+        lo_gap, hi_gap = (float(x) for x in a.gap.split(","))
+    except ValueError:
+        ap.error(f"--gap {a.gap!r}: two numbers MIN,MAX")
+    if not (0.05 <= lo_gap <= hi_gap < 60.0):
+        ap.error(f"--gap {a.gap!r}: needs 0.05 <= MIN <= MAX < 60")
     modes = tuple(m for m in a.modes.split(",") if m)
     if not modes or any(m not in ("plan", "online") for m in modes):
         ap.error(f"--modes {a.modes!r}: plan and/or online")
@@ -217,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(128 + signum)
 
     signal.signal(signal.SIGTERM, on_term)
-    s = run(out, domain, Options(a.goals, a.seed, a.cpu_load, not a.no_contrast, modes))
+    s = run(out, domain, Options(a.goals, a.seed, a.cpu_load, not a.no_contrast, modes, (lo_gap, hi_gap)))
     for k in ("preemptions", "goal_preemptions", "splices", "reference_max_velocity_ratio",
               "reference_max_acceleration_ratio", "reference_velocity_jumps", "measured_violations",
               "reference_max_jerk"):
