@@ -42,6 +42,8 @@ def test_skills_experiment_meets_the_bars(cdmp_bin, ros_env, domain_id, tmp_path
     assert s["measured_violations"] == 0 and s["measured_samples"] > 1000
     assert s["dmp_contrast_samples_outside"] > 0
     assert s["canceled_ok"] is True
+    assert s["teach"]["recorded"]["success"], s["teach"]["recorded"]["message"]   # kinesthetic teaching
+    assert any(r["board"] and r["success"] for r in s["per_execution"])            # with the board (coupling)
     assert s["bars_met"] is True and all(s["bars"].values()), s["bars"]
     assert (out / "skills_joints.png").stat().st_size > 0 and (out / "skills_bars.png").stat().st_size > 0
     assert all(s["processes_alive_at_end"].values()), s["processes_alive_at_end"]
