@@ -175,7 +175,7 @@ def summarize(demo: Demonstration, teach: dict[str, Any], counted: list[Record],
         "canceled": cancel.brief() if cancel is not None else None,
         "processes_alive_at_end": rig.alive(),
         "ros_domain_id": rig.domain,
-        "plots": [JOINTS_PNG, BARS_PNG],
+        "plots": [JOINTS_PNG, BARS_PNG, *[Path(r.snapshot).name for r in counted if r.snapshot]],
         "wall_time_s": round(wall, 1),
         "error": error,
     })
