@@ -17,11 +17,13 @@ use anyhow::{anyhow, Result};
 use ros2_client::RmwRequestId;
 
 use super::evaluator::BridgeEvaluator;
-use super::{build_task, skill, skill_path, LearnConfig, RosBridges};
+use super::library::{initial_policy, library_skill, run_skill_path, LibraryLink};
+use super::{build_task, skill, LearnConfig, RosBridges};
 use crate::ros::convert::joint_trajectory;
 use crate::ros::msgs::{
     Header, JointTrajectory, LearnPI2Request, LearnPI2Response, LearningProgress, Time,
 };
+use crate::skills::library::{Library, SkillFile};
 use cdmp::learning::{parse_noise_mode, LearnRequest, Skill, TaskKind};
 
 /// What the learning thread tells the node.
@@ -30,10 +32,12 @@ pub enum Event {
     Progress(LearningProgress),
     /// The reply to the request `id` (with the full learned trajectory) and that trajectory
     /// again for the latched `learned_trajectory` topic (`state::Topics::learned_trajectory`).
+    /// The last field is the learned skill for the library (after a successful run).
     Done(
         RmwRequestId,
         Box<LearnPI2Response>,
         Option<Box<JointTrajectory>>,
+        Option<Box<SkillFile>>,
     ),
 }
 
@@ -109,6 +113,7 @@ pub fn response_of(s: &Skill, path: &Path) -> LearnPI2Response {
         first_success_rollout: s.first_success_rollout.map_or(-1, |f| f as i32),
         trajectory: skill_trajectory(s),
         skill_file: path.display().to_string(),
+        library_skill: String::new(),
     }
 }
 
@@ -193,10 +198,13 @@ impl LearnService {
 
     /// Handles one request: `Some(reply)` at once when it is refused (bad values, busy), `None`
     /// when a learning thread was started (its reply comes as [`Event::Done`]).
+    /// `library` is the node's skill library: `from_skill` is looked up there and the learned
+    /// skill is named against it ([`super::library::link`]).
     pub fn on_request(
         &mut self,
         id: RmwRequestId,
         r: &LearnPI2Request,
+        library: &Library,
     ) -> Option<LearnPI2Response> {
         if let Some(m) = &self.missing {
             return Some(failure(m.clone()));
@@ -214,21 +222,27 @@ impl LearnService {
             Ok(q) => q,
             Err(e) => return Some(failure(format!("LearnPI2 request refused: {e:#}"))),
         };
+        let link = match super::library::link(r, req.task, library) {
+            Ok(l) => l,
+            Err(e) => return Some(failure(format!("LearnPI2 request refused: {e}"))),
+        };
         self.busy.store(true, Ordering::SeqCst);
         let (cfg, root, domain) = (self.cfg.clone(), self.root.clone(), self.domain);
         let (busy, stop, tx) = (self.busy.clone(), self.stop.clone(), self.tx.clone());
         let spawned = std::thread::Builder::new()
             .name("cdmp-learn".into())
             .spawn(move || {
-                let (resp, full) = match run_job(&cfg, &root, domain, &req, &stop, &tx) {
-                    Ok(r) => {
-                        let full = r.trajectory.clone();
-                        (r, Some(Box::new(full)))
-                    }
-                    Err(e) => (failure(format!("{e:#}")), None),
-                };
+                let (resp, full, learned) =
+                    match run_job(&cfg, &root, domain, &req, &link, &stop, &tx) {
+                        Ok((r, s)) => {
+                            let full = r.trajectory.clone();
+                            let file = library_skill(&s, &link.name);
+                            (r, Some(Box::new(full)), Some(Box::new(file)))
+                        }
+                        Err(e) => (failure(format!("{e:#}")), None, None),
+                    };
                 busy.store(false, Ordering::SeqCst);
-                let _ = tx.send(Event::Done(id, Box::new(resp), full));
+                let _ = tx.send(Event::Done(id, Box::new(resp), full, learned));
             });
         match spawned {
             Ok(h) => {
@@ -264,12 +278,21 @@ fn run_job(
     root: &Path,
     domain: u16,
     req: &LearnRequest,
+    link: &LibraryLink,
     stop: &AtomicBool,
     tx: &tokio::sync::mpsc::UnboundedSender<Event>,
-) -> Result<LearnPI2Response> {
-    let task = Arc::new(build_task(cfg, root, req.task)?);
+) -> Result<(LearnPI2Response, Skill)> {
+    let mut task = build_task(cfg, root, req.task)?;
+    if let Some((name, s)) = &link.from {
+        let p =
+            initial_policy(name, s, &task).map_err(|e| anyhow!("LearnPI2 request refused: {e}"))?;
+        task.goal = p.goal().to_vec();
+        task.primitive = p;
+    }
+    let task = Arc::new(task);
     let dir = root.join(&cfg.learn.skill_dir);
-    let path = skill_path(&dir, req.task, req.seed);
+    let from = link.from.as_ref().map(|f| f.0.as_str());
+    let path = run_skill_path(&dir, req.task, req.seed, from);
     let resume = match skill::load(&path) {
         Ok(s)
             if s.task == req.task.name() && s.seed == req.seed && s.updates_done < req.updates =>
@@ -329,5 +352,5 @@ fn run_job(
     };
     let skill = super::learn(&task, &mut eval, req, &path, resume, stop, &mut on_update)?;
     let r = response_of(&skill, &path);
-    Ok(r)
+    Ok((r, skill))
 }

@@ -305,13 +305,14 @@ async fn on_learn_request(
     server: &LearnServer,
     id: ros2_client::RmwRequestId,
     req: &msgs::LearnPI2Request,
+    library: &crate::skills::library::Library,
 ) {
     let name = io_topics.learn;
     info!(
         "{name}: task '{}', {} updates x {} rollouts, seed {}",
         req.task, req.updates, req.rollouts_per_update, req.seed
     );
-    if let Some(resp) = learning.on_request(id, req) {
+    if let Some(resp) = learning.on_request(id, req, library) {
         warn!("{name}: {}", resp.message);
         if let Err(e) = server.async_send_response(id, resp).await {
             warn!("{name}: reply failed: {e:?}");
@@ -319,8 +320,13 @@ async fn on_learn_request(
     }
 }
 
-/// Publishes a learning event: progress, or the end of a run (reply and learned trajectory).
-async fn on_learn_event(io: &Io, ev: crate::learn::service::Event) {
+/// Publishes a learning event: progress, or the end of a run (the learned skill stored in the
+/// library, the reply and the learned trajectory).
+async fn on_learn_event(
+    io: &Io,
+    ev: crate::learn::service::Event,
+    skills: &mut crate::skills::Skills,
+) {
     use crate::learn::service::Event;
     let t = &io.outputs.topics;
     let (learn, progress, learned) = (t.learn, t.learning_progress, t.learned_trajectory);
@@ -330,7 +336,17 @@ async fn on_learn_event(io: &Io, ev: crate::learn::service::Event) {
                 warn!("publishing {progress} failed: {e:?}");
             }
         }
-        Event::Done(id, resp, full) => {
+        Event::Done(id, mut resp, full, file) => {
+            if let Some(file) = file {
+                let name = file.name.clone();
+                match skills.store_learned(*file) {
+                    Ok(p) => {
+                        resp.message += &format!("; library skill '{name}' ({})", p.display());
+                        resp.library_skill = name;
+                    }
+                    Err(e) => resp.message += &format!("; not stored in the library: {e:#}"),
+                }
+            }
             if resp.success {
                 info!("{learn}: {}", resp.message)
             } else {
@@ -421,14 +437,14 @@ async fn main_loop(
             }
             r = learn_requests.next() => {
                 match r {
-                    Some(Ok((id, req))) => on_learn_request(&io.outputs.topics, learning, &io.learn_server, id, &req).await,
+                    Some(Ok((id, req))) => on_learn_request(&io.outputs.topics, learning, &io.learn_server, id, &req, skills.library()).await,
                     Some(Err(e)) => warn!("{}: {e:?}", t.learn),
                     None => {}
                 }
                 Vec::new()
             }
             Some(ev) = learning.rx.recv() => {
-                on_learn_event(io, ev).await;
+                on_learn_event(io, ev, skills).await;
                 Vec::new()
             }
             Some(change) = params.rx.recv() => params.apply(state, change),

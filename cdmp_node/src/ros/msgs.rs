@@ -119,6 +119,10 @@ pub struct LearnPI2Request {
     pub noise_mode: String,
     /// Seed of the run.
     pub seed: u64,
+    /// A library skill as the initial policy (empty: the task's own).
+    pub from_skill: String,
+    /// The learned skill's library name (empty: `<task>_seed<S>[_from_<from_skill>]`).
+    pub skill_name: String,
 }
 impl ros2_client::Message for LearnPI2Request {}
 
@@ -139,6 +143,8 @@ pub struct LearnPI2Response {
     pub trajectory: JointTrajectory,
     /// Where the learned primitive was saved.
     pub skill_file: String,
+    /// The library skill it was stored as (empty if not).
+    pub library_skill: String,
 }
 impl ros2_client::Message for LearnPI2Response {}
 

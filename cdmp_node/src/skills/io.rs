@@ -213,6 +213,32 @@ impl Skills {
         })
     }
 
+    /// The skill library.
+    pub fn library(&self) -> &Library {
+        &self.library
+    }
+
+    /// Stores a PI²-learned skill in the library (atomically, replacing a PI² skill of its name;
+    /// it can be listed and executed at once); returns its file.
+    ///
+    /// # Errors
+    /// A taught skill of that name, a bad name, a failed write.
+    pub fn store_learned(
+        &mut self,
+        skill: super::library::SkillFile,
+    ) -> Result<std::path::PathBuf> {
+        if let Some(s) = self.library.get(&skill.name) {
+            if s.source != "pi2" {
+                anyhow::bail!(
+                    "skill_name = '{}': a {} skill of that name is in the library",
+                    skill.name,
+                    s.source
+                );
+            }
+        }
+        self.library.store(skill, true)
+    }
+
     /// The next event of the skills' endpoints (cancel-safe: every branch takes its sample only
     /// when it completes).
     pub async fn next(&mut self) -> Event {
