@@ -19,7 +19,7 @@ rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("cdmp_msgs")
 
 from cdmp_msgs.msg import LearningProgress  # noqa: E402
-from cdmp_msgs.srv import LearnPI2  # noqa: E402
+from cdmp_msgs.srv import LearnPI2, ListSkills  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
@@ -57,6 +57,12 @@ def learn_config(tmp_path: Path, bridges: list[str], timeout_s: float = 20.0) ->
     p = d / "learn.toml"
     p.write_text("\n".join(lines) + "\n")
     return p
+
+
+def node_argv(cdmp_bin: str, cfg: Path, tmp_path: Path) -> list:
+    """The node with the learning config `cfg` and its skill library under tmp_path/library."""
+    return [cdmp_bin, "node", "--config", REPO / "config" / "node.toml", "--learn-config", cfg,
+            "--ros-args", "-p", f"skills.dir:={tmp_path / 'library'}"]
 
 
 class Client:
@@ -149,8 +155,7 @@ def test_cli_learns_two_updates_and_resumes(processes, cdmp_bin, tmp_path, domai
 def test_node_service_learns_and_keeps_serving(processes, cdmp_bin, tmp_path, domain_id):
     b = start_bridge(processes, "ln")
     cfg = learn_config(tmp_path, ["ln"])
-    node = processes.start("node", [cdmp_bin, "node", "--config", REPO / "config" / "node.toml",
-                                    "--learn-config", cfg])
+    node = processes.start("node", node_argv(cdmp_bin, cfg, tmp_path))
     wait_bridge_up(b)
     c = Client(domain_id)
     try:
@@ -173,6 +178,28 @@ def test_node_service_learns_and_keeps_serving(processes, cdmp_bin, tmp_path, do
         assert [list(p.positions) + list(p.velocities) for p in full.points] == \
             [list(p.positions) + list(p.velocities) for p in r.trajectory.points]
         assert Path(r.skill_file).exists()
+        # the learned skill is a library skill: stored, listed, and the initial policy of a new run
+        assert r.library_skill == "ball_drop_seed5", r.message
+        lib = json.loads((tmp_path / "library" / "ball_drop_seed5.json").read_text())
+        assert lib["format"] == "cdmp.library_skill" and lib["source"] == "pi2"
+        assert lib["primitive"]["weights"] == json.loads(Path(r.skill_file).read_text())["primitive"]["weights"]
+        lister = c.node.create_client(ListSkills, "/cdmp/cdmp/list_skills")
+        assert lister.wait_for_service(timeout_sec=20.0)
+        names = lister.call_async(ListSkills.Request(prefix="ball_drop"))
+        c.spin_until(lambda: names.done(), 10.0, "the ListSkills reply")
+        assert list(names.result().names) == ["ball_drop_seed5"]
+        unknown = c.call_async(task="ball_drop", updates=1, rollouts_per_update=3, seed=5, from_skill="nope")
+        c.spin_until(lambda: unknown.done(), 10.0, "the refusal of an unknown from_skill")
+        assert not unknown.result().success and "from_skill = 'nope'" in unknown.result().message
+        again = c.call_async(task="ball_drop", updates=1, rollouts_per_update=3, seed=5,
+                             from_skill="ball_drop_seed5", skill_name="refined")
+        c.spin_until(lambda: again.done(), 60.0, "the LearnPI2 reply from a library skill")
+        a = again.result()
+        assert a.success and a.library_skill == "refined", a.message
+        assert a.skill_file.endswith("skill_ball_drop_seed5_from_ball_drop_seed5.json")
+        # its first evaluation is the library skill's policy: the learned run's last evaluation
+        first = json.loads(Path(a.skill_file).read_text())["initial_eval"]["cost"]
+        assert abs(first - r.eval_costs[-1]) <= 1e-3 * abs(r.eval_costs[-1]), (first, list(r.eval_costs))
         c.spin_until(lambda: len(c.progress) >= 2, 5.0, "two progress messages")
         assert [m.update for m in c.progress[:2]] == [1, 2] and c.progress[1].rollouts_done == 6
         # bad request: named field
@@ -191,8 +218,7 @@ def test_bridge_hang_fails_clearly_then_retry_resumes(processes, cdmp_bin, tmp_p
     b = start_bridge(processes, "lf")
     timeout_s = 6.0
     cfg = learn_config(tmp_path, ["lf"], timeout_s=timeout_s)
-    node = processes.start("node", [cdmp_bin, "node", "--config", REPO / "config" / "node.toml",
-                                    "--learn-config", cfg])
+    node = processes.start("node", node_argv(cdmp_bin, cfg, tmp_path))
     wait_bridge_up(b)
     c = Client(domain_id)
     try:
@@ -232,8 +258,7 @@ def test_bridge_dies_learning_carries_on(processes, cdmp_bin, tmp_path, domain_i
     """Two bridges; one is stopped mid-learning: the rollouts go to the other, learning finishes."""
     ba, bb = start_bridge(processes, "ka"), start_bridge(processes, "kb")
     cfg = learn_config(tmp_path, ["ka", "kb"], timeout_s=8.0)  # the live bridge must not time out under load
-    node = processes.start("node", [cdmp_bin, "node", "--config", REPO / "config" / "node.toml",
-                                    "--learn-config", cfg])
+    node = processes.start("node", node_argv(cdmp_bin, cfg, tmp_path))
     wait_bridge_up(ba)
     wait_bridge_up(bb)
     c = Client(domain_id)
