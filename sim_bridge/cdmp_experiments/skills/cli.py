@@ -162,6 +162,10 @@ def summarize(demo: Demonstration, teach: dict[str, Any], counted: list[Record],
         "trajectory_violations": [f"{r.label}: {v}" for r in recs for v in r.violations],
         "trajectories_checked": sum(len(r.trajectories) for r in recs),
         "trajectory_points_checked": sum(len(t["times"]) for r in recs for t in r.trajectories),
+        # the node's final_error_rad is measured when the arrival is declared (within the tolerance after
+        # the reference's end); this one at rest afterwards, from the reference's last point
+        "settled_error_rad_max": max((r.settled_error_rad for r in counted if r.settled_error_rad is not None),
+                                     default=math.nan),
         "measured_samples": m.samples,
         "measured_worst_outside_rad": m.worst_outside_rad,
         "measured_closest_to_a_limit_rad": m.closest_to_limit_rad,

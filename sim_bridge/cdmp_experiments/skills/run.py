@@ -143,7 +143,8 @@ class Record:
     samples_outside_limits: int = 0
     violations: list[str] = field(default_factory=list)
     stop_trajectory: bool = False
-    measured_end: list[float] = field(default_factory=list)
+    measured_end: list[float] = field(default_factory=list)   # at rest after the result
+    settled_error_rad: float | None = None     # measured at rest, from the last trajectory's last point
     reference_end_s: float | None = None           # the first trajectory's last time_from_start
     reference_within_tolerance_s: float | None = None  # ... from when it stays within 0.01 rad of its end
     snapshot: str | None = None
@@ -474,7 +475,11 @@ class Rig:
             with self.meas.lock:
                 r.min_link_distance_m, self.meas.link_min = self.meas.link_min, None
             self.board(False)
+        self.wait_rest()
         r.measured_end = self.meas.positions().tolist()
+        if r.trajectories and r.trajectories[-1]["positions"]:
+            end = np.asarray(r.trajectories[-1]["positions"][-1])
+            r.settled_error_rad = float(np.max(np.abs(np.asarray(r.measured_end) - end)))
         if ex.snapshot:
             r.snapshot = self.snapshot(self.out / "snapshot.png")
         r.wall_s = round(time.monotonic() - wall0, 2)
