@@ -43,7 +43,8 @@ def test_remapped_trajectory_goes_to_the_controller_topic_only(processes, cdmp_b
         assert c.node.count_publishers("/cdmp/trajectory") == 0
         traj = plan(c, node, ["l_elbow", "l_shoulder_pitch"], [1.2, -0.8])
         check_trajectory(traj)
-        assert traj.header.stamp.sec == 0 and traj.header.stamp.nanosec == 0  # start on receipt
+        # stamped with the instant of its first point (the node's clock, one lead ahead of planning)
+        assert abs(traj.header.stamp.sec + traj.header.stamp.nanosec * 1e-9 - time.time()) < 5.0
         assert jtc_rejects(traj, JOINTS) is None
         time.sleep(0.3)  # the client spins in its own thread: any stray message has arrived by now
         assert on_default == []

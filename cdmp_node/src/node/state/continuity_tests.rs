@@ -67,17 +67,18 @@ fn a_plan_that_preempts_a_moving_arm_continues_its_reference() {
     let out = n.on_goal(&js(&[-0.5, 1.2]), t1);
     let second = trajs(&out);
     assert_eq!(second.len(), 1, "{out:?}");
-    // it repeats the first reference's points from t1 - 0.1 s (0.30 s: a controller clock
-    // lagging by up to 0.1 s) and takes over at t1 + lead (0.43 s: on the 10 ms grid): a
-    // controller receiving it before 0.43 s follows the same reference up to there
+    // the first plan started one lead (0.03 s) after t0; the second repeats its points from
+    // t1 - 0.1 s (0.27 s into it: a controller clock lagging by up to 0.1 s) and takes over at
+    // t1 + lead (0.40 s into it, on the 10 ms grid): a controller receiving it before then
+    // follows the same reference up to there
     for k in 0..13 {
-        let mut p = point_at(&first[0], 0.30 + 0.01 * k as f64).clone();
+        let mut p = point_at(&first[0], 0.27 + 0.01 * k as f64).clone();
         p.time_from_start = second[0].points[k].time_from_start.clone();
         assert_eq!(second[0].points[k], p);
     }
     let p0 = &second[0].points[13];
     assert!((seconds(&p0.time_from_start) - 0.13).abs() < 1e-9);
-    let at = point_at(&first[0], 0.43);
+    let at = point_at(&first[0], 0.40);
     for (q, w) in p0.positions.iter().zip(&at.positions) {
         assert!((q - w).abs() < 1e-12, "{q} vs {w}");
     }
@@ -117,10 +118,11 @@ fn the_handover_moves_later_when_joint_states_arrive_late() {
     assert!((n.lead_s(t1) - 0.11).abs() < 1e-9, "{}", n.lead_s(t1));
     let second = trajs(&n.on_goal(&js(&[-0.5, 1.2]), t1));
     assert_eq!(second.len(), 1);
-    // the first reference's points from t1 - 0.1 s (0.30 s) up to the handover at 0.51 s come
-    // first, unchanged: a trajectory arriving up to 0.11 s late finds the same reference
+    // the first reference's points from t1 - 0.1 s (0.27 s into it: it started one lead after
+    // t0) up to the handover at 0.48 s come first, unchanged: a trajectory arriving up to 0.11 s
+    // late finds the same reference
     for k in 0..=21 {
-        let want = point_at(&first[0], 0.30 + 0.01 * k as f64);
+        let want = point_at(&first[0], 0.27 + 0.01 * k as f64);
         let got = &second[0].points[k];
         for j in 0..2 {
             assert!(
@@ -135,7 +137,7 @@ fn the_handover_moves_later_when_joint_states_arrive_late() {
     }
     // the new plan differs from the old reference after the handover
     let after = |t: &JointTrajectory, k: usize| t.points[k].velocities.clone();
-    assert_ne!(after(&second[0], 30), point_at(&first[0], 0.60).velocities);
+    assert_ne!(after(&second[0], 30), point_at(&first[0], 0.57).velocities);
     // a delay beyond plan.lead_max_s caps the lead; one over a second (another clock) is ignored
     let t2 = t1 + Duration::from_millis(10);
     n.on_joint_state(&js_at(&n, &on_ref, t2 - Duration::from_millis(500)), t2);
@@ -361,7 +363,8 @@ fn new_limits_while_moving_ramp_the_motion_down_within_a_max() {
     assert_eq!(stop.len(), 1, "{out:?}");
     let s = &stop[0];
     let lead = Duration::from_secs_f64(n.cfg.plan.lead_s);
-    let at = reference::Published::new(&first[0], t0)
+    // the first plan started one lead after t0
+    let at = reference::Published::new(&first[0], t0 + lead)
         .handover(t1 + lead)
         .unwrap();
     // the old reference's points up to the handover, then the ramp from it

@@ -175,7 +175,15 @@ impl NodeState {
                 traj.header.stamp = self.ros_time(first);
                 first
             }
-            None => now,
+            None => {
+                // from rest: stamped one lead ahead, so that the controller starts it at the
+                // instant the node records (a zero stamp starts on receipt, whenever that is: a
+                // plan preempting it would then continue a reference shifted by the delivery
+                // delay; measured in preempt.sh next to two CPU hogs: a 1.4 x a_max step)
+                let at = now + self.lead(now);
+                traj.header.stamp = self.ros_time(at);
+                at
+            }
         };
         self.publish_reference(Published::new(&traj, first_point_at));
         self.trajectories += 1;
@@ -202,12 +210,7 @@ impl NodeState {
             return None;
         }
         let p = self.published()?;
-        // online segments that follow splice at plan.lead_s, the motion's first one too (lead.rs)
-        let lead = match self.cfg.node.mode {
-            Mode::Online => Duration::from_secs_f64(self.cfg.plan.lead_s),
-            Mode::Plan => self.lead(now),
-        };
-        let h = p.handover(now + lead)?;
+        let h = p.handover(now + self.lead(now))?;
         let tol = self.cfg.plan.departure_tolerance_rad;
         // compared with where the reference was when the measured sample came (unknown while no
         // trajectory had started)

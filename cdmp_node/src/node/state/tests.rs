@@ -471,7 +471,8 @@ fn random_goals_give_trajectories_a_joint_trajectory_controller_accepts() {
                         .points
                         .iter()
                         .all(|p| p.accelerations.len() == if with_acc { 2 } else { 0 }));
-                    assert_eq!(tr.header.stamp.sec, 0, "plan mode: start on receipt");
+                    // stamped: from rest one lead ahead, continuing at the handover point
+                    assert!(tr.header.stamp.sec > 0, "plan mode: a stamped start");
                 }
             }
         }
