@@ -144,10 +144,15 @@ pub fn teach(
     }
 }
 
-/// The kinesthetic recorder: the node's joints from `/joint_states` while on.
+/// The kinesthetic recorder: the node's joints from `/joint_states` while on, timed by their
+/// header stamps (the instants the robot measured them) when every sample has one, else by
+/// their arrival here (which carries the scheduling and transport jitter into the
+/// demonstration's derivatives).
 #[derive(Debug, Default)]
 pub struct Recorder {
     started: Option<Instant>,
+    /// The first recorded sample's stamp [ns] (`None`: timed by arrival).
+    stamp0_ns: Option<i64>,
     times: Vec<f64>,
     positions: Vec<Vec<f64>>,
     dropped: usize,
@@ -164,6 +169,7 @@ impl Recorder {
     /// Starts a recording (a running one restarts).
     pub fn start(&mut self, now: Instant) -> String {
         self.started = Some(now);
+        self.stamp0_ns = None;
         self.times.clear();
         self.positions.clear();
         self.dropped = 0;
@@ -188,7 +194,17 @@ impl Recorder {
             self.dropped += 1;
             return;
         }
-        let t = now.duration_since(t0).as_secs_f64();
+        let stamp =
+            i64::from(msg.header.stamp.sec) * 1_000_000_000 + i64::from(msg.header.stamp.nanosec);
+        if self.times.is_empty() {
+            self.stamp0_ns = (stamp > 0).then_some(stamp);
+        }
+        let t = match self.stamp0_ns {
+            // a sample without a stamp in a stamped recording is skipped
+            Some(s0) if stamp > 0 => (stamp - s0) as f64 * 1e-9,
+            Some(_) => return,
+            None => now.duration_since(t0).as_secs_f64(),
+        };
         if self.times.last().is_some_and(|&last| t <= last) {
             return;
         }
@@ -341,5 +357,30 @@ mod tests {
         assert_eq!(d.positions[3], [-3.0, 3.0]);
         assert_eq!(d.times[0], 0.0);
         assert!(!rec.on());
+    }
+
+    #[test]
+    fn stamped_samples_are_timed_by_their_stamps_not_their_arrival() {
+        let mut rec = Recorder::default();
+        let j = joints();
+        let t0 = Instant::now();
+        rec.start(t0);
+        // measured every 10 ms, arriving in bursts (0, 0, 25, 25, 50, ... ms): the stamps rule
+        for k in 0..12u32 {
+            let mut msg = JointState {
+                name: vec!["a".into(), "b".into()],
+                position: vec![k as f64, 0.0],
+                ..Default::default()
+            };
+            msg.header.stamp.sec = 100;
+            msg.header.stamp.nanosec = 10_000_000 * k;
+            rec.on_joint_state(&msg, &j, t0 + Duration::from_millis(25 * u64::from(k / 2)));
+        }
+        assert!(rec.stop(&j).0);
+        let d = rec.last.as_ref().unwrap();
+        assert_eq!(d.times.len(), 12);
+        for (k, t) in d.times.iter().enumerate() {
+            assert!((t - 0.01 * k as f64).abs() < 1e-9, "{k}: {t}");
+        }
     }
 }
