@@ -274,3 +274,52 @@ def test_bridge_dies_learning_carries_on(processes, cdmp_bin, tmp_path, domain_i
     finally:
         c.close()
     assert node.stop(signal.SIGINT) == 0, node.output()
+
+
+def test_node_action_feedback_and_cancel_keeps_the_skill(processes, cdmp_bin, tmp_path, domain_id):
+    """The action form of /cdmp/learn: feedback after every update; a cancel stops after the update
+    in flight, and what was learned is kept (skill file, library skill)."""
+    from action_msgs.msg import GoalStatus
+    from cdmp_msgs.action import LearnPI2 as LearnAction
+    from rclpy.action import ActionClient
+
+    b = start_bridge(processes, "la", rollouts_only=True)
+    cfg = learn_config(tmp_path, ["la"])
+    node = processes.start("node", node_argv(cdmp_bin, cfg, tmp_path))
+    wait_bridge_up(b)
+    c = Client(domain_id)
+    try:
+        ac = ActionClient(c.node, LearnAction, "/cdmp/cdmp/learn_pi2")
+        assert ac.wait_for_server(timeout_sec=30.0), "/cdmp/cdmp/learn_pi2 not available"
+        feedback: list = []
+        send = ac.send_goal_async(LearnAction.Goal(task="ball_drop", updates=8, rollouts_per_update=3, seed=9),
+                                  feedback_callback=lambda m: feedback.append(m.feedback))
+        c.spin_until(lambda: send.done(), 20.0, "the goal's acceptance")
+        gh = send.result()
+        assert gh.accepted
+        c.spin_until(lambda: feedback, 60.0, "the first feedback")
+        assert feedback[0].update == 1 and feedback[0].updates_total == 8 and feedback[0].rollouts_done == 3
+        # the service shares the learning thread: refused while the action's run is in progress
+        busy = c.call_async(task="ball_drop", updates=1, rollouts_per_update=3, seed=10)
+        c.spin_until(lambda: busy.done(), 10.0, "the refusal of a service request")
+        assert not busy.result().success and "in progress" in busy.result().message
+        cancel = gh.cancel_goal_async()
+        c.spin_until(lambda: cancel.done(), 10.0, "the cancel reply")
+        assert len(cancel.result().goals_canceling) == 1
+        res = gh.get_result_async()
+        c.spin_until(lambda: res.done(), 60.0, "the action's result")
+        r = res.result()
+        x = r.result
+        assert r.status == GoalStatus.STATUS_CANCELED, (r.status, x.message)
+        assert 1 <= x.updates_done < 8 and "stopped after" in x.message, x.message
+        assert x.best_cost == min(x.eval_costs) and len(x.eval_costs) == x.updates_done
+        assert all(f.best_cost >= x.best_cost for f in feedback if f.best_cost == f.best_cost)
+        saved = json.loads(Path(x.skill_file).read_text())
+        assert saved["updates_done"] == x.updates_done
+        assert x.library_skill == "ball_drop_seed9", x.message
+        lib = json.loads((tmp_path / "library" / "ball_drop_seed9.json").read_text())
+        assert lib["primitive"]["weights"] == saved["primitive"]["weights"]
+        assert node.alive()
+    finally:
+        c.close()
+    assert node.stop(signal.SIGINT) == 0, node.output()

@@ -21,6 +21,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/ListSkills.srv"
   "srv/DeleteSkill.srv"
   "action/ExecuteSkill.action"
+  "action/LearnPI2.action"
   DEPENDENCIES std_msgs geometry_msgs trajectory_msgs sensor_msgs action_msgs
 )
 

@@ -11,9 +11,11 @@
 //! Files: the config in `config.rs`, the loop in `session.rs`, the DDS side in `bridges.rs`, the
 //! transport and the evaluator over it in `transport.rs` and `evaluator.rs`, the skill file in
 //! `skill.rs`, the skill library's side (a learned skill stored there, a library skill as the
-//! initial policy) in `library.rs`, the node's `/cdmp/learn` service in `service.rs`; the CLI's `cdmp learn` is
+//! initial policy) in `library.rs`, the node's `/cdmp/learn` service in `service.rs` and its action form `~/learn_pi2` in
+//! `action.rs`; the CLI's `cdmp learn` is
 //! `crate::cli::learn`.
 
+pub mod action;
 mod bridges;
 mod config;
 pub mod evaluator;

@@ -16,6 +16,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use anyhow::{anyhow, Result};
 use ros2_client::RmwRequestId;
 
+use super::action::{ActionEvent, LearnAction};
 use super::evaluator::BridgeEvaluator;
 use super::library::{initial_policy, library_skill, run_skill_path, LibraryLink};
 use super::{build_task, skill, LearnConfig, RosBridges};
@@ -30,11 +31,12 @@ use cdmp::learning::{parse_noise_mode, LearnRequest, Skill, TaskKind};
 pub enum Event {
     /// After every update.
     Progress(LearningProgress),
-    /// The reply to the request `id` (with the full learned trajectory) and that trajectory
-    /// again for the latched `learned_trajectory` topic (`state::Topics::learned_trajectory`).
-    /// The last field is the learned skill for the library (after a successful run).
+    /// The reply to the request `id` (`None`: the action's goal), with the full learned
+    /// trajectory, and that trajectory again for the latched `learned_trajectory` topic
+    /// (`state::Topics::learned_trajectory`). The last field is the learned skill for the
+    /// library (after a run that finished or was stopped after an update).
     Done(
-        RmwRequestId,
+        Option<RmwRequestId>,
         Box<LearnPI2Response>,
         Option<Box<JointTrajectory>>,
         Option<Box<SkillFile>>,
@@ -54,6 +56,16 @@ pub struct LearnService {
     /// Events for the main loop.
     pub rx: tokio::sync::mpsc::UnboundedReceiver<Event>,
     thread: Option<JoinHandle<()>>,
+    /// The action form (`~/learn_pi2`), once the node has created it.
+    pub action: Option<LearnAction>,
+}
+
+/// The next thing for the node's main loop: an event of the learning thread, or of the action.
+pub enum Next {
+    /// Progress or the end of a run.
+    Run(Event),
+    /// A goal or a cancel of the action.
+    Action(ActionEvent),
 }
 
 fn now_stamp() -> Time {
@@ -169,6 +181,7 @@ impl LearnService {
             tx,
             rx,
             thread: None,
+            action: None,
         })
     }
 
@@ -202,7 +215,7 @@ impl LearnService {
     /// skill is named against it ([`super::library::link`]).
     pub fn on_request(
         &mut self,
-        id: RmwRequestId,
+        id: Option<RmwRequestId>,
         r: &LearnPI2Request,
         library: &Library,
     ) -> Option<LearnPI2Response> {
@@ -227,6 +240,7 @@ impl LearnService {
             Err(e) => return Some(failure(format!("LearnPI2 request refused: {e}"))),
         };
         self.busy.store(true, Ordering::SeqCst);
+        self.stop.store(false, Ordering::SeqCst);
         let (cfg, root, domain) = (self.cfg.clone(), self.root.clone(), self.domain);
         let (busy, stop, tx) = (self.busy.clone(), self.stop.clone(), self.tx.clone());
         let spawned = std::thread::Builder::new()
@@ -254,6 +268,35 @@ impl LearnService {
                 Some(failure(format!("cannot start the learning thread: {e}")))
             }
         }
+    }
+
+    /// The next event of the learning thread or of the action (cancel-safe).
+    pub async fn next(&mut self) -> Next {
+        let action = async {
+            match self.action.as_mut() {
+                Some(a) => a.next().await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            Some(ev) = self.rx.recv() => Next::Run(ev),
+            ev = action => Next::Action(ev),
+        }
+    }
+
+    /// Handles an action event: a goal starts a run (or is refused), a cancel stops it after the
+    /// update in flight.
+    pub async fn on_action(&mut self, ev: ActionEvent, library: &Library) {
+        if let Some(mut a) = self.action.take() {
+            a.handle(ev, self, library).await;
+            self.action = Some(a);
+        }
+    }
+
+    /// Asks a running job to stop after its update in flight (its reply then carries what was
+    /// learned until then).
+    pub fn request_stop(&self) {
+        self.stop.store(true, Ordering::SeqCst);
     }
 
     /// Asks a running job to stop after its update in flight and waits up to `wait` for it.
@@ -350,7 +393,20 @@ fn run_job(
         };
         let _ = tx.send(Event::Progress(msg));
     };
-    let skill = super::learn(&task, &mut eval, req, &path, resume, stop, &mut on_update)?;
+    let skill = match super::learn(&task, &mut eval, req, &path, resume, stop, &mut on_update) {
+        Ok(s) => s,
+        // stopped between two updates: what was learned until then (the saved skill)
+        Err(e) if stop.load(Ordering::SeqCst) => match skill::load(&path) {
+            Ok(s) if s.updates_done > 0 && s.task == req.task.name() && s.seed == req.seed => {
+                let mut r = response_of(&s, &path);
+                r.success = false;
+                r.message = format!("{e:#}");
+                return Ok((r, s));
+            }
+            _ => return Err(e),
+        },
+        Err(e) => return Err(e),
+    };
     let r = response_of(&skill, &path);
     Ok((r, skill))
 }

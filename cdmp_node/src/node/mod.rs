@@ -312,7 +312,7 @@ async fn on_learn_request(
         "{name}: task '{}', {} updates x {} rollouts, seed {}",
         req.task, req.updates, req.rollouts_per_update, req.seed
     );
-    if let Some(resp) = learning.on_request(id, req, library) {
+    if let Some(resp) = learning.on_request(Some(id), req, library) {
         warn!("{name}: {}", resp.message);
         if let Err(e) = server.async_send_response(id, resp).await {
             warn!("{name}: reply failed: {e:?}");
@@ -326,12 +326,16 @@ async fn on_learn_event(
     io: &Io,
     ev: crate::learn::service::Event,
     skills: &mut crate::skills::Skills,
+    learning: &mut crate::learn::service::LearnService,
 ) {
     use crate::learn::service::Event;
     let t = &io.outputs.topics;
     let (learn, progress, learned) = (t.learn, t.learning_progress, t.learned_trajectory);
     match ev {
         Event::Progress(p) => {
+            if let Some(a) = learning.action.as_mut() {
+                a.on_progress(&p);
+            }
             if let Err(e) = io.progress.publish(p) {
                 warn!("publishing {progress} failed: {e:?}");
             }
@@ -357,8 +361,14 @@ async fn on_learn_event(
                     warn!("publishing {learned} failed: {e:?}");
                 }
             }
-            if let Err(e) = io.learn_server.async_send_response(id, *resp).await {
-                warn!("{learn}: reply failed: {e:?}");
+            match (id, learning.action.as_mut()) {
+                (Some(id), _) => {
+                    if let Err(e) = io.learn_server.async_send_response(id, *resp).await {
+                        warn!("{learn}: reply failed: {e:?}");
+                    }
+                }
+                (None, Some(a)) => a.on_done(&resp),
+                (None, None) => {}
             }
         }
     }
@@ -443,8 +453,11 @@ async fn main_loop(
                 }
                 Vec::new()
             }
-            Some(ev) = learning.rx.recv() => {
-                on_learn_event(io, ev, skills).await;
+            ev = learning.next() => {
+                match ev {
+                    crate::learn::service::Next::Run(ev) => on_learn_event(io, ev, skills, learning).await,
+                    crate::learn::service::Next::Action(ev) => learning.on_action(ev, skills.library()).await,
+                }
                 Vec::new()
             }
             Some(change) = params.rx.recv() => params.apply(state, change),
@@ -569,6 +582,7 @@ async fn run_async(args: &NodeArgs, ros: &RosArgs) -> Result<()> {
     let io = open(&mut node, &cfg.node.name, topics)?;
     let mut skills =
         crate::skills::Skills::open(&mut node, &names, &cfg.skills, &args.config, arm)?;
+    learning.action = Some(crate::learn::action::LearnAction::open(&mut node, &names)?);
     let tick_period = match cfg.node.mode {
         Mode::Plan => Duration::from_millis(50),
         Mode::Online => Duration::from_secs_f64(cfg.online.period_s),
