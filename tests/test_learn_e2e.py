@@ -7,6 +7,7 @@ Run with `source launch_scripts/env.sh; pytest tests/test_learn_e2e.py` (needs t
 from __future__ import annotations
 
 import json
+import re
 import signal
 import time
 from pathlib import Path
@@ -317,8 +318,14 @@ def test_node_action_feedback_and_cancel_keeps_the_skill(processes, cdmp_bin, tm
         saved = json.loads(Path(x.skill_file).read_text())
         assert saved["updates_done"] == x.updates_done
         assert x.library_skill == "ball_drop_seed9", x.message
+        # the library keeps the best-evaluated policy so far (the skill file the last, to resume)
+        kept = re.search(r"kept the policy of update (\d+)", x.message)
+        assert kept, x.message
+        u = int(kept.group(1))
+        assert x.eval_costs[u - 1] == x.best_cost
         lib = json.loads((tmp_path / "library" / "ball_drop_seed9.json").read_text())
-        assert lib["primitive"]["weights"] == saved["primitive"]["weights"]
+        same = lib["primitive"]["weights"] == saved["primitive"]["weights"]
+        assert same == (u == x.updates_done) or x.eval_costs[-1] == x.best_cost
         assert node.alive()
     finally:
         c.close()

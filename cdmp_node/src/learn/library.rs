@@ -102,6 +102,22 @@ pub fn library_skill(s: &Skill, name: &str) -> SkillFile {
     }
 }
 
+/// The best-evaluated policy of a run: the update with the lowest noise-free cost of
+/// `s.eval_costs` (`eval_costs[u - 1]` evaluates the policy after update `u`) among `policies`
+/// (updates done, policy; those of this session): `(update, cost, policy)`.
+pub fn best_policy<'a>(
+    s: &Skill,
+    policies: &'a [(usize, Primitive)],
+) -> Option<(usize, f64, &'a Primitive)> {
+    policies
+        .iter()
+        .filter_map(|(u, p)| {
+            let c = *s.eval_costs.get(u.checked_sub(1)?)?;
+            c.is_finite().then_some((*u, c, p))
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
 /// The initial policy of a run from library skill `name`: its primitive restricted to the task's
 /// joints, in the task's order, in the task's space (its limits and kinematic limits; the shape
 /// weights are kept in DMP space, as [`Primitive::with_space`] does), with the skill's goal.
@@ -367,6 +383,28 @@ mod tests {
             run_skill_path(dir.path(), TaskKind::BallDrop, 3, Some("wave")),
             dir.path().join("skill_ball_drop_seed3_from_wave.json")
         );
+    }
+
+    #[test]
+    fn the_best_policy_is_the_lowest_evaluation_of_this_session() {
+        let task = super::super::tests::task();
+        let mut s = learned(&task);
+        s.eval_costs = vec![5.0, 2.0, 3.0, f64::NAN];
+        let p = |k: f64| {
+            let mut p = task.primitive.clone();
+            let w: Vec<f64> = p.weights().iter().map(|_| k).collect();
+            p.set_weights(&w).unwrap();
+            p
+        };
+        let policies = vec![(2, p(2.0)), (3, p(3.0)), (4, p(4.0))];
+        let (u, c, best) = best_policy(&s, &policies).unwrap();
+        assert_eq!((u, c), (2, 2.0));
+        assert!(best.weights().iter().all(|&w| w == 2.0));
+        // update 1 was of a resumed run (its policy unknown here); update 4 not evaluated
+        let (u, _, _) = best_policy(&s, &policies[1..]).unwrap();
+        assert_eq!(u, 3);
+        assert!(best_policy(&s, &policies[2..]).is_none());
+        assert!(best_policy(&s, &[]).is_none());
     }
 
     #[test]

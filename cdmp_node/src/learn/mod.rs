@@ -27,7 +27,7 @@ pub mod transport;
 
 pub use bridges::RosBridges;
 pub use config::{build_task, parse_task, LearnConfig};
-pub use session::{learn, Timed};
+pub use session::{learn, learn_tracked, Timed};
 pub use skill::skill_path;
 
 #[cfg(test)]

@@ -18,7 +18,7 @@ use ros2_client::RmwRequestId;
 
 use super::action::{ActionEvent, LearnAction};
 use super::evaluator::BridgeEvaluator;
-use super::library::{initial_policy, library_skill, run_skill_path, LibraryLink};
+use super::library::{best_policy, initial_policy, library_skill, run_skill_path, LibraryLink};
 use super::{build_task, skill, LearnConfig, RosBridges};
 use crate::ros::convert::joint_trajectory;
 use crate::ros::msgs::{
@@ -248,9 +248,8 @@ impl LearnService {
             .spawn(move || {
                 let (resp, full, learned) =
                     match run_job(&cfg, &root, domain, &req, &link, &stop, &tx) {
-                        Ok((r, s)) => {
+                        Ok((r, file)) => {
                             let full = r.trajectory.clone();
-                            let file = library_skill(&s, &link.name);
                             (r, Some(Box::new(full)), Some(Box::new(file)))
                         }
                         Err(e) => (failure(format!("{e:#}")), None, None),
@@ -324,7 +323,7 @@ fn run_job(
     link: &LibraryLink,
     stop: &AtomicBool,
     tx: &tokio::sync::mpsc::UnboundedSender<Event>,
-) -> Result<(LearnPI2Response, Skill)> {
+) -> Result<(LearnPI2Response, SkillFile)> {
     let mut task = build_task(cfg, root, req.task)?;
     if let Some((name, s)) = &link.from {
         let p =
@@ -393,20 +392,38 @@ fn run_job(
         };
         let _ = tx.send(Event::Progress(msg));
     };
-    let skill = match super::learn(&task, &mut eval, req, &path, resume, stop, &mut on_update) {
+    let mut policies = Vec::new();
+    let done = super::learn_tracked(
+        &task,
+        &mut eval,
+        req,
+        &path,
+        resume,
+        stop,
+        &mut on_update,
+        &mut policies,
+    );
+    let skill = match done {
         Ok(s) => s,
-        // stopped between two updates: what was learned until then (the saved skill)
+        // stopped between two updates: what was learned until then (the saved skill, resumable)
+        // and, for the library, the best-evaluated policy of this session
         Err(e) if stop.load(Ordering::SeqCst) => match skill::load(&path) {
             Ok(s) if s.updates_done > 0 && s.task == req.task.name() && s.seed == req.seed => {
                 let mut r = response_of(&s, &path);
                 r.success = false;
                 r.message = format!("{e:#}");
-                return Ok((r, s));
+                let mut file = library_skill(&s, &link.name);
+                if let Some((u, c, p)) = best_policy(&s, &policies) {
+                    r.message +=
+                        &format!("; kept the policy of update {u} (evaluation cost {c:.4})");
+                    file.primitive = p.clone();
+                }
+                return Ok((r, file));
             }
             _ => return Err(e),
         },
         Err(e) => return Err(e),
     };
     let r = response_of(&skill, &path);
-    Ok((r, skill))
+    Ok((r, library_skill(&skill, &link.name)))
 }

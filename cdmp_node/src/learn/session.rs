@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::{anyhow, Result};
 use cdmp::learning::{run_session, Checkpoint, LearnRequest, Observer, Progress, Skill};
 use cdmp::tasks::ball_drop::BallDropTask;
-use cdmp::CdmpError;
+use cdmp::{CdmpError, Primitive};
 
 use super::evaluator::BridgeEvaluator;
 use super::skill;
@@ -21,6 +21,8 @@ pub struct FileCheckpoint {
     path: PathBuf,
     started: Instant,
     wall0: Option<f64>,
+    /// The policy after every update saved by this session: (updates done, learned primitive).
+    policies: Vec<(usize, Primitive)>,
 }
 
 impl FileCheckpoint {
@@ -30,6 +32,7 @@ impl FileCheckpoint {
             path: path.to_path_buf(),
             started: Instant::now(),
             wall0: None,
+            policies: Vec::new(),
         }
     }
 }
@@ -38,6 +41,10 @@ impl Checkpoint for FileCheckpoint {
     fn save(&mut self, skill: &mut Skill) -> cdmp::Result<()> {
         let wall0 = *self.wall0.get_or_insert(skill.wall_time_s);
         skill.wall_time_s = wall0 + self.started.elapsed().as_secs_f64();
+        if self.policies.last().map(|p| p.0) != Some(skill.updates_done) {
+            self.policies
+                .push((skill.updates_done, skill.primitive.clone()));
+        }
         skill::save(skill, &self.path).map_err(|e| CdmpError::InvalidModel {
             source_name: self.path.display().to_string(),
             reason: format!("{e:#}"),
@@ -91,6 +98,35 @@ pub fn learn<T: Transport>(
     stop: &AtomicBool,
     on_update: &mut dyn FnMut(&Timed<'_>),
 ) -> Result<Skill> {
+    let mut policies = Vec::new();
+    learn_tracked(
+        task,
+        eval,
+        req,
+        skill_path,
+        resume,
+        stop,
+        on_update,
+        &mut policies,
+    )
+}
+
+/// [`learn`], also keeping in `policies` the policy after every update of this session
+/// (updates done, learned primitive), also when it fails or stops.
+///
+/// # Errors
+/// As [`learn`].
+#[allow(clippy::too_many_arguments)]
+pub fn learn_tracked<T: Transport>(
+    task: &BallDropTask,
+    eval: &mut BridgeEvaluator<T>,
+    req: &LearnRequest,
+    skill_path: &Path,
+    resume: Option<Skill>,
+    stop: &AtomicBool,
+    on_update: &mut dyn FnMut(&Timed<'_>),
+    policies: &mut Vec<(usize, Primitive)>,
+) -> Result<Skill> {
     let mut checkpoint = FileCheckpoint::new(skill_path);
     let mut observer = TimedObserver {
         stop,
@@ -99,6 +135,7 @@ pub fn learn<T: Transport>(
     };
     let resumed_at = resume.as_ref().map(|s| s.updates_done);
     let r = run_session(task, eval, req, resume, &mut checkpoint, &mut observer);
+    *policies = std::mem::take(&mut checkpoint.policies);
     r.map_err(|e| {
         let why = eval.error.take().unwrap_or_else(|| anyhow!("{e}"));
         let saved = skill::load(skill_path)
