@@ -97,8 +97,10 @@ pub(crate) fn normal_equations(
 struct Residuals<'a> {
     rows: &'a Rows,
     f: &'a [Vec<f64>],
-    /// Weights transposed: `wt[j * nd + d]`.
+    /// Weights transposed into blocks of four DoFs: `wt[(b * nb + j) * 4 + q]` = weight `j` of
+    /// DoF `4 b + q` (0 for padding).
     wt: &'a [f64],
+    nb: usize,
     out: &'a mut [f64],
 }
 
@@ -106,24 +108,36 @@ impl super::Kernel for Residuals<'_> {
     type Output = ();
     #[inline(always)]
     fn run(self) {
-        let Residuals { rows, f, wt, out } = self;
-        let nd = f.len();
-        let mut pred = vec![0.0; nd];
+        let Residuals {
+            rows,
+            f,
+            wt,
+            nb,
+            out,
+        } = self;
         out.fill(0.0);
-        for i in 0..rows.len() {
-            let (lo, vals) = rows.row(i);
-            pred.fill(0.0);
-            // every DoF's dot product at once, each summed in column order
-            for (j, &v) in vals.iter().enumerate() {
-                let w = &wt[(lo + j) * nd..(lo + j + 1) * nd];
-                for (p, &w) in pred.iter_mut().zip(w) {
-                    *p += v * w;
+        for (b, out) in out.chunks_mut(4).enumerate() {
+            let block = &wt[b * nb * 4..(b + 1) * nb * 4];
+            let fb = &f[b * 4..b * 4 + out.len()];
+            let mut ss = [0.0f64; 4];
+            for i in 0..rows.len() {
+                let (lo, vals) = rows.row(i);
+                // four DoFs' dot products at once, each summed in column order
+                let mut pred = [0.0f64; 4];
+                for (j, &v) in vals.iter().enumerate() {
+                    let w: &[f64; 4] = block[(lo + j) * 4..(lo + j + 1) * 4]
+                        .try_into()
+                        .expect("a block row holds four values");
+                    for q in 0..4 {
+                        pred[q] += v * w[q];
+                    }
+                }
+                for (q, fd) in fb.iter().enumerate() {
+                    let r = pred[q] - fd[i];
+                    ss[q] += r * r;
                 }
             }
-            for ((o, p), fd) in out.iter_mut().zip(&pred).zip(f) {
-                let r = p - fd[i];
-                *o += r * r;
-            }
+            out.copy_from_slice(&ss[..out.len()]);
         }
     }
 }
@@ -132,10 +146,12 @@ impl super::Kernel for Residuals<'_> {
 /// CPU's level.
 pub(crate) fn squared_residuals(rows: &Rows, f: &[Vec<f64>], w: &[f64], nb: usize) -> Vec<f64> {
     let nd = f.len();
-    let mut wt = vec![0.0; nd * nb];
+    let blocks = nd.div_ceil(4);
+    let mut wt = vec![0.0; blocks * nb * 4];
     for d in 0..nd {
+        let (b, q) = (d / 4, d % 4);
         for j in 0..nb {
-            wt[j * nd + d] = w[d * nb + j];
+            wt[(b * nb + j) * 4 + q] = w[d * nb + j];
         }
     }
     let mut out = vec![0.0; nd];
@@ -143,6 +159,7 @@ pub(crate) fn squared_residuals(rows: &Rows, f: &[Vec<f64>], w: &[f64], nb: usiz
         rows,
         f,
         wt: &wt,
+        nb,
         out: &mut out,
     });
     out
