@@ -280,7 +280,6 @@ def test_bridge_dies_learning_carries_on(processes, cdmp_bin, tmp_path, domain_i
 def test_node_action_feedback_and_cancel_keeps_the_skill(processes, cdmp_bin, tmp_path, domain_id):
     """The action form of /cdmp/learn: feedback after every update; a cancel stops after the update
     in flight, and what was learned is kept (skill file, library skill)."""
-    from action_msgs.msg import GoalStatus
     from cdmp_msgs.action import LearnPI2 as LearnAction
     from rclpy.action import ActionClient
 
@@ -311,7 +310,7 @@ def test_node_action_feedback_and_cancel_keeps_the_skill(processes, cdmp_bin, tm
         c.spin_until(lambda: res.done(), 60.0, "the action's result")
         r = res.result()
         x = r.result
-        assert r.status == GoalStatus.STATUS_CANCELED, (r.status, x.message)
+        assert r.status == 5, (r.status, x.message)  # GoalStatus.STATUS_CANCELED
         assert 1 <= x.updates_done < 8 and "stopped after" in x.message, x.message
         assert x.best_cost == min(x.eval_costs) and len(x.eval_costs) == x.updates_done
         assert all(f.best_cost >= x.best_cost for f in feedback if f.best_cost == f.best_cost)
