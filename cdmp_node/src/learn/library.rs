@@ -372,6 +372,10 @@ mod tests {
         let s = back.get("ball_drop_seed3").unwrap();
         assert_eq!(s.primitive.weights(), task.primitive.weights());
         assert_eq!(s.joint_names, task.joint_names);
+        // the shipped node plans for the same joints: ~/execute_skill takes the learned skill
+        let node = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/node.toml");
+        let node = crate::node::config::NodeConfig::load(&node).unwrap();
+        assert_eq!(s.joint_names, node.joints.names);
         // a second run of that name replaces a PI² skill; the next run can start from it
         let l = link(&request("ball_drop_seed3", ""), TaskKind::BallDrop, &back).unwrap();
         assert_eq!(l.name, "ball_drop_seed3_from_ball_drop_seed3");
