@@ -370,6 +370,26 @@ mod tests {
     }
 
     #[test]
+    fn the_learn_action_matches_msgs_spec() {
+        use crate::learn::action::{LearnPI2Feedback, LearnPI2Goal, LearnPI2Result};
+        let samples = Samples::new();
+        let mut tracer = Tracer::new(TracerConfig::default());
+        let traced = [
+            trace::<LearnPI2Goal>(&mut tracer, &samples),
+            trace::<LearnPI2Result>(&mut tracer, &samples),
+            trace::<LearnPI2Feedback>(&mut tracer, &samples),
+        ];
+        let registry = tracer.registry().expect("complete registry");
+        let text = std::fs::read_to_string(spec_dir().join("action/LearnPI2.action"))
+            .expect("action file readable");
+        let parts: Vec<&str> = text.split("\n---").collect();
+        assert_eq!(parts.len(), 3, "goal, result, feedback");
+        for (name, part) in traced.iter().zip(parts) {
+            compare(name, parse_fields(part), fields_of(&registry, name));
+        }
+    }
+
+    #[test]
     fn every_spec_file_is_covered() {
         let mut names: Vec<String> = ["msg", "srv", "action"]
             .iter()
@@ -389,6 +409,7 @@ mod tests {
                 "ExecuteRollout.srv",
                 "ExecuteSkill.action",
                 "JointLimits.msg",
+                "LearnPI2.action",
                 "LearnPI2.srv",
                 "LearningProgress.msg",
                 "LinkDistance.msg",
