@@ -424,6 +424,8 @@ def main(argv: list[str] | None = None) -> int:
     le.add_argument("--noise-decay", type=float, default=0.0)
     le.add_argument("--noise-mode", default="per_rollout")
     le.add_argument("--seed", type=int, default=1)
+    le.add_argument("--from-skill", default="", help="a library skill as the initial policy")
+    le.add_argument("--skill-name", default="", help="the learned skill's library name")
     sub.add_parser("ready", help="wait until the node is up and has a measured state (/joint_states)")
     w = sub.add_parser("watch", help="print /cdmp/status and /cdmp/trajectory")
     w.add_argument("--for", dest="duration", type=float, default=0.0, help="seconds (0 = until Ctrl-C)")
@@ -501,7 +503,8 @@ def learn(client: CdmpClient, args: argparse.Namespace) -> int:
         return 2
     req = LearnPI2.Request(task=args.task, updates=args.updates, rollouts_per_update=args.rollouts,
                            noise_std=args.noise_std, noise_decay=args.noise_decay,
-                           noise_mode=args.noise_mode, seed=args.seed)
+                           noise_mode=args.noise_mode, seed=args.seed, from_skill=args.from_skill,
+                           skill_name=args.skill_name)
     fut = cli.call_async(req)
     done = threading.Event()
     fut.add_done_callback(lambda _f: done.set())
@@ -509,7 +512,8 @@ def learn(client: CdmpClient, args: argparse.Namespace) -> int:
     resp = fut.result()
     print(f"success={resp.success} message={resp.message!r}")
     print(f"rollout_costs={list(resp.rollout_costs)}")
-    print(f"first_success_rollout={resp.first_success_rollout} skill_file={resp.skill_file}")
+    print(f"first_success_rollout={resp.first_success_rollout} skill_file={resp.skill_file} "
+          f"library_skill={resp.library_skill}")
     return 0 if resp.success else 1
 
 
