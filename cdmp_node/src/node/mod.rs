@@ -309,8 +309,8 @@ async fn on_learn_request(
 ) {
     let name = io_topics.learn;
     info!(
-        "{name}: task '{}', {} updates x {} rollouts, seed {}",
-        req.task, req.updates, req.rollouts_per_update, req.seed
+        "{name}: task '{}', {} updates x {} rollouts, seed {}, from_skill '{}'",
+        req.task, req.updates, req.rollouts_per_update, req.seed, req.from_skill
     );
     if let Some(resp) = learning.on_request(Some(id), req, library) {
         warn!("{name}: {}", resp.message);
