@@ -19,10 +19,11 @@ from sim_bridge.testing import REPO, wait_for
 rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("cdmp_msgs")
 
+from builtin_interfaces.msg import Duration  # noqa: E402
 from cdmp_msgs.msg import LearningProgress  # noqa: E402
-from cdmp_msgs.srv import LearnPI2, ListSkills  # noqa: E402
+from cdmp_msgs.srv import LearnPI2, ListSkills, TeachSkill  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
 
 def start_bridge(processes, ns: str, rollouts_only: bool = False):
@@ -325,6 +326,27 @@ def test_node_action_feedback_and_cancel_keeps_the_skill(processes, cdmp_bin, tm
         lib = json.loads((tmp_path / "library" / "ball_drop_seed9.json").read_text())
         same = lib["primitive"]["weights"] == saved["primitive"]["weights"]
         assert same == (u == x.updates_done) or x.eval_costs[-1] == x.best_cost
+        # the ball drop from a taught skill: a demonstration from the task's start to its goal, its
+        # joints in reverse order, taught through ~/teach_skill and learned from with from_skill
+        joints, q0, q1 = saved["joint_names"][::-1], saved["start"][::-1], saved["goal"][::-1]
+        demo = JointTrajectory(joint_names=joints)
+        for k in range(31):
+            a = k / 30
+            s_ = a * a * a * (10 - 15 * a + 6 * a * a)
+            demo.points.append(JointTrajectoryPoint(
+                positions=[p0 + s_ * (p1 - p0) for p0, p1 in zip(q0, q1)],
+                time_from_start=Duration(sec=int(2 * a), nanosec=int(round((2 * a % 1) * 1e9)))))
+        teacher = c.node.create_client(TeachSkill, "/cdmp/cdmp/teach_skill")
+        assert teacher.wait_for_service(timeout_sec=20.0)
+        t = teacher.call_async(TeachSkill.Request(name="drop_taught", demonstration=demo))
+        c.spin_until(lambda: t.done(), 20.0, "the TeachSkill reply")
+        assert t.result().success, t.result().message
+        run = c.call_async(task="ball_drop", updates=1, rollouts_per_update=3, seed=9, from_skill="drop_taught")
+        c.spin_until(lambda: run.done(), 60.0, "the LearnPI2 reply from a taught skill")
+        d = run.result()
+        assert d.success and d.library_skill == "ball_drop_seed9_from_drop_taught", d.message
+        first = json.loads(Path(d.skill_file).read_text())["records"][0]
+        assert first["sent_limit_violations"] == 0 and first["bridge_limit_violations"] == 0
         assert node.alive()
     finally:
         c.close()
