@@ -464,12 +464,18 @@ impl NodeConfig {
         non_negative("plan.max_plan_rate_hz", p.max_plan_rate_hz)?;
         non_negative("plan.lead_s", p.lead_s)?;
         if p.lead_s > 1.0 {
-            bail!("plan.lead_s = {} must be <= 1 s", p.lead_s);
+            bail!(
+                "plan.lead_s = {} must be <= 1 s",
+                super::validate::F(p.lead_s)
+            );
         }
         non_negative("plan.lead_max_s", p.lead_max_s)?;
         positive("plan.goal_tolerance_rad", p.goal_tolerance_rad)?;
         if p.lead_max_s > 1.0 {
-            bail!("plan.lead_max_s = {} must be <= 1 s", p.lead_max_s);
+            bail!(
+                "plan.lead_max_s = {} must be <= 1 s",
+                super::validate::F(p.lead_max_s)
+            );
         }
         positive("plan.departure_tolerance_rad", p.departure_tolerance_rad)?;
         let points = (p.duration_s / p.dt_s).ceil() + 1.0;

@@ -473,7 +473,7 @@ fn marker_shape(i: usize, m: &Marker, max_size: f64) -> Checked<Shape> {
             return Err(Rejected::new(
                 &field,
                 v,
-                format!("{field} = {v}: an obstacle needs a size > 0"),
+                format!("{field} = {}: an obstacle needs a size > 0", F(v)),
             ));
         }
         if v > max_size {

@@ -108,7 +108,7 @@ impl Skills {
         if !(duration.is_finite() && duration > 0.0 && duration <= 600.0) {
             return Err(format!(
                 "duration_s = {}: must be finite, in (0, 600] s",
-                goal.duration_s
+                crate::node::validate::F(goal.duration_s)
             ));
         }
         let measured = state.measured_positions(now).map_err(|r| r.reason)?;
