@@ -22,7 +22,7 @@ def summary(tmp_path_factory, cdmp_bin):
     out = tmp_path_factory.mktemp("reach_sim")
     domain = new_domain_id()
     p = subprocess.run([sys.executable, str(REPO / "launch_scripts" / "reach_e2e.py"), "--out", str(out),
-                        "--domain-id", str(domain), "--latency-trials", "10"], env=ros_env_for(domain),
+                        "--domain-id", str(domain), "--latency-trials", "10", "--no-one-off"], env=ros_env_for(domain),
                        cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=240)
     assert p.returncode == 0, p.stdout[-4000:]
     return out, json.loads((out / "summary.json").read_text())
@@ -37,7 +37,7 @@ def loaded(tmp_path_factory, cdmp_bin):
     domain = new_domain_id()
     p = subprocess.run([sys.executable, str(REPO / "launch_scripts" / "reach_e2e.py"), "--out", str(out),
                         "--domain-id", str(domain), "--only", "online", "--cpu-load", "2",
-                        "--latency-trials", "20"], env=ros_env_for(domain), cwd=str(REPO),
+                        "--latency-trials", "20", "--no-one-off"], env=ros_env_for(domain), cwd=str(REPO),
                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=240)
     assert p.returncode == 0, p.stdout[-4000:]
     return out, json.loads((out / "summary.json").read_text())

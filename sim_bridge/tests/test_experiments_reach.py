@@ -21,6 +21,7 @@ from cdmp_experiments.reach.metrics import (
     strong_field_at_config,
     widest_excursion_joint,
 )
+from cdmp_experiments.reach.online import ONE_OFF
 from cdmp_experiments.reach.summary import PlanModeResults, plan_summary
 
 
@@ -94,6 +95,15 @@ def test_online_summary_with_and_without_contrast() -> None:
     s = online_summary({"online": o, "online_uncompensated": u}, contrast=True)
     assert s["online_ripple_m_uncompensated"] == u["ripple_m"]
     assert s["online_stale_events_uncompensated"] == 2
+    assert not any(k.endswith("_no_damping") for k in s)
+    # each loop feature off alone (the three runs of ONE_OFF)
+    runs = {"online": o, "online_uncompensated": u}
+    runs |= {tag: _online_run(influence=0.002 * (i + 1)) for i, (tag, _, _) in enumerate(ONE_OFF)}
+    s = online_summary(runs, contrast=True)
+    for tag, _, keys in ONE_OFF:
+        suffix = tag[len("online_"):]
+        assert s[f"online_ripple_m_{suffix}"] == runs[tag]["ripple_m"] and len(keys) == 1
+        assert s[f"link_distance_with_m_online_{suffix}"] == runs[tag]["link_distance_m"]
 
 
 def test_latency_stats() -> None:

@@ -76,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="run the online part next to N CPU-bound processes (robustness under load)")
     ap.add_argument("--no-contrast", action="store_true",
                     help="skip the online contrast run without latency compensation")
+    ap.add_argument("--no-one-off", action="store_true",
+                    help="skip the three online runs with one loop feature off each (latency compensation, "
+                         "link damping, segment stamps)")
     ap.add_argument("--online-keys", default="", metavar="K=V,...",
                     help="node.toml values for the online headline run, e.g. horizon_s=0.2 (experiments)")
     ap.add_argument("--latency-trials", type=int, default=30, metavar="N",
@@ -95,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         keys = parse_keys(a.online_keys)
         s = run(out, domain, Options(a.board, a.settle, a.strong_factor, a.only, a.cpu_load, not a.no_contrast,
-                                     a.latency_trials, keys))
+                                     a.latency_trials, keys, not a.no_one_off))
     except Failure as e:
         log(f"FAILED: {e}")
         return 1

@@ -94,6 +94,14 @@ def online_summary(res: Mapping[str, Any], contrast: bool) -> dict[str, Any]:
                     "online_ripple_m_uncompensated": u["ripple_m"],
                     "online_peak_to_peak_after_contact_m_uncompensated": u["peak_to_peak_after_contact_m"],
                     "online_stale_events_uncompensated": u["stale_events"]})
+        # each feature of the loop off alone, the rest as in the headline run
+        for tag in ("online_no_latency_compensation", "online_no_damping", "online_no_stamping"):
+            if tag in res:
+                r, suffix = res[tag], tag[len("online_"):]
+                out.update({f"link_distance_with_m_online_{suffix}": r["link_distance_m"],
+                            f"link_distance_min_with_m_online_{suffix}": r["link_distance_min_m"],
+                            f"online_ripple_m_{suffix}": r["ripple_m"],
+                            f"online_stale_events_{suffix}": r["stale_events"]})
     return out
 
 

@@ -21,6 +21,12 @@ from .rig import CpuLoad, Session, wait
 
 # the contrast run: distances as measured, no reaction to samples, segments started on receipt
 UNCOMPENSATED = {"latency_compensation": "false", "react_to_distances": "false", "stamp_segments": "false"}
+# the loop's features one at a time (issue 28 item 5): (tag, label, the one node.toml value changed)
+ONE_OFF = (
+    ("online_no_latency_compensation", "online, only latency compensation off", {"latency_compensation": "false"}),
+    ("online_no_damping", "online, only the link damping off (the paper's pure field)", {"link_damping": "0.0"}),
+    ("online_no_stamping", "online, only segment stamps off (start on receipt)", {"stamp_segments": "false"}),
+)
 
 
 def start_online_node(ses: Session, tag: str, keys: dict[str, str]) -> str:
@@ -146,6 +152,7 @@ class OnlinePart:
     contrast: bool = True
     latency_trials: int = 30
     online_keys: dict[str, str] = field(default_factory=dict)
+    one_off: bool = True
 
     def run(self, ses: Session) -> tuple[dict[str, Any], dict[str, Trace]]:
         """(summary keys, live traces by label); stops the plan-mode nodes first."""
@@ -156,6 +163,8 @@ class OnlinePart:
         runs = [("online", ONLINE, dict(self.online_keys))]
         if self.contrast:
             runs.append(("online_uncompensated", ONLINE_RAW, dict(UNCOMPENSATED)))
+            if self.one_off:
+                runs += [(tag, label, {**self.online_keys, **keys}) for tag, label, keys in ONE_OFF]
         with CpuLoad(self.cpu_load):
             for tag, label, keys in runs:
                 r = online_reach(ses, self.board, self.names, self.duration, self.settle, tag, keys)

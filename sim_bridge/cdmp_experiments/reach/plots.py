@@ -22,6 +22,10 @@ def plot_distances(path: Path, live: dict[str, Trace], replay: dict[str, Trace],
     fig, (ax, az) = plt.subplots(1, 2, figsize=(13, 4.8), dpi=110, gridspec_kw={"width_ratios": [1.4, 1]})
     colors = {WITHOUT: "tab:blue", WITH: "tab:red",
               f"field x{factor:g} (CDMP)": "tab:orange", ONLINE: "tab:green", ONLINE_RAW: "tab:purple"}
+    extra = ["tab:olive", "tab:cyan", "tab:brown", "tab:pink", "tab:gray"]
+    for k in live:
+        if k not in colors:
+            colors[k] = extra[(len(colors) - 5) % len(extra)]
     for k, (t, d) in live.items():
         ax.plot(t, d * 100, color=colors.get(k, "k"), lw=2, label=f"{k}: live /cdmp/link_distances")
     for k, (t, d) in replay.items():
@@ -35,8 +39,8 @@ def plot_distances(path: Path, live: dict[str, Trace], replay: dict[str, Trace],
     ax.grid(alpha=0.3)
     ax.legend(fontsize=6.5, loc="upper right")
     influence = link_influence()
-    for k in (ONLINE, ONLINE_RAW, WITH):
-        if k not in live:
+    for k in [ONLINE, ONLINE_RAW, WITH] + [k for k in live if k not in (ONLINE, ONLINE_RAW, WITH)]:
+        if k not in live or not k.startswith(("online", WITH)):
             continue
         t, d = live[k]
         p2p, t_c = ripple(t, d, influence)

@@ -38,6 +38,7 @@ class Options:
     contrast: bool = True            # the online contrast run without latency compensation
     latency_trials: int = 30         # loop-latency trials (0 = none)
     online_keys: dict[str, str] | None = None  # node.toml values of the online headline run
+    one_off: bool = True             # with the contrast: each loop feature off alone (three more runs)
 
 
 @dataclass
@@ -230,7 +231,7 @@ def run(out: Path, domain_id: int, opt: Options) -> dict[str, Any]:
 
 def _online_part(opt: Options, board: Board, t0: UncoupledPlan) -> OnlinePart:
     return OnlinePart(board, t0.names, t0.duration, opt.settle, opt.cpu_load, opt.contrast, opt.latency_trials,
-                      dict(opt.online_keys or {}))
+                      dict(opt.online_keys or {}), opt.one_off)
 
 
 def online_only(ses: Session, out: Path, opt: Options) -> dict[str, Any]:
