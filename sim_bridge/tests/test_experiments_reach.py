@@ -190,9 +190,17 @@ def test_reach_deviations_name_the_loop_features_and_their_contrast() -> None:
     assert all(set(d) >= {"what", "paper", "ours", "why", "effect", "where"} for d in devs)
     by_what = {d["what"]: d for d in devs}
     damping = next(d for w, d in by_what.items() if "damping" in w)
-    assert "link_damping = 10.0" in damping["ours"] and "no damping-only contrast" in damping["effect"]
+    assert "link_damping = 10.0" in damping["ours"] and "--no-one-off" in damping["effect"]
     loop = next(d for w, d in by_what.items() if "latency compensation" in w)
     assert "+0.73 cm vs +0.97 cm" in loop["effect"] and "not separated" in loop["effect"]
+    # with the one-at-a-time runs, each feature's own figure
+    s |= {"online_ripple_m_no_damping": 0.0009, "link_distance_with_m_online_no_damping": 0.0096,
+          "online_ripple_m_no_latency_compensation": 0.0078, "online_ripple_m_no_stamping": 0.0015}
+    by_what = {d["what"]: d for d in deviations_from_paper(ROBOT, NODE, s)}
+    damping = next(d for w, d in by_what.items() if "damping" in w)
+    assert "damping off alone: ripple 0.0009 vs 0.0005 m" in damping["effect"], damping["effect"]
+    loop = next(d for w, d in by_what.items() if "latency compensation" in w)
+    assert "off alone: latency compensation ripple 0.0078 m, stamps 0.0015 m" in loop["effect"], loop["effect"]
     s.pop("link_distance_with_m_online_uncompensated")
     loop = next(d for d in deviations_from_paper(ROBOT, NODE, s) if "latency compensation" in d["what"])
     assert "--no-contrast" in loop["effect"]

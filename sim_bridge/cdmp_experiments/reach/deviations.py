@@ -47,7 +47,11 @@ def deviations_from_paper(robot: dict[str, Any], node: dict[str, Any], s: dict[s
          "ours": f"[online] link_damping = {on.get('link_damping', '-')} 1/s on the link point's normal velocity "
                  f"while the field acts and {on.get('link_damping_margin_m', '-')} m beyond (plan mode: none)",
          "why": "the constant field is a relay: without damping the link bounces off the influence zone",
-         "effect": "not measured in this run: no damping-only contrast (the contrast run keeps the damping)",
+         "effect": (f"damping off alone: ripple {_num(s.get('online_ripple_m_no_damping'), 4)} vs "
+                    f"{_num(s.get('online_ripple_m'), 4)} m, final distance "
+                    f"{_cm(s.get('link_distance_with_m_online_no_damping'))}"
+                    if "online_ripple_m_no_damping" in s else
+                    "not measured in this run (reach_e2e.py --no-one-off or --no-contrast)"),
          "where": "config/node.toml [online] link_damping, cdmp_node online loop"},
         {"what": "latency compensation, distance-driven segments and stamped segments in the online loop",
          "paper": "coupling from the measured distances (no latency handling described)",
@@ -59,7 +63,11 @@ def deviations_from_paper(robot: dict[str, Any], node: dict[str, Any], s: dict[s
                     f"{_cm(s.get('link_distance_with_m_online_uncompensated'))} vs "
                     f"{_cm(s.get('link_distance_with_m_online'))}, ripple "
                     f"{_num(s.get('online_ripple_m_uncompensated'), 4)} vs {_num(s.get('online_ripple_m'), 4)} m; "
-                    "the three are not separated" if has_contrast else "not measured in this run (--no-contrast)"),
+                    + (f"off alone: latency compensation ripple "
+                       f"{_num(s.get('online_ripple_m_no_latency_compensation'), 4)} m, stamps "
+                       f"{_num(s.get('online_ripple_m_no_stamping'), 4)} m"
+                       if "online_ripple_m_no_stamping" in s else "not separated in this run (--no-one-off)")
+                    if has_contrast else "not measured in this run (--no-contrast)"),
          "where": "config/node.toml [online], sim_bridge/cdmp_experiments/reach/online.py UNCOMPENSATED"},
         {"what": "velocity and acceleration limits on every reference",
          "paper": "positions bounded by the tanh transform",
