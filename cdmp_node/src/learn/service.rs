@@ -3,9 +3,13 @@
 //! keeps serving while it learns; the thread reports progress and the final reply through a
 //! channel that the node's main loop selects on.
 //!
-//! One run at a time: a request while one runs is refused at once. A request whose skill file
-//! (`<skill_dir>/skill_<task>_seed<S>.json`) holds fewer updates of the same task and seed
+//! One run at a time (for the service and its action form, [`super::action`]): a request while
+//! one runs is refused at once. A request whose skill file (`<skill_dir>/skill_<task>_seed<S>.json`,
+//! `..._from_<skill>.json` with `from_skill`) holds fewer updates of the same task and seed
 //! resumes it (a retry after a failure continues from the last saved update).
+//!
+//! The skill library ([`super::library`]): `from_skill` names the initial policy, and the learned
+//! skill goes back to the library (stored by the node's main loop when the run ends).
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
