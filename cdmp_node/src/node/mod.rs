@@ -375,6 +375,9 @@ async fn on_learn_event(
 }
 
 /// A sleep until `at`, or forever.
+/// How long the skill of `--skill` waits for a subscriber of `/cdmp/trajectory`.
+const SKILL_WAIT: Duration = Duration::from_secs(30);
+
 async fn sleep_until(at: Option<Instant>) {
     match at {
         Some(t) => tokio::time::sleep_until(t.into()).await,
@@ -383,7 +386,9 @@ async fn sleep_until(at: Option<Instant>) {
 }
 
 /// The main loop: every input to the state, every output published, until a stop signal.
+#[allow(clippy::too_many_arguments)]
 async fn main_loop(
+    node: &ros2_client::Node,
     io: &Io,
     state: &mut NodeState,
     learning: &mut crate::learn::service::LearnService,
@@ -403,9 +408,11 @@ async fn main_loop(
     let mut learn_requests = std::pin::pin!(io.learn_server.receive_request_stream());
     let mut tick = tokio::time::interval(tick_period);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let skill_at = skill
-        .as_ref()
-        .map(|_| Instant::now() + Duration::from_secs(1));
+    // the skill of --skill goes out 1 s after start, once /cdmp/trajectory has a subscriber
+    // (it is published once, volatile: a subscriber discovered later would miss it), or after
+    // SKILL_WAIT without one
+    let started = Instant::now();
+    let skill_at = skill.as_ref().map(|_| started + Duration::from_secs(1));
     let mut skill_due = std::pin::pin!(sleep_until(skill_at));
     let mut stop = std::pin::pin!(stop_signal());
     macro_rules! input {
@@ -463,8 +470,14 @@ async fn main_loop(
             Some(change) = params.rx.recv() => params.apply(state, change),
             ev = skills.next() => skills.handle(ev, state, Instant::now()).await,
             _ = &mut skill_due => {
-                skill_due.set(sleep_until(None));
-                skill.take().map(Output::Trajectory).into_iter().collect()
+                let unheard = io.outputs.trajectory.get_subscription_count(node) == 0;
+                if unheard && started.elapsed() < SKILL_WAIT {
+                    skill_due.set(sleep_until(Some(Instant::now() + Duration::from_millis(200))));
+                    Vec::new()
+                } else {
+                    skill_due.set(sleep_until(None));
+                    skill.take().map(Output::Trajectory).into_iter().collect()
+                }
             }
             r = &mut stop => {
                 r?;
@@ -612,6 +625,7 @@ async fn run_async(args: &NodeArgs, ros: &RosArgs) -> Result<()> {
         }
     });
     let result = main_loop(
+        &node,
         &io,
         &mut state,
         &mut learning,
