@@ -388,6 +388,19 @@ impl Integrator {
         }
     }
 
+    /// Sets DoF `i` to the joint position `y` and velocity `v` (limits' centre and half range
+    /// `(o, d)`), mapped to exogenous space: `xi = atanh((y - o) / d)`, `dxi` from `v` through the
+    /// (floored) Jacobian, capped at `z_max`.
+    #[inline(always)]
+    fn set_joint_state(&mut self, i: usize, y: f64, v: f64, (o, d): (f64, f64), z_max: f64) {
+        let x = bounded::atanh_capped((y - o) / d);
+        let t = bounded::tanh_capped(x);
+        let j = (d * (1.0 - t * t)).max(bounded::jacobian_floor(d));
+        self.x[i] = x;
+        self.th[i] = t;
+        self.z[i] = (self.tau * v / j).clamp(-z_max, z_max);
+    }
+
     /// [`Self::advance`] with the velocity and acceleration limits (crate::feasible): the step is
     /// kept per DoF when it already satisfies them, else the DoF's next velocity is projected onto
     /// the admissible interval, its position integrated with it and the state mapped back.
@@ -421,12 +434,7 @@ impl Integrator {
             let y_js = if conditioned { y + dt * v1 } else { y1 };
             if feasible::step_is_feasible((y, v, a), (y_js, v1), band, vm, am, dt) {
                 if y_js != y1 {
-                    let x_new = bounded::atanh_capped((y_js - o) / d);
-                    let t = bounded::tanh_capped(x_new);
-                    let j = (d * (1.0 - t * t)).max(bounded::jacobian_floor(d));
-                    self.x[i] = x_new;
-                    self.th[i] = t;
-                    self.z[i] = (self.tau * v1 / j).clamp(-z_max, z_max);
+                    self.set_joint_state(i, y_js, v1, (o, d), z_max);
                 }
                 continue;
             }
@@ -439,13 +447,7 @@ impl Integrator {
                 // rounding emptied the interval: decelerate towards rest
                 v - v.signum() * v.abs().min(am * dt * 0.999_999)
             };
-            let y_new = y + dt * v_new;
-            let x_new = bounded::atanh_capped((y_new - o) / d);
-            let t = bounded::tanh_capped(x_new);
-            let j = (d * (1.0 - t * t)).max(bounded::jacobian_floor(d));
-            self.x[i] = x_new;
-            self.th[i] = t;
-            self.z[i] = (self.tau * v_new / j).clamp(-z_max, z_max);
+            self.set_joint_state(i, y + dt * v_new, v_new, (o, d), z_max);
             self.ddy[i] = (v_new - v) / dt;
         }
         self.th_current = true;
